@@ -1,0 +1,600 @@
+//! Forward kinematics: column lengths (S1, S2) to the whole attitude.
+//!
+//! The paper (Eq. (6), Sec. 1.2) solves eight loop-closure equations in eight angles with a
+//! generic solver from a fixed guess. Here the mechanism's structure does most of the work:
+//!
+//! 1. The base-link-shield four-bar A-B-D-C has one degree of freedom, the rear-link angle
+//!    theta1; for each theta1 it closes in closed form (a circle intersection on the assembly
+//!    branch of the geometry), which fixes the shield and so the shield-canopy pin E
+//!    ([`Geometry::shield`]).
+//! 2. The canopy is one more rigid body hinged at E, placed by its angle theta6. Its two column
+//!    sockets must sit at the column lengths from their base sockets:
+//!    `r(theta1, theta6) = (|G - I| - S1, |F - H| - S2) = 0`, with
+//!    `G = E + L_EG u(theta6 + d5)` and `F = G - L_FG u(theta6)` (Eq. (3), the listing's loops 2-3).
+//!    That is a 2-unknown problem solved by Newton's method with its analytic Jacobian
+//!    `dr/d(theta1, theta6)` (from `dE/dtheta1` of the four-bar), warm-started from the previous
+//!    solution.
+//! 3. A cold start needs no guess: for fixed S1 the canopy closes in closed form too (G where the
+//!    circles about E and I meet), so `f(theta1) = |F - H| - S2` is a function of theta1 alone.
+//!    It is sampled on a table of the four-bar's reachable arc made once per geometry, a sign
+//!    change brackets the root, Illinois regula falsi narrows it, and the Newton step polishes.
+//!
+//! Every result carries a [`Status`]; no input produces a NaN or a panic.
+
+use crate::fmath::{angle_of, circle_intersection, cross, norm, perp, rotate, sqrt, unit, wrap_tau};
+use crate::geometry::{COLD_SAMPLES, Geometry, ShieldState};
+use crate::{Matrix2, Vec2};
+use core::f64::consts::PI;
+
+/// Outcome of a solve. Anything but [`Status::Converged`] must not be used as good data.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum Status {
+    /// The pose closes, lies within the columns' stroke and away from toggle positions.
+    Converged = 0,
+    /// The pose closes but a column length lies outside the cylinder's stroke (for the inverse:
+    /// the wanted attitude needs a length the columns cannot reach). The pose is returned.
+    OutOfStroke = 1,
+    /// No assembly of the mechanism has these column lengths (forward) or this height and pitch
+    /// (inverse): the four-bar or the canopy loop cannot close on the support's branch.
+    CannotClose = 2,
+    /// The pose closes but lies at or near a toggle (singular) position, where the attitude is
+    /// ill-conditioned in the column lengths. The pose is returned.
+    Toggle = 3,
+    /// The iteration did not reach the tolerance within the iteration limit.
+    NotConverged = 4,
+    /// An input was NaN or infinite.
+    InvalidInput = 5,
+    /// The pose closes within the stroke, but the canopy pitch exceeds the support's mechanical
+    /// limit (`solver.max_pitch_deg`): the columns' stroke alone allows the kinematic model
+    /// poses no real canopy reaches. The pose is returned.
+    PitchLimit = 6,
+}
+
+impl Status {
+    /// The status as a stable lower-case name (used in CSV and JSON output).
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Status::Converged => "converged",
+            Status::OutOfStroke => "out_of_stroke",
+            Status::CannotClose => "cannot_close",
+            Status::Toggle => "toggle",
+            Status::NotConverged => "not_converged",
+            Status::InvalidInput => "invalid_input",
+            Status::PitchLimit => "pitch_limit",
+        }
+    }
+
+    /// Whether this is good data (only [`Status::Converged`]).
+    pub const fn is_good(self) -> bool {
+        matches!(self, Status::Converged)
+    }
+}
+
+impl core::fmt::Display for Status {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Absolute positions of every pin (mm) in the frame of [`crate::geometry`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PinPoints {
+    /// A: rear link base pin.
+    pub a: Vec2,
+    /// B: front link base pin.
+    pub b: Vec2,
+    /// C: rear link - shield pin.
+    pub c: Vec2,
+    /// D: front link - shield pin.
+    pub d: Vec2,
+    /// E: shield - canopy pin.
+    pub e: Vec2,
+    /// F: rear column canopy socket.
+    pub f: Vec2,
+    /// G: front column canopy socket.
+    pub g: Vec2,
+    /// H: rear column base socket.
+    pub h: Vec2,
+    /// I: front column base socket.
+    pub i: Vec2,
+    /// Canopy tip (its height above the floor is the support height h, Eq. (4)).
+    pub tip: Vec2,
+}
+
+/// A solved attitude of the support.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    /// Front column length S1 = |G - I| (mm).
+    pub front_mm: f64,
+    /// Rear column length S2 = |F - H| (mm).
+    pub rear_mm: f64,
+    /// Support height h: the canopy tip above the floor (mm), Eq. (4).
+    pub height_mm: f64,
+    /// Canopy pitch = pi - theta6 (rad), positive head-up (tip higher than the heel).
+    pub pitch_rad: f64,
+    /// theta1..theta8 (rad, `[0, 2*pi)`): rear link A->C, front link B->D, shield C->D, shield
+    /// C->E, canopy E->G, canopy F->G, rear column H->F, front column I->G (Fig. 2).
+    pub theta_rad: [f64; 8],
+    /// Every pin.
+    pub points: PinPoints,
+    /// Smallest transmission sine of the pose: the four-bar's (angle between B->D and C->D), the
+    /// canopy's (angle at G between G->E and G->I), the normalised determinant of the loop
+    /// Jacobian, and the sine of the climb angle of the shield-canopy pin E (it turns negative
+    /// past the top of E's coupler curve, where the attitude folds over). 1 is best; 0 or less is
+    /// a toggle position.
+    pub min_transmission: f64,
+}
+
+impl Pose {
+    /// Canopy pitch in degrees, positive head-up.
+    pub fn pitch_deg(&self) -> f64 {
+        self.pitch_rad.to_degrees()
+    }
+}
+
+/// The result of a forward or inverse solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Solution {
+    /// What the solve found; only [`Status::Converged`] is good data.
+    pub status: Status,
+    /// The pose, when the mechanism closes (also for [`Status::OutOfStroke`],
+    /// [`Status::PitchLimit`] and [`Status::Toggle`], flagged by the status); `None` otherwise.
+    pub pose: Option<Pose>,
+    /// Iterations used (Newton plus bracketing steps).
+    pub iterations: u32,
+    /// Largest loop-closure residual at the returned pose (mm); 0 when there is no pose.
+    pub residual_mm: f64,
+}
+
+impl Solution {
+    pub(crate) const fn failed(status: Status, iterations: u32) -> Self {
+        Solution { status, pose: None, iterations, residual_mm: 0.0 }
+    }
+}
+
+/// Warm-start state of one support's forward solver: the last converged (theta1, theta6).
+///
+/// A few bytes, `Copy`; keep one per support and pass it to every [`Geometry::forward`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct WarmStart {
+    q: Option<[f64; 2]>,
+}
+
+impl WarmStart {
+    /// Forget the previous solution (the next solve is a cold start).
+    pub fn reset(&mut self) {
+        self.q = None;
+    }
+
+    /// Whether there is a previous solution to start from.
+    pub fn is_warm(&self) -> bool {
+        self.q.is_some()
+    }
+}
+
+/// The reduced function at one rear-link angle: `f = |F - H| - S2` and `df/dtheta1`.
+#[derive(Debug, Clone, Copy)]
+struct Reduced {
+    t: f64,
+    f: f64,
+    df: f64,
+}
+
+/// Up to four sign-change brackets `(a, f(a), b, f(b))` of the reduced function, in a fixed array.
+#[derive(Default)]
+struct Brackets {
+    items: [(f64, f64, f64, f64); 4],
+    n: usize,
+}
+
+impl Brackets {
+    fn push(&mut self, a: f64, fa: f64, b: f64, fb: f64) {
+        if self.n < self.items.len() {
+            self.items[self.n] = (a, fa, b, fb);
+            self.n += 1;
+        }
+    }
+}
+
+/// Loop state at one (theta1, theta6).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct LoopState {
+    pub st: ShieldState,
+    pub u5: Vec2,
+    pub u6: Vec2,
+    pub g: Vec2,
+    pub f: Vec2,
+    pub gi: Vec2,
+    pub fh: Vec2,
+    pub lg: f64,
+    pub lf: f64,
+}
+
+impl Geometry {
+    /// The mechanism at (theta1, theta6): shield from the four-bar, canopy from its angle.
+    #[inline(always)]
+    pub(crate) fn loop_state(&self, theta1: f64, theta6: f64) -> Option<LoopState> {
+        let st = self.shield(theta1)?;
+        let u6 = unit(theta6);
+        let u5 = rotate(u6, self.rot5.0, self.rot5.1);
+        let g = st.e + u5 * self.p.canopy_eg_mm;
+        let f = g - u6 * self.p.canopy_fg_mm;
+        let gi = g - self.i;
+        let fh = f - self.h;
+        Some(LoopState { st, u5, u6, g, f, gi, fh, lg: norm(gi), lf: norm(fh) })
+    }
+
+    /// d(|G - I|, |F - H|) / d(theta1, theta6), the loop Jacobian of the Newton step.
+    #[inline(always)]
+    pub(crate) fn loop_jacobian(&self, s: &LoopState) -> Matrix2 {
+        let dg_dt6 = perp(s.u5) * self.p.canopy_eg_mm;
+        let df_dt6 = dg_dt6 - perp(s.u6) * self.p.canopy_fg_mm;
+        let eg = s.gi / s.lg;
+        let ef = s.fh / s.lf;
+        Matrix2::new(eg.dot(&s.st.de), eg.dot(&dg_dt6), ef.dot(&s.st.de), ef.dot(&df_dt6))
+    }
+
+    /// Solves the attitude for front and rear column lengths `front_mm` (S1) and `rear_mm` (S2),
+    /// warm-starting from `warm` when it holds a previous solution and falling back to a cold
+    /// start when that does not converge. On success `warm` is updated; on failure it is reset.
+    ///
+    /// No allocation, no I/O; bounded work (at most `max_iterations` Newton steps per attempt, a
+    /// fixed-size table scan and a bounded bracketing for the cold start).
+    pub fn forward(&self, front_mm: f64, rear_mm: f64, warm: &mut WarmStart) -> Solution {
+        if !(front_mm.is_finite() && rear_mm.is_finite()) {
+            warm.reset();
+            return Solution::failed(Status::InvalidInput, 0);
+        }
+        if let Some(q) = warm.q
+            && let Some((q, it)) = self.newton(front_mm, rear_mm, q)
+        {
+            warm.q = Some(q);
+            return self.finish(q, front_mm, rear_mm, it);
+        }
+        let sol = self.forward_cold_inner(front_mm, rear_mm);
+        match sol {
+            Ok((q, it)) => {
+                warm.q = Some(q);
+                self.finish(q, front_mm, rear_mm, it)
+            }
+            Err(s) => {
+                warm.reset();
+                s
+            }
+        }
+    }
+
+    /// Solves without any previous solution (see the module docs for how the guess is found).
+    pub fn forward_cold(&self, front_mm: f64, rear_mm: f64) -> Solution {
+        let mut warm = WarmStart::default();
+        self.forward(front_mm, rear_mm, &mut warm)
+    }
+
+    fn forward_cold_inner(&self, s1: f64, s2: f64) -> Result<([f64; 2], u32), Solution> {
+        let mut brackets = Brackets::default();
+        // The canopy closes where |E - I| lies in this band (circle(E, L_EG) meets circle(I, S1)).
+        let band = ((s1 - self.p.canopy_eg_mm).abs(), s1 + self.p.canopy_eg_mm);
+        let inside = |ei: f64| ei > band.0 && ei < band.1;
+        let mut prev: Option<(usize, Option<Reduced>)> = None;
+        for k in 0..COLD_SAMPLES {
+            let smp = self.samples[k];
+            let rk = if inside(smp.ei) { self.reduced_from_e(smp.theta1, smp.e, smp.de, s1, s2) } else { None };
+            if let Some((kp, rp)) = prev {
+                match (rp, rk) {
+                    (Some(a), Some(b)) => self.interval_brackets(a, b, s1, s2, &mut brackets),
+                    (Some(a), None) => self.edge_brackets(a, kp, k, band, s1, s2, &mut brackets),
+                    (None, Some(b)) => self.edge_brackets(b, k, kp, band, s1, s2, &mut brackets),
+                    _ => {}
+                }
+            }
+            prev = Some((k, rk));
+        }
+        if brackets.n == 0 {
+            return Err(Solution::failed(Status::CannotClose, COLD_SAMPLES as u32));
+        }
+        let mut last_it = 0;
+        for &(a, fa, b, fb) in &brackets.items[..brackets.n] {
+            let (t1, it) = self.illinois(a, fa, b, fb, s1, s2);
+            last_it = it;
+            let Some(t6) = self.reduced_theta6(t1, s1) else { continue };
+            if let Some((q, itn)) = self.newton(s1, s2, [t1, t6]) {
+                return Ok((q, it + itn));
+            }
+        }
+        Err(Solution::failed(Status::NotConverged, last_it))
+    }
+
+    /// The reduced function `f(theta1) = |F - H| - S2` and its derivative, with the canopy closed
+    /// on circle(E, L_EG) and circle(I, S1). With a = G - I and b = G - E, the closure constraints
+    /// a.G' = 0 and b.(G' - E') = 0 give G' = (b.E') / cross(a, b) * perp(a).
+    #[inline(always)]
+    fn reduced_from_e(&self, theta1: f64, e: Vec2, de: Vec2, s1: f64, s2: f64) -> Option<Reduced> {
+        let p = &self.p;
+        let (g, _) = circle_intersection(e, p.canopy_eg_mm, self.i, s1, p.canopy_branch)?;
+        let (a, b) = (g - self.i, g - e);
+        let u5 = b / p.canopy_eg_mm;
+        let u6 = rotate(u5, self.rot5.0, -self.rot5.1);
+        let fh = g - u6 * p.canopy_fg_mm - self.h;
+        let lf = norm(fh);
+        let dg = perp(a) * (b.dot(&de) / cross(a, b));
+        let du6 = rotate((dg - de) / p.canopy_eg_mm, self.rot5.0, -self.rot5.1);
+        let df = fh.dot(&(dg - du6 * p.canopy_fg_mm)) / lf;
+        Some(Reduced { t: theta1, f: lf - s2, df })
+    }
+
+    #[inline(always)]
+    fn reduced(&self, theta1: f64, s1: f64, s2: f64) -> Option<Reduced> {
+        let st = self.shield(theta1)?;
+        self.reduced_from_e(theta1, st.e, st.de, s1, s2)
+    }
+
+    /// Brackets the roots of `f` between two closing points `a`, `b`: a sign change, or, where
+    /// `f'` changes sign toward zero (an extremum of `f` between them), the extremum located by
+    /// bisection on `f'` and both sides checked. Away from toggles `f` is monotonic and only the
+    /// first test runs; a double root is a fold of the loop, i.e. a toggle position.
+    fn interval_brackets(&self, a: Reduced, b: Reduced, s1: f64, s2: f64, out: &mut Brackets) {
+        if a.f * b.f <= 0.0 {
+            out.push(a.t, a.f, b.t, b.f);
+            return;
+        }
+        // An extremum that turns f back toward zero: f' changes sign, and at `a` f moves toward 0.
+        if !(a.df * b.df < 0.0 && a.df * a.f < 0.0) {
+            return;
+        }
+        let (mut lo, mut hi) = (a, b);
+        for _ in 0..60 {
+            let Some(m) = self.reduced(0.5 * (lo.t + hi.t), s1, s2) else { return };
+            if m.f * a.f <= 0.0 {
+                out.push(a.t, a.f, m.t, m.f);
+                out.push(m.t, m.f, b.t, b.f);
+                return;
+            }
+            if m.df * a.df > 0.0 {
+                lo = m;
+            } else {
+                hi = m;
+            }
+            if (hi.t - lo.t).abs() < 1e-13 {
+                return;
+            }
+        }
+    }
+
+    /// theta6 of the canopy closed at theta1 (see [`Geometry::reduced_from_e`]).
+    fn reduced_theta6(&self, theta1: f64, s1: f64) -> Option<f64> {
+        let st = self.shield(theta1)?;
+        let (g, _) = circle_intersection(st.e, self.p.canopy_eg_mm, self.i, s1, self.p.canopy_branch)?;
+        Some(angle_of(g - st.e) - self.p.canopy_offset_rad)
+    }
+
+    /// Between sample `k_in` (canopy closes there, `r_in`) and its neighbour `k_out` (it does
+    /// not), finds the edge of closure, where circle(E, L_EG) touches circle(I, S1), and brackets
+    /// the roots of `f` next to it. Near that tangency G moves like the square root of the
+    /// distance to the edge, so `f` can turn within one table step; the step is subdivided on a
+    /// grid that is quadratically finer toward the edge and each piece checked as in
+    /// [`Geometry::interval_brackets`].
+    #[allow(clippy::too_many_arguments)]
+    fn edge_brackets(
+        &self,
+        r_in: Reduced,
+        k_in: usize,
+        k_out: usize,
+        band: (f64, f64),
+        s1: f64,
+        s2: f64,
+        out: &mut Brackets,
+    ) {
+        let ei_out = self.samples[k_out].ei;
+        let bound = if ei_out >= band.1 { band.1 } else { band.0 };
+        let ei_in = self.samples[k_in].ei;
+        let t_in = r_in.t;
+        let t_out = self.samples[k_out].theta1;
+        // Regula falsi (Illinois) on |E(theta1) - I| - bound, which is smooth across the edge.
+        let (mut a, mut fa, mut b, mut fb) = (t_in, ei_in - bound, t_out, ei_out - bound);
+        let mut side = 0i8;
+        for _ in 0..40 {
+            let c = (a * fb - b * fa) / (fb - fa);
+            let Some(st) = self.shield(c) else { break };
+            let fc = norm(st.e - self.i) - bound;
+            if fc == 0.0 || (b - a).abs() < 1e-13 {
+                a = c;
+                fa = fc;
+                break;
+            }
+            if fc * fb < 0.0 {
+                a = b;
+                fa = fb;
+                side = 0;
+            } else {
+                if side == 1 {
+                    fa *= 0.5;
+                }
+                side = 1;
+            }
+            b = c;
+            fb = fc;
+        }
+        // `a` or `b` is the last closing point; take whichever is on the closing side.
+        let t_edge = if fa * (ei_in - bound) >= 0.0 { a } else { b };
+        let mut prev = r_in;
+        const SUB: usize = 8;
+        for j in 1..=SUB {
+            let x = (SUB - j) as f64 / SUB as f64;
+            let w = 1.0 - x * x;
+            let Some(r) = self.reduced(t_in + (t_edge - t_in) * w, s1, s2) else { break };
+            self.interval_brackets(prev, r, s1, s2, out);
+            prev = r;
+        }
+    }
+
+    /// Narrows a sign-change bracket of `f` with the Illinois variant of regula falsi, down to a
+    /// starting point well inside Newton's basin. Returns theta1 and the evaluations used.
+    fn illinois(&self, mut a: f64, mut fa: f64, mut b: f64, mut fb: f64, s1: f64, s2: f64) -> (f64, u32) {
+        if fa == 0.0 {
+            return (a, 0);
+        }
+        if fb == 0.0 {
+            return (b, 0);
+        }
+        let mut side = 0i8;
+        let mut it = 0u32;
+        while it < 60 {
+            it += 1;
+            let mut c = (a * fb - b * fa) / (fb - fa);
+            if !(c > a.min(b) && c < a.max(b)) {
+                c = 0.5 * (a + b);
+            }
+            let Some(fc) = self.reduced(c, s1, s2).map(|r| r.f) else {
+                // Inside a bracket whose ends both close the canopy does not close: only possible
+                // at a cusp of the closure region; fall back to bisection toward the valid end.
+                b = c;
+                continue;
+            };
+            if fc.abs() < 1e-6 || (b - a).abs() < 1e-10 {
+                return (c, it);
+            }
+            if fc * fb < 0.0 {
+                a = b;
+                fa = fb;
+                side = 0;
+            } else {
+                if side == 1 {
+                    fa *= 0.5;
+                }
+                side = 1;
+            }
+            b = c;
+            fb = fc;
+        }
+        (b, it)
+    }
+
+    /// Damped Newton on r(theta1, theta6) = 0 from `q0`. `Some` with the solution and iteration
+    /// count only when it converged to `tolerance_mm` on the support's canopy branch.
+    pub(crate) fn newton(&self, s1: f64, s2: f64, q0: [f64; 2]) -> Option<([f64; 2], u32)> {
+        let tol = self.p.solver.tolerance_mm;
+        let mut q = q0;
+        let mut s = self.loop_state(q[0], q[1])?;
+        let mut r = [s.lg - s1, s.lf - s2];
+        let mut rn = r[0].abs().max(r[1].abs());
+        let mut it = 0u32;
+        loop {
+            if rn <= tol {
+                break;
+            }
+            if it >= self.p.solver.max_iterations {
+                return None;
+            }
+            it += 1;
+            let j = self.loop_jacobian(&s);
+            let det = j.m11 * j.m22 - j.m12 * j.m21;
+            if det == 0.0 || !det.is_finite() {
+                return None;
+            }
+            let dq0 = -(j.m22 * r[0] - j.m12 * r[1]) / det;
+            let dq1 = -(-j.m21 * r[0] + j.m11 * r[1]) / det;
+            let mut lambda = 1.0;
+            let mut accepted = false;
+            for _ in 0..12 {
+                let qn = [q[0] + lambda * dq0, q[1] + lambda * dq1];
+                if let Some(sn) = self.loop_state(qn[0], qn[1]) {
+                    let rnew = [sn.lg - s1, sn.lf - s2];
+                    let rnn = rnew[0].abs().max(rnew[1].abs());
+                    if rnn < rn || rnn <= tol {
+                        q = qn;
+                        s = sn;
+                        r = rnew;
+                        rn = rnn;
+                        accepted = true;
+                        break;
+                    }
+                }
+                lambda *= 0.5;
+            }
+            if !accepted {
+                // No step decreases the residual: either converged to round-off or stuck.
+                if rn <= 1e3 * tol {
+                    break;
+                }
+                return None;
+            }
+        }
+        // The Newton iteration moves the canopy freely; it must still be on the support's branch.
+        if cross(self.i - s.st.e, s.g - s.st.e) * self.p.canopy_branch <= 0.0 {
+            return None;
+        }
+        Some((q, it))
+    }
+
+    /// Builds the pose at a converged (theta1, theta6) and classifies it.
+    pub(crate) fn finish(&self, q: [f64; 2], s1: f64, s2: f64, iterations: u32) -> Solution {
+        let Some(s) = self.loop_state(q[0], q[1]) else {
+            return Solution::failed(Status::NotConverged, iterations);
+        };
+        let residual_mm = (s.lg - s1).abs().max((s.lf - s2).abs());
+        let pose = self.pose_at(&s, q);
+        // The stroke is checked on the given lengths: the solved ones agree to the tolerance, and a
+        // length exactly at a stroke end must not flip with the last bit of the iteration.
+        let status = if !(self.p.columns.in_stroke(s1) && self.p.columns.in_stroke(s2)) {
+            Status::OutOfStroke
+        } else if pose.pitch_rad.abs() > self.p.solver.max_pitch_deg.to_radians() {
+            Status::PitchLimit
+        } else if pose.min_transmission < self.p.solver.toggle_min_sine {
+            Status::Toggle
+        } else {
+            Status::Converged
+        };
+        Solution { status, pose: Some(pose), iterations, residual_mm }
+    }
+
+    /// Every output of a pose from its loop state.
+    pub(crate) fn pose_at(&self, s: &LoopState, q: [f64; 2]) -> Pose {
+        let p = &self.p;
+        let tip = s.g + s.u6 * p.tip_along_mm - perp(s.u6) * p.tip_up_mm;
+        let theta6 = wrap_tau(q[1]);
+        let theta3 = angle_of(s.st.d - s.st.c);
+        let theta = [
+            wrap_tau(q[0]),
+            angle_of(s.st.d - self.b),
+            theta3,
+            wrap_tau(theta3 - p.shield_offset_rad),
+            wrap_tau(theta6 + p.canopy_offset_rad),
+            theta6,
+            angle_of(s.fh),
+            angle_of(s.gi),
+        ];
+        let j = self.loop_jacobian(s);
+        let c1 = sqrt(j.m11 * j.m11 + j.m21 * j.m21);
+        let c2 = sqrt(j.m12 * j.m12 + j.m22 * j.m22);
+        let jdet = ((j.m11 * j.m22 - j.m12 * j.m21) / (c1 * c2)).abs();
+        let canopy_t = (cross(s.g - s.st.e, s.gi) / (p.canopy_eg_mm * s.lg)).abs();
+        // E's direction of motion: the attitude map (S1, S2) -> (h, pitch) is singular where E
+        // moves horizontally (the top of the coupler curve) and folds over beyond it.
+        let rise_t = s.st.de.y / norm(s.st.de);
+        let mut min_t = s.st.transmission.min(canopy_t).min(jdet).min(rise_t);
+        if !min_t.is_finite() {
+            min_t = 0.0;
+        }
+        Pose {
+            front_mm: s.lg,
+            rear_mm: s.lf,
+            height_mm: tip.y,
+            pitch_rad: PI - theta6,
+            theta_rad: theta,
+            points: PinPoints {
+                a: self.a,
+                b: self.b,
+                c: s.st.c,
+                d: s.st.d,
+                e: s.st.e,
+                f: s.f,
+                g: s.g,
+                h: self.h,
+                i: self.i,
+                tip,
+            },
+            min_transmission: min_t,
+        }
+    }
+}

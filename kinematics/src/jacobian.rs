@@ -1,0 +1,50 @@
+//! Sensitivity of the attitude to the column lengths, and sensor-uncertainty propagation.
+//!
+//! The loop residual `r(q) - S = 0` (q = (theta1, theta6), see [`crate::forward`]) gives, by the
+//! implicit function theorem, `dq/dS = (dr/dq)^-1`. The tip height and the pitch are functions of
+//! q alone, so `d(h, pitch)/dS = d(h, pitch)/dq * (dr/dq)^-1`, exact at the solved pose.
+
+use crate::fmath::{perp, sqrt};
+use crate::forward::Pose;
+use crate::geometry::Geometry;
+use crate::Matrix2;
+
+/// One standard deviation of height and pitch implied by column-length sensor noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeSigma {
+    /// Standard deviation of the support height (mm).
+    pub height_mm: f64,
+    /// Standard deviation of the canopy pitch (rad).
+    pub pitch_rad: f64,
+    /// Correlation coefficient between the height and pitch errors.
+    pub correlation: f64,
+}
+
+impl Geometry {
+    /// `d(height_mm, pitch_rad) / d(front_mm, rear_mm)` at `pose`: rows height, pitch; columns
+    /// S1, S2. `None` at a singular pose (the loop Jacobian cannot be inverted).
+    pub fn attitude_jacobian(&self, pose: &Pose) -> Option<Matrix2> {
+        let q = [pose.theta_rad[0], pose.theta_rad[5]];
+        let s = self.loop_state(q[0], q[1])?;
+        let j = self.loop_jacobian(&s);
+        let inv = j.try_inverse()?;
+        let p = &self.p;
+        // tip = E + L_EG u5 + along u6 - up perp(u6);  d/dtheta6 of perp(u) is -u.
+        let dtip_dt6 = perp(s.u5) * p.canopy_eg_mm + perp(s.u6) * p.tip_along_mm + s.u6 * p.tip_up_mm;
+        let out = Matrix2::new(s.st.de.y, dtip_dt6.y, 0.0, -1.0);
+        let m = out * inv;
+        m.iter().all(|v| v.is_finite()).then_some(m)
+    }
+}
+
+/// Propagates independent column-length sensor errors (one standard deviation, mm) to height and
+/// pitch through the attitude Jacobian `j` (first-order, Sigma_out = J diag(s1^2, s2^2) J^T).
+pub fn propagate_sigma(j: &Matrix2, sigma_front_mm: f64, sigma_rear_mm: f64) -> AttitudeSigma {
+    let (v1, v2) = (sigma_front_mm * sigma_front_mm, sigma_rear_mm * sigma_rear_mm);
+    let var_h = j.m11 * j.m11 * v1 + j.m12 * j.m12 * v2;
+    let var_p = j.m21 * j.m21 * v1 + j.m22 * j.m22 * v2;
+    let cov = j.m11 * j.m21 * v1 + j.m12 * j.m22 * v2;
+    let (sh, sp) = (sqrt(var_h), sqrt(var_p));
+    let correlation = if sh > 0.0 && sp > 0.0 { cov / (sh * sp) } else { 0.0 };
+    AttitudeSigma { height_mm: sh, pitch_rad: sp, correlation }
+}
