@@ -1,0 +1,1097 @@
+//! The frame map: CAN id -> signal decoders, built once at start-up and then
+//! used for every frame without allocating.
+//!
+//! A [`FrameMapBuilder`] collects [`FrameSpec`]s and [`SignalSpec`]s (from
+//! code, a TOML layout or a DBC file), validates them (bit ranges inside the
+//! frame, units matching the quantity, no measurement defined twice) and
+//! compiles them into a [`FrameMap`]: a sorted id table with each frame's
+//! decoders stored contiguously. [`FrameMap::decode`] binary-searches the id
+//! and writes the signals into a caller-owned [`SignalBuffer`].
+//!
+//! # Bit numbering
+//!
+//! As in DBC files: for [`ByteOrder::LittleEndian`] (Intel, `@1`) the start
+//! bit is the signal's least significant bit, numbered `byte * 8 + bit`
+//! with bit 0 the byte's LSB, and the signal runs towards higher bits. For
+//! [`ByteOrder::BigEndian`] (Motorola, `@0`) the start bit is the signal's
+//! *most* significant bit in the same numbering, and the signal runs towards
+//! the LSB of that byte and then into the next byte.
+//!
+//! # Scaling and range
+//!
+//! `physical = raw * factor + offset` in the definition's unit; a value is
+//! good when `min <= physical <= max` (within a millionth of one raw step,
+//! to absorb the rounding of `raw * factor`) and is then converted to the
+//! quantity's canonical unit (mm, MPa). Anything else is delivered as
+//! [`Reading::OutOfRange`], never as a value.
+
+use std::collections::BTreeMap;
+use std::fmt;
+
+use crate::Error;
+use crate::frame::{CanFrame, CanId, FD_MAX_LEN, FrameKind, is_valid_fd_len};
+use crate::signal::{Quantity, Reading, Signal, SignalKey, SupportId, Unit};
+
+/// Most signals one frame may carry (the capacity of [`SignalBuffer`]).
+/// 64 covers a 64-byte CAN FD frame of byte-wide signals.
+pub const MAX_SIGNALS_PER_FRAME: usize = 64;
+
+/// Bit order of a signal in the frame (see the module docs for numbering).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ByteOrder {
+    /// Intel (DBC `@1`): start bit is the LSB.
+    LittleEndian,
+    /// Motorola (DBC `@0`): start bit is the MSB.
+    BigEndian,
+}
+
+/// How a signal's raw bits are interpreted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ValueType {
+    /// Unsigned integer.
+    Unsigned,
+    /// Two's complement signed integer.
+    Signed,
+    /// IEEE 754 single precision (bit length must be 32).
+    Float32,
+    /// IEEE 754 double precision (bit length must be 64).
+    Float64,
+}
+
+/// Where a signal sits in its frame and how raw bits become a physical value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SignalLayout {
+    /// Start bit (see the module docs for its meaning per byte order).
+    pub start_bit: u16,
+    /// Width in bits, 1..=64.
+    pub bit_length: u8,
+    /// Bit order.
+    pub byte_order: ByteOrder,
+    /// Raw value interpretation.
+    pub value_type: ValueType,
+    /// Scale: `physical = raw * factor + offset`. Must be finite and non-zero.
+    pub factor: f64,
+    /// Offset, finite.
+    pub offset: f64,
+    /// Smallest good physical value (in `unit`); `-inf` for no bound.
+    pub min: f64,
+    /// Largest good physical value (in `unit`); `+inf` for no bound.
+    pub max: f64,
+    /// Unit of the physical value.
+    pub unit: Unit,
+}
+
+/// One signal of one frame: which measurement, and its layout.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SignalSpec {
+    /// The measurement.
+    pub key: SignalKey,
+    /// Bits and scaling.
+    pub layout: SignalLayout,
+}
+
+/// One frame of the map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct FrameSpec {
+    /// The frame's id.
+    pub id: CanId,
+    /// `true` when the frame is sent as CAN FD; a classic frame with this id
+    /// is then rejected ([`DecodeErrorKind::FdMismatch`]), and vice versa.
+    pub fd: bool,
+    /// Required data length in bytes; any other length is rejected
+    /// ([`DecodeErrorKind::WrongLength`]).
+    pub length: u8,
+}
+
+/// Why a frame yielded no (or not only good) signals. Codes match
+/// `shieldpose_shm_types::DecodeErrorCode`, so counters index the shared
+/// statistics array directly.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum DecodeErrorKind {
+    /// The id is not in the frame map.
+    UnknownId = 0,
+    /// The data length differs from the map's required length.
+    WrongLength = 1,
+    /// At least one signal was outside its range; that signal is delivered
+    /// as [`Reading::OutOfRange`] (the others are good).
+    OutOfRange = 2,
+    /// A classic frame for an FD id, or an FD frame for a classic id.
+    FdMismatch = 3,
+    /// An error frame (bus error report).
+    ErrorFrame = 4,
+    /// A remote transmission request (carries no data).
+    RemoteFrame = 5,
+}
+
+impl DecodeErrorKind {
+    /// Number of kinds (the length of [`DecodeCounters::rejected`]).
+    pub const COUNT: usize = 6;
+
+    /// Every kind in code order.
+    pub const ALL: [Self; Self::COUNT] = [
+        Self::UnknownId,
+        Self::WrongLength,
+        Self::OutOfRange,
+        Self::FdMismatch,
+        Self::ErrorFrame,
+        Self::RemoteFrame,
+    ];
+
+    /// The integer code (shared with `shieldpose_shm_types::DecodeErrorCode`).
+    pub const fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// A short stable name (the same as the shm code's name).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::UnknownId => "unknown_id",
+            Self::WrongLength => "wrong_length",
+            Self::OutOfRange => "out_of_range",
+            Self::FdMismatch => "fd_mismatch",
+            Self::ErrorFrame => "error_frame",
+            Self::RemoteFrame => "remote_frame",
+        }
+    }
+}
+
+impl fmt::Display for DecodeErrorKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::UnknownId => "frame id not in the frame map",
+            Self::WrongLength => "frame length differs from the frame map",
+            Self::OutOfRange => "signal value outside its declared range",
+            Self::FdMismatch => "CAN FD / classic frame type differs from the frame map",
+            Self::ErrorFrame => "CAN error frame",
+            Self::RemoteFrame => "remote transmission request frame",
+        })
+    }
+}
+
+/// Fixed-capacity output of [`FrameMap::decode`]; allocate once, reuse for
+/// every frame.
+#[derive(Debug, Clone)]
+pub struct SignalBuffer {
+    signals: [Signal; MAX_SIGNALS_PER_FRAME],
+    len: usize,
+}
+
+impl SignalBuffer {
+    /// An empty buffer.
+    pub const fn new() -> Self {
+        Self {
+            signals: [Signal::EMPTY; MAX_SIGNALS_PER_FRAME],
+            len: 0,
+        }
+    }
+
+    /// The signals of the last decoded frame.
+    pub fn as_slice(&self) -> &[Signal] {
+        &self.signals[..self.len]
+    }
+}
+
+impl Default for SignalBuffer {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// The signals of one accepted frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decoded<'a> {
+    /// Every signal the map defines for the frame (good or out of range).
+    pub signals: &'a [Signal],
+    /// How many of them are [`Reading::OutOfRange`].
+    pub out_of_range: usize,
+}
+
+impl Decoded<'_> {
+    /// `Err(OutOfRange)` when any signal was out of range, else `Ok`.
+    pub const fn status(&self) -> Result<(), DecodeErrorKind> {
+        if self.out_of_range == 0 {
+            Ok(())
+        } else {
+            Err(DecodeErrorKind::OutOfRange)
+        }
+    }
+}
+
+/// Frame counters by outcome. Each frame counts once: as good, or under the
+/// first kind that applies (a frame with out-of-range signals counts once as
+/// [`DecodeErrorKind::OutOfRange`], however many signals were bad).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct DecodeCounters {
+    /// Frames whose every signal was good.
+    pub good_frames: u64,
+    /// Rejected or degraded frames, indexed by [`DecodeErrorKind::code`].
+    pub rejected: [u64; DecodeErrorKind::COUNT],
+    /// The id of the most recent frame with an unknown id.
+    pub last_unknown_id: Option<CanId>,
+}
+
+impl DecodeCounters {
+    /// Counts one frame's outcome.
+    pub fn record(&mut self, id: CanId, outcome: Result<(), DecodeErrorKind>) {
+        match outcome {
+            Ok(()) => self.good_frames += 1,
+            Err(kind) => {
+                self.rejected[usize::from(kind.code())] += 1;
+                if kind == DecodeErrorKind::UnknownId {
+                    self.last_unknown_id = Some(id);
+                }
+            }
+        }
+    }
+
+    /// Frames counted under `kind`.
+    pub const fn count(&self, kind: DecodeErrorKind) -> u64 {
+        self.rejected[kind as usize]
+    }
+
+    /// Frames counted under any error kind.
+    pub fn total_rejected(&self) -> u64 {
+        self.rejected.iter().sum()
+    }
+}
+
+/// Bytes and shift of a signal's bits inside the data.
+#[derive(Debug, Clone, Copy)]
+struct BitSpan {
+    first_byte: usize,
+    last_byte: usize,
+    shift: u32,
+}
+
+impl SignalLayout {
+    /// Where the bits are; `None` if a bit would lie beyond `frame_len`
+    /// bytes (or before bit 0 for a big-endian signal).
+    fn span(&self, frame_len: usize) -> Option<BitSpan> {
+        let start = usize::from(self.start_bit);
+        let length = usize::from(self.bit_length);
+        if length == 0 {
+            return None;
+        }
+        let span = match self.byte_order {
+            ByteOrder::LittleEndian => {
+                let end = start + length - 1;
+                BitSpan {
+                    first_byte: start / 8,
+                    last_byte: end / 8,
+                    // `start % 8` is below 8.
+                    shift: (start % 8) as u32,
+                }
+            }
+            ByteOrder::BigEndian => {
+                // Linear big-endian numbering: bit 0 is byte 0's MSB.
+                let msb = (start / 8) * 8 + (7 - start % 8);
+                let lsb = msb + length - 1;
+                BitSpan {
+                    first_byte: msb / 8,
+                    last_byte: lsb / 8,
+                    // Below 8 as well: distance from `lsb` to its byte's end.
+                    shift: ((lsb / 8 + 1) * 8 - 1 - lsb) as u32,
+                }
+            }
+        };
+        (span.last_byte < frame_len).then_some(span)
+    }
+
+    /// Mask of `bit_length` low bits.
+    fn mask(&self) -> u128 {
+        (1_u128 << self.bit_length) - 1
+    }
+
+    /// Checks the layout against its frame's length; the reason on failure.
+    fn validate(&self, frame_len: usize) -> Result<(), String> {
+        if !(1..=64).contains(&self.bit_length) {
+            return Err(format!("bit length {} is not 1..=64", self.bit_length));
+        }
+        match (self.value_type, self.bit_length) {
+            (ValueType::Float32, 32) | (ValueType::Float64, 64) => {}
+            (ValueType::Float32 | ValueType::Float64, bits) => {
+                return Err(format!(
+                    "an IEEE float signal needs 32 or 64 bits, not {bits}"
+                ));
+            }
+            _ => {}
+        }
+        if !self.factor.is_finite() || self.factor == 0.0 {
+            return Err(format!(
+                "factor {} must be finite and non-zero",
+                self.factor
+            ));
+        }
+        if !self.offset.is_finite() {
+            return Err(format!("offset {} must be finite", self.offset));
+        }
+        if self.min.is_nan() || self.max.is_nan() || self.min > self.max {
+            return Err(format!(
+                "range {}..={} is empty or not a number",
+                self.min, self.max
+            ));
+        }
+        if self.span(frame_len).is_none() {
+            return Err(format!(
+                "bits (start {}, length {}, {:?}) do not fit in {frame_len} bytes",
+                self.start_bit, self.bit_length, self.byte_order
+            ));
+        }
+        Ok(())
+    }
+
+    /// The raw bits of the signal in `data` (unsigned, right-aligned).
+    ///
+    /// `data` must be long enough (validated at build time; shorter data
+    /// reads as zero bits rather than panicking).
+    pub fn raw_bits(&self, data: &[u8]) -> u64 {
+        let Some(span) = self.span(data.len()) else {
+            return 0;
+        };
+        let bytes = &data[span.first_byte..=span.last_byte];
+        // At most 9 bytes (64 bits starting mid-byte), so a u128 holds them.
+        let window = match self.byte_order {
+            ByteOrder::LittleEndian => bytes
+                .iter()
+                .rev()
+                .fold(0_u128, |acc, byte| (acc << 8) | u128::from(*byte)),
+            ByteOrder::BigEndian => bytes
+                .iter()
+                .fold(0_u128, |acc, byte| (acc << 8) | u128::from(*byte)),
+        };
+        // The mask keeps at most 64 bits, so the cast is lossless.
+        ((window >> span.shift) & self.mask()) as u64
+    }
+
+    /// The physical value (in [`Self::unit`], unchecked against the range).
+    pub fn physical(&self, data: &[u8]) -> f64 {
+        let raw = self.raw_bits(data);
+        let value = match self.value_type {
+            ValueType::Unsigned => raw as f64,
+            ValueType::Signed => {
+                let unused = 64 - u32::from(self.bit_length);
+                // Sign-extend: move the sign bit to bit 63, shift back arithmetically.
+                (((raw << unused) as i64) >> unused) as f64
+            }
+            // `raw` holds exactly 32 bits for Float32 (validated).
+            ValueType::Float32 => f64::from(f32::from_bits(raw as u32)),
+            ValueType::Float64 => f64::from_bits(raw),
+        };
+        value * self.factor + self.offset
+    }
+
+    /// `true` when `physical` lies in `min..=max` (see the module docs for
+    /// the tolerance); `false` for NaN.
+    pub fn in_range(&self, physical: f64) -> bool {
+        let tolerance = match self.value_type {
+            ValueType::Unsigned | ValueType::Signed => self.factor.abs() * 1e-6,
+            ValueType::Float32 | ValueType::Float64 => 0.0,
+        };
+        physical >= self.min - tolerance && physical <= self.max + tolerance
+    }
+
+    /// Writes `physical` (in [`Self::unit`]) into `data`, rounding to the
+    /// nearest raw step; other bits of `data` are kept. For simulators,
+    /// tests and sinks; errors when the value does not fit the bit width or
+    /// `data` is too short.
+    pub fn encode(&self, physical: f64, data: &mut [u8]) -> Result<(), Error> {
+        let span = self.span(data.len()).ok_or(Error::EncodeValue {
+            value: physical,
+            reason: "the frame is too short for the signal",
+        })?;
+        let scaled = (physical - self.offset) / self.factor;
+        let bits = u32::from(self.bit_length);
+        let raw: u64 = match self.value_type {
+            ValueType::Unsigned => {
+                let rounded = scaled.round();
+                let max = if bits == 64 {
+                    u64::MAX as f64
+                } else {
+                    ((1_u64 << bits) - 1) as f64
+                };
+                if !(0.0..=max).contains(&rounded) {
+                    return Err(Error::EncodeValue {
+                        value: physical,
+                        reason: "the raw value does not fit the unsigned bit width",
+                    });
+                }
+                rounded as u64
+            }
+            ValueType::Signed => {
+                let rounded = scaled.round();
+                let half = 2_f64.powi(bits as i32 - 1);
+                if !(rounded >= -half && rounded < half) {
+                    return Err(Error::EncodeValue {
+                        value: physical,
+                        reason: "the raw value does not fit the signed bit width",
+                    });
+                }
+                // Two's complement, truncated to the signal's width below.
+                (rounded as i64) as u64
+            }
+            ValueType::Float32 => u64::from((scaled as f32).to_bits()),
+            ValueType::Float64 => scaled.to_bits(),
+        };
+        let mask = self.mask();
+        let field = (u128::from(raw) & mask) << span.shift;
+        let bytes = &mut data[span.first_byte..=span.last_byte];
+        let count = bytes.len();
+        for (index, byte) in bytes.iter_mut().enumerate() {
+            // Byte significance within the window, 0 = least significant.
+            let significance = match self.byte_order {
+                ByteOrder::LittleEndian => index,
+                ByteOrder::BigEndian => count - 1 - index,
+            };
+            let shift = significance * 8;
+            let byte_mask = ((mask << span.shift) >> shift) as u8;
+            let byte_bits = (field >> shift) as u8;
+            *byte = (*byte & !byte_mask) | (byte_bits & byte_mask);
+        }
+        Ok(())
+    }
+}
+
+/// A compiled signal: layout plus the conversion to the output unit.
+#[derive(Debug, Clone, Copy)]
+struct CompiledSignal {
+    key: SignalKey,
+    layout: SignalLayout,
+    output_unit: Unit,
+    to_output: f64,
+}
+
+/// A compiled frame: its spec and its signals' slice in `FrameMap::signals`.
+#[derive(Debug, Clone, Copy)]
+struct FrameEntry {
+    spec: FrameSpec,
+    first_signal: usize,
+    signal_count: usize,
+}
+
+/// Collects frame and signal definitions and compiles them into a [`FrameMap`].
+#[derive(Debug, Clone, Default)]
+pub struct FrameMapBuilder {
+    frames: BTreeMap<CanId, (FrameSpec, Vec<SignalSpec>)>,
+}
+
+impl FrameMapBuilder {
+    /// An empty builder.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Declares a frame. Errors if the id is already declared or the length
+    /// is impossible for the frame type.
+    pub fn frame(&mut self, spec: FrameSpec) -> Result<(), Error> {
+        let length = usize::from(spec.length);
+        let possible = if spec.fd {
+            is_valid_fd_len(length)
+        } else {
+            length <= 8
+        };
+        if !possible {
+            return Err(Error::InvalidFrameLength {
+                id: spec.id,
+                length: spec.length,
+                fd: spec.fd,
+            });
+        }
+        if self.frames.contains_key(&spec.id) {
+            return Err(Error::DuplicateFrame { id: spec.id });
+        }
+        self.frames.insert(spec.id, (spec, Vec::new()));
+        Ok(())
+    }
+
+    /// Adds a signal to the declared frame `id`, validating its layout
+    /// against the frame's length and its unit against its quantity.
+    pub fn signal(&mut self, id: CanId, spec: SignalSpec) -> Result<(), Error> {
+        let (frame, signals) = self
+            .frames
+            .get_mut(&id)
+            .ok_or(Error::UndeclaredFrame { id })?;
+        spec.layout
+            .validate(usize::from(frame.length))
+            .map_err(|reason| Error::InvalidSignal {
+                id,
+                key: spec.key,
+                reason,
+            })?;
+        if let Some(canonical) = spec.key.quantity.canonical_unit()
+            && spec.layout.unit.factor_to(canonical).is_none()
+        {
+            return Err(Error::UnitMismatch {
+                key: spec.key,
+                unit: spec.layout.unit,
+                expected: canonical,
+            });
+        }
+        if signals.len() == MAX_SIGNALS_PER_FRAME {
+            return Err(Error::TooManySignals {
+                id,
+                max: MAX_SIGNALS_PER_FRAME,
+            });
+        }
+        signals.push(spec);
+        Ok(())
+    }
+
+    /// Number of frames declared so far.
+    pub fn frame_count(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// Compiles the map. Errors if one measurement is defined twice.
+    pub fn build(self) -> Result<FrameMap, Error> {
+        let mut seen: BTreeMap<SignalKey, CanId> = BTreeMap::new();
+        let mut entries = Vec::with_capacity(self.frames.len());
+        let mut ids = Vec::with_capacity(self.frames.len());
+        let mut compiled = Vec::new();
+        // BTreeMap iteration is in id order, which the lookup's binary search needs.
+        for (id, (spec, signals)) in self.frames {
+            let first_signal = compiled.len();
+            for signal in &signals {
+                if let Some(first) = seen.insert(signal.key, id) {
+                    return Err(Error::DuplicateSignal {
+                        key: signal.key,
+                        first,
+                        second: id,
+                    });
+                }
+                let output_unit = signal
+                    .key
+                    .quantity
+                    .canonical_unit()
+                    .unwrap_or(signal.layout.unit);
+                // Checked in `signal()`: the units share a dimension.
+                let to_output = signal.layout.unit.factor_to(output_unit).unwrap_or(1.0);
+                compiled.push(CompiledSignal {
+                    key: signal.key,
+                    layout: signal.layout,
+                    output_unit,
+                    to_output,
+                });
+            }
+            ids.push(id);
+            entries.push(FrameEntry {
+                spec,
+                first_signal,
+                signal_count: signals.len(),
+            });
+        }
+        Ok(FrameMap {
+            ids,
+            entries,
+            signals: compiled,
+        })
+    }
+}
+
+/// The compiled decode table. Immutable; [`Self::decode`] allocates nothing.
+#[derive(Debug, Clone)]
+pub struct FrameMap {
+    /// Sorted ids, parallel to `entries` (kept apart so the search touches
+    /// only 4 bytes per frame).
+    ids: Vec<CanId>,
+    entries: Vec<FrameEntry>,
+    signals: Vec<CompiledSignal>,
+}
+
+impl FrameMap {
+    /// Decodes one frame into `out` (cleared first).
+    ///
+    /// `Err` when the frame yields no signals: an error or remote frame, an
+    /// unknown id, an FD/classic mismatch or a wrong length. `Ok` otherwise,
+    /// with every signal of the frame; out-of-range ones carry
+    /// [`Reading::OutOfRange`] and are counted in [`Decoded::out_of_range`].
+    pub fn decode<'a>(
+        &self,
+        frame: &CanFrame,
+        out: &'a mut SignalBuffer,
+    ) -> Result<Decoded<'a>, DecodeErrorKind> {
+        out.len = 0;
+        match frame.kind() {
+            FrameKind::Error => return Err(DecodeErrorKind::ErrorFrame),
+            FrameKind::Remote => return Err(DecodeErrorKind::RemoteFrame),
+            FrameKind::Classic | FrameKind::Fd => {}
+        }
+        let entry = self.entry(frame.id()).ok_or(DecodeErrorKind::UnknownId)?;
+        if entry.spec.fd != (frame.kind() == FrameKind::Fd) {
+            return Err(DecodeErrorKind::FdMismatch);
+        }
+        if frame.len() != usize::from(entry.spec.length) {
+            return Err(DecodeErrorKind::WrongLength);
+        }
+        let data = frame.data();
+        let mut out_of_range = 0;
+        let compiled = &self.signals[entry.first_signal..entry.first_signal + entry.signal_count];
+        for (slot, signal) in out.signals.iter_mut().zip(compiled) {
+            let physical = signal.layout.physical(data);
+            let reading = if signal.layout.in_range(physical) {
+                Reading::Value(physical * signal.to_output)
+            } else {
+                out_of_range += 1;
+                Reading::OutOfRange { physical }
+            };
+            *slot = Signal {
+                key: signal.key,
+                unit: signal.output_unit,
+                reading,
+            };
+        }
+        // `signal()` caps a frame at the buffer's capacity.
+        out.len = entry.signal_count;
+        Ok(Decoded {
+            signals: &out.signals[..out.len],
+            out_of_range,
+        })
+    }
+
+    /// [`Self::decode`], and counts the outcome in `counters`.
+    pub fn decode_counted<'a>(
+        &self,
+        frame: &CanFrame,
+        out: &'a mut SignalBuffer,
+        counters: &mut DecodeCounters,
+    ) -> Result<Decoded<'a>, DecodeErrorKind> {
+        let outcome = self.decode(frame, out);
+        let status = match &outcome {
+            Ok(decoded) => decoded.status(),
+            Err(kind) => Err(*kind),
+        };
+        counters.record(frame.id(), status);
+        outcome
+    }
+
+    fn entry(&self, id: CanId) -> Option<&FrameEntry> {
+        self.ids
+            .binary_search(&id)
+            .ok()
+            .and_then(|index| self.entries.get(index))
+    }
+
+    /// The spec of frame `id`, if mapped.
+    pub fn frame(&self, id: CanId) -> Option<FrameSpec> {
+        self.entry(id).map(|entry| entry.spec)
+    }
+
+    /// Number of frames.
+    pub fn frame_count(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// Number of signals over all frames.
+    pub fn signal_count(&self) -> usize {
+        self.signals.len()
+    }
+
+    /// Every frame spec, in id order.
+    pub fn frames(&self) -> impl Iterator<Item = FrameSpec> + '_ {
+        self.entries.iter().map(|entry| entry.spec)
+    }
+
+    /// The signals of frame `id` (empty if unmapped), in definition order.
+    pub fn signals_of(&self, id: CanId) -> impl Iterator<Item = SignalSpec> + '_ {
+        let range = self.entry(id).map_or(0..0, |entry| {
+            entry.first_signal..entry.first_signal + entry.signal_count
+        });
+        self.signals[range].iter().map(|signal| SignalSpec {
+            key: signal.key,
+            layout: signal.layout,
+        })
+    }
+
+    /// Every (frame id, signal), in id order.
+    pub fn signals(&self) -> impl Iterator<Item = (CanId, SignalSpec)> + '_ {
+        self.entries.iter().flat_map(move |entry| {
+            self.signals[entry.first_signal..entry.first_signal + entry.signal_count]
+                .iter()
+                .map(move |signal| {
+                    (
+                        entry.spec.id,
+                        SignalSpec {
+                            key: signal.key,
+                            layout: signal.layout,
+                        },
+                    )
+                })
+        })
+    }
+
+    /// The frame and layout that carry `key` (linear search; for start-up).
+    pub fn find_signal(&self, key: SignalKey) -> Option<(CanId, SignalSpec)> {
+        self.signals().find(|(_, spec)| spec.key == key)
+    }
+
+    /// The supports any signal belongs to, ascending, without repeats.
+    pub fn supports(&self) -> Vec<SupportId> {
+        let mut supports: Vec<SupportId> = self.signals.iter().map(|s| s.key.support).collect();
+        supports.sort_unstable();
+        supports.dedup();
+        supports
+    }
+
+    /// The quantities mapped for `support`, in frame id order.
+    pub fn quantities_of(&self, support: SupportId) -> Vec<Quantity> {
+        self.signals
+            .iter()
+            .filter(|signal| signal.key.support == support)
+            .map(|signal| signal.key.quantity)
+            .collect()
+    }
+
+    /// Builds frame `id` from physical values (in each signal's definition
+    /// unit) given by `value_of`; for simulators and tests. Errors if the id
+    /// is unmapped, a value is missing or does not fit.
+    pub fn encode_frame(
+        &self,
+        id: CanId,
+        mut value_of: impl FnMut(SignalKey) -> Option<f64>,
+    ) -> Result<CanFrame, Error> {
+        let entry = self.entry(id).ok_or(Error::UndeclaredFrame { id })?;
+        let mut data = [0_u8; FD_MAX_LEN];
+        let length = usize::from(entry.spec.length);
+        for signal in &self.signals[entry.first_signal..entry.first_signal + entry.signal_count] {
+            let value = value_of(signal.key).ok_or(Error::MissingValue { key: signal.key })?;
+            signal.layout.encode(value, &mut data[..length])?;
+        }
+        let frame = if entry.spec.fd {
+            CanFrame::fd(id, &data[..length], 0)
+        } else {
+            CanFrame::classic(id, &data[..length])
+        };
+        // The length was validated for the frame type in `FrameMapBuilder::frame`.
+        frame.ok_or(Error::InvalidFrameLength {
+            id,
+            length: entry.spec.length,
+            fd: entry.spec.fd,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::signal::Column;
+
+    fn key(support: u8, quantity: Quantity) -> SignalKey {
+        SignalKey {
+            support: SupportId::new(support).unwrap(),
+            quantity,
+        }
+    }
+
+    fn layout(start_bit: u16, bit_length: u8, byte_order: ByteOrder) -> SignalLayout {
+        SignalLayout {
+            start_bit,
+            bit_length,
+            byte_order,
+            value_type: ValueType::Unsigned,
+            factor: 1.0,
+            offset: 0.0,
+            min: f64::NEG_INFINITY,
+            max: f64::INFINITY,
+            unit: Unit::None,
+        }
+    }
+
+    #[test]
+    fn little_endian_extraction() {
+        let data = [0x11, 0x22, 0x33, 0x44, 0x55, 0x66, 0x77, 0x88];
+        assert_eq!(
+            layout(0, 32, ByteOrder::LittleEndian).raw_bits(&data),
+            0x4433_2211
+        );
+        assert_eq!(
+            layout(32, 32, ByteOrder::LittleEndian).raw_bits(&data),
+            0x8877_6655
+        );
+        assert_eq!(layout(4, 8, ByteOrder::LittleEndian).raw_bits(&data), 0x21);
+        assert_eq!(
+            layout(0, 64, ByteOrder::LittleEndian).raw_bits(&data),
+            0x8877_6655_4433_2211
+        );
+        assert_eq!(layout(63, 1, ByteOrder::LittleEndian).raw_bits(&data), 1);
+    }
+
+    #[test]
+    fn big_endian_extraction() {
+        let data = [0x11, 0x22, 0x33, 0x44, 0x55, 0x66, 0x77, 0x88];
+        // Motorola start bit 7 = MSB of byte 0.
+        assert_eq!(layout(7, 16, ByteOrder::BigEndian).raw_bits(&data), 0x1122);
+        assert_eq!(layout(7, 8, ByteOrder::BigEndian).raw_bits(&data), 0x11);
+        // Low nibble of byte 0: MSB is bit 3.
+        assert_eq!(layout(3, 4, ByteOrder::BigEndian).raw_bits(&data), 0x1);
+        // Starts at bit 3 of byte 0, 12 bits: 0x1 then 0x22.
+        assert_eq!(layout(3, 12, ByteOrder::BigEndian).raw_bits(&data), 0x122);
+        assert_eq!(
+            layout(7, 64, ByteOrder::BigEndian).raw_bits(&data),
+            0x1122_3344_5566_7788
+        );
+        // Motorola bit 0 of byte 0 as MSB, 9 bits: bit 0 of 0x11 then 0x22.
+        assert_eq!(layout(0, 9, ByteOrder::BigEndian).raw_bits(&data), 0x122);
+        // Motorola start 63 is byte 7's MSB: two bits fit; from bit 56
+        // (byte 7's LSB) they would run past the end.
+        assert_eq!(layout(63, 2, ByteOrder::BigEndian).raw_bits(&data), 0b10);
+        assert!(layout(56, 2, ByteOrder::BigEndian).span(8).is_none());
+    }
+
+    #[test]
+    fn signed_and_float_values() {
+        let mut signed = layout(0, 12, ByteOrder::LittleEndian);
+        signed.value_type = ValueType::Signed;
+        signed.factor = 0.5;
+        assert_eq!(signed.physical(&[0xFF, 0x0F]), -0.5);
+        assert_eq!(signed.physical(&[0xFF, 0x07]), 1023.5);
+        let mut float = layout(0, 32, ByteOrder::LittleEndian);
+        float.value_type = ValueType::Float32;
+        assert_eq!(float.physical(&1.5_f32.to_le_bytes()), 1.5);
+        float.value_type = ValueType::Float64;
+        float.bit_length = 64;
+        assert_eq!(float.physical(&(-2.25_f64).to_le_bytes()), -2.25);
+    }
+
+    #[test]
+    fn encode_round_trips_both_orders() {
+        for order in [ByteOrder::LittleEndian, ByteOrder::BigEndian] {
+            for (start, length) in [(7_u16, 13_u8), (12, 20), (39, 32), (0, 1), (56, 8)] {
+                let mut spec = layout(start, length, order);
+                if spec.span(8).is_none() {
+                    continue;
+                }
+                let value = if length >= 3 {
+                    spec.value_type = ValueType::Signed;
+                    -3.0
+                } else {
+                    1.0
+                };
+                let mut data = [0xA5_u8; 8];
+                spec.encode(value, &mut data).unwrap();
+                assert_eq!(spec.physical(&data), value, "{order:?} {start} {length}");
+                // Bits outside the signal are kept: clearing the signal gives
+                // the same bytes whatever value it held.
+                let mut cleared = data;
+                spec.encode(0.0, &mut cleared).unwrap();
+                let mut reference = [0xA5_u8; 8];
+                spec.encode(0.0, &mut reference).unwrap();
+                assert_eq!(cleared, reference);
+                assert_eq!(spec.raw_bits(&cleared), 0);
+            }
+        }
+    }
+
+    fn pressure_map() -> FrameMap {
+        let id = CanId::standard(0x381).unwrap();
+        let mut builder = FrameMapBuilder::new();
+        builder
+            .frame(FrameSpec {
+                id,
+                fd: false,
+                length: 4,
+            })
+            .unwrap();
+        for (index, column) in [Column::FrontLeft, Column::FrontRight]
+            .into_iter()
+            .enumerate()
+        {
+            builder
+                .signal(
+                    id,
+                    SignalSpec {
+                        key: key(1, Quantity::ColumnPressure(column)),
+                        layout: SignalLayout {
+                            factor: 0.1,
+                            min: 0.0,
+                            max: 500.0,
+                            unit: Unit::Bar,
+                            ..layout(16 * index as u16, 16, ByteOrder::LittleEndian)
+                        },
+                    },
+                )
+                .unwrap();
+        }
+        builder.build().unwrap()
+    }
+
+    #[test]
+    fn decode_converts_units_and_flags_out_of_range() {
+        let map = pressure_map();
+        let id = CanId::standard(0x381).unwrap();
+        let mut out = SignalBuffer::new();
+        // 3000 * 0.1 bar = 300 bar = 30 MPa; 0xFFFF * 0.1 = 6553.5 bar: out of range.
+        let frame = CanFrame::classic(id, &[0xB8, 0x0B, 0xFF, 0xFF]).unwrap();
+        let mut counters = DecodeCounters::default();
+        let decoded = map.decode_counted(&frame, &mut out, &mut counters).unwrap();
+        assert_eq!(decoded.out_of_range, 1);
+        assert_eq!(decoded.signals[0].unit, Unit::MegaPascal);
+        let front_left = decoded.signals[0].value().unwrap();
+        assert!((front_left - 30.0).abs() < 1e-12, "{front_left}");
+        assert_eq!(decoded.signals[1].value(), None);
+        assert_eq!(
+            decoded.signals[1].reading,
+            Reading::OutOfRange { physical: 6553.5 }
+        );
+        assert_eq!(counters.count(DecodeErrorKind::OutOfRange), 1);
+        assert_eq!(counters.good_frames, 0);
+        // Exactly the maximum is good.
+        let frame = CanFrame::classic(id, &[0x88, 0x13, 0, 0]).unwrap();
+        let decoded = map.decode_counted(&frame, &mut out, &mut counters).unwrap();
+        assert_eq!(decoded.out_of_range, 0);
+        assert_eq!(counters.good_frames, 1);
+    }
+
+    #[test]
+    fn decode_rejects_frames_by_kind() {
+        let map = pressure_map();
+        let id = CanId::standard(0x381).unwrap();
+        let mut out = SignalBuffer::new();
+        let cases = [
+            (
+                CanFrame::classic(id, &[0; 3]).unwrap(),
+                DecodeErrorKind::WrongLength,
+            ),
+            (
+                CanFrame::classic(id, &[0; 8]).unwrap(),
+                DecodeErrorKind::WrongLength,
+            ),
+            (
+                CanFrame::fd(id, &[0; 4], 0).unwrap(),
+                DecodeErrorKind::FdMismatch,
+            ),
+            (
+                CanFrame::classic(CanId::extended(0x381).unwrap(), &[0; 4]).unwrap(),
+                DecodeErrorKind::UnknownId,
+            ),
+            (
+                CanFrame::remote(id, 4).unwrap(),
+                DecodeErrorKind::RemoteFrame,
+            ),
+            (
+                CanFrame::error(0x04, &[0; 8]).unwrap(),
+                DecodeErrorKind::ErrorFrame,
+            ),
+        ];
+        let mut counters = DecodeCounters::default();
+        for (frame, kind) in cases {
+            assert_eq!(
+                map.decode_counted(&frame, &mut out, &mut counters),
+                Err(kind)
+            );
+            assert!(out.as_slice().is_empty());
+        }
+        assert_eq!(counters.count(DecodeErrorKind::WrongLength), 2);
+        assert_eq!(counters.total_rejected(), 6);
+        assert_eq!(counters.last_unknown_id, CanId::extended(0x381));
+    }
+
+    #[test]
+    fn builder_rejects_bad_definitions() {
+        let id = CanId::standard(0x100).unwrap();
+        let mut builder = FrameMapBuilder::new();
+        let spec = FrameSpec {
+            id,
+            fd: false,
+            length: 8,
+        };
+        builder.frame(spec).unwrap();
+        assert!(matches!(
+            builder.frame(spec),
+            Err(Error::DuplicateFrame { .. })
+        ));
+        assert!(matches!(
+            builder.frame(FrameSpec { length: 9, ..spec }),
+            Err(Error::InvalidFrameLength { .. })
+        ));
+        let length_key = key(2, Quantity::ColumnLength(Column::RearLeft));
+        let bad = |layout| SignalSpec {
+            key: length_key,
+            layout,
+        };
+        let good = SignalLayout {
+            unit: Unit::Millimetre,
+            ..layout(0, 32, ByteOrder::LittleEndian)
+        };
+        for invalid in [
+            SignalLayout {
+                start_bit: 33,
+                ..good
+            },
+            SignalLayout {
+                bit_length: 0,
+                ..good
+            },
+            SignalLayout {
+                bit_length: 65,
+                ..good
+            },
+            SignalLayout {
+                factor: 0.0,
+                ..good
+            },
+            SignalLayout {
+                min: 2.0,
+                max: 1.0,
+                ..good
+            },
+            SignalLayout {
+                value_type: ValueType::Float64,
+                ..good
+            },
+        ] {
+            assert!(
+                matches!(
+                    builder.signal(id, bad(invalid)),
+                    Err(Error::InvalidSignal { .. })
+                ),
+                "{invalid:?}"
+            );
+        }
+        assert!(matches!(
+            builder.signal(
+                id,
+                bad(SignalLayout {
+                    unit: Unit::Bar,
+                    ..good
+                })
+            ),
+            Err(Error::UnitMismatch { .. })
+        ));
+        assert!(matches!(
+            builder.signal(CanId::standard(0x101).unwrap(), bad(good)),
+            Err(Error::UndeclaredFrame { .. })
+        ));
+        builder.signal(id, bad(good)).unwrap();
+        builder
+            .signal(
+                id,
+                bad(SignalLayout {
+                    start_bit: 32,
+                    ..good
+                }),
+            )
+            .unwrap();
+        assert!(matches!(
+            builder.build(),
+            Err(Error::DuplicateSignal { .. })
+        ));
+    }
+
+    #[test]
+    fn encode_frame_round_trips() {
+        let map = pressure_map();
+        let id = CanId::standard(0x381).unwrap();
+        let frame = map.encode_frame(id, |_| Some(250.0)).unwrap();
+        let mut out = SignalBuffer::new();
+        let decoded = map.decode(&frame, &mut out).unwrap();
+        assert!(decoded.signals.iter().all(|s| s.value() == Some(25.0)));
+        assert!(matches!(
+            map.encode_frame(id, |_| None),
+            Err(Error::MissingValue { .. })
+        ));
+        assert!(map.encode_frame(id, |_| Some(-1.0)).is_err());
+        assert_eq!(map.supports(), [SupportId::new(1).unwrap()]);
+        assert_eq!(map.quantities_of(SupportId::new(1).unwrap()).len(), 2);
+        assert_eq!(map.signals_of(id).count(), 2);
+    }
+}
