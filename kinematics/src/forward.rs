@@ -159,12 +159,36 @@ impl Solution {
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct WarmStart {
     q: Option<[f64; 2]>,
+    /// Column lengths of that solution.
+    s: [f64; 2],
+    /// dq/dS = (dr/dq)^-1 there, row-major: the first-order predictor for the next input.
+    dq_ds: [f64; 4],
 }
 
 impl WarmStart {
     /// Forget the previous solution (the next solve is a cold start).
     pub fn reset(&mut self) {
         self.q = None;
+    }
+
+    /// The previous solution moved to first order toward the new lengths:
+    /// q0 = q + (dr/dq)^-1 (S - S_prev).
+    fn predict(&self, s1: f64, s2: f64) -> Option<[f64; 2]> {
+        let q = self.q?;
+        let (d1, d2) = (s1 - self.s[0], s2 - self.s[1]);
+        let m = &self.dq_ds;
+        Some([q[0] + m[0] * d1 + m[1] * d2, q[1] + m[2] * d1 + m[3] * d2])
+    }
+
+    fn store(&mut self, q: [f64; 2], s1: f64, s2: f64, j: &Matrix2) {
+        let det = j.m11 * j.m22 - j.m12 * j.m21;
+        self.q = Some(q);
+        self.s = [s1, s2];
+        self.dq_ds = if det != 0.0 && det.is_finite() {
+            [j.m22 / det, -j.m12 / det, -j.m21 / det, j.m11 / det]
+        } else {
+            [0.0; 4]
+        };
     }
 
     /// Whether there is a previous solution to start from.
@@ -246,17 +270,15 @@ impl Geometry {
             warm.reset();
             return Solution::failed(Status::InvalidInput, 0);
         }
-        if let Some(q) = warm.q
-            && let Some((q, it)) = self.newton(front_mm, rear_mm, q)
-        {
-            warm.q = Some(q);
-            return self.finish(q, front_mm, rear_mm, it);
-        }
-        let sol = self.forward_cold_inner(front_mm, rear_mm);
-        match sol {
-            Ok((q, it)) => {
-                warm.q = Some(q);
-                self.finish(q, front_mm, rear_mm, it)
+        let found = match warm.predict(front_mm, rear_mm).and_then(|q0| self.newton(front_mm, rear_mm, q0)) {
+            Some(n) => Ok(n),
+            None => self.forward_cold_inner(front_mm, rear_mm),
+        };
+        match found {
+            Ok((q, s, it)) => {
+                let (sol, j) = self.finish(q, &s, front_mm, rear_mm, it);
+                warm.store(q, front_mm, rear_mm, &j);
+                sol
             }
             Err(s) => {
                 warm.reset();
@@ -271,7 +293,7 @@ impl Geometry {
         self.forward(front_mm, rear_mm, &mut warm)
     }
 
-    fn forward_cold_inner(&self, s1: f64, s2: f64) -> Result<([f64; 2], u32), Solution> {
+    fn forward_cold_inner(&self, s1: f64, s2: f64) -> Result<([f64; 2], LoopState, u32), Solution> {
         let mut brackets = Brackets::default();
         // The canopy closes where |E - I| lies in this band (circle(E, L_EG) meets circle(I, S1)).
         let band = ((s1 - self.p.canopy_eg_mm).abs(), s1 + self.p.canopy_eg_mm);
@@ -298,8 +320,8 @@ impl Geometry {
             let (t1, it) = self.illinois(a, fa, b, fb, s1, s2);
             last_it = it;
             let Some(t6) = self.reduced_theta6(t1, s1) else { continue };
-            if let Some((q, itn)) = self.newton(s1, s2, [t1, t6]) {
-                return Ok((q, it + itn));
+            if let Some((q, s, itn)) = self.newton(s1, s2, [t1, t6]) {
+                return Ok((q, s, it + itn));
             }
         }
         Err(Solution::failed(Status::NotConverged, last_it))
@@ -472,7 +494,7 @@ impl Geometry {
 
     /// Damped Newton on r(theta1, theta6) = 0 from `q0`. `Some` with the solution and iteration
     /// count only when it converged to `tolerance_mm` on the support's canopy branch.
-    pub(crate) fn newton(&self, s1: f64, s2: f64, q0: [f64; 2]) -> Option<([f64; 2], u32)> {
+    pub(crate) fn newton(&self, s1: f64, s2: f64, q0: [f64; 2]) -> Option<([f64; 2], LoopState, u32)> {
         let tol = self.p.solver.tolerance_mm;
         let mut q = q0;
         let mut s = self.loop_state(q[0], q[1])?;
@@ -524,16 +546,14 @@ impl Geometry {
         if cross(self.i - s.st.e, s.g - s.st.e) * self.p.canopy_branch <= 0.0 {
             return None;
         }
-        Some((q, it))
+        Some((q, s, it))
     }
 
-    /// Builds the pose at a converged (theta1, theta6) and classifies it.
-    pub(crate) fn finish(&self, q: [f64; 2], s1: f64, s2: f64, iterations: u32) -> Solution {
-        let Some(s) = self.loop_state(q[0], q[1]) else {
-            return Solution::failed(Status::NotConverged, iterations);
-        };
+    /// Builds the pose at a converged (theta1, theta6) with loop state `s`, classifies it, and
+    /// returns the loop Jacobian there.
+    pub(crate) fn finish(&self, q: [f64; 2], s: &LoopState, s1: f64, s2: f64, iterations: u32) -> (Solution, Matrix2) {
         let residual_mm = (s.lg - s1).abs().max((s.lf - s2).abs());
-        let pose = self.pose_at(&s, q);
+        let (pose, j) = self.pose_at(s, q);
         // The stroke is checked on the given lengths: the solved ones agree to the tolerance, and a
         // length exactly at a stroke end must not flip with the last bit of the iteration.
         let status = if !(self.p.columns.in_stroke(s1) && self.p.columns.in_stroke(s2)) {
@@ -545,11 +565,11 @@ impl Geometry {
         } else {
             Status::Converged
         };
-        Solution { status, pose: Some(pose), iterations, residual_mm }
+        (Solution { status, pose: Some(pose), iterations, residual_mm }, j)
     }
 
-    /// Every output of a pose from its loop state.
-    pub(crate) fn pose_at(&self, s: &LoopState, q: [f64; 2]) -> Pose {
+    /// Every output of a pose from its loop state, and the loop Jacobian there.
+    pub(crate) fn pose_at(&self, s: &LoopState, q: [f64; 2]) -> (Pose, Matrix2) {
         let p = &self.p;
         let tip = s.g + s.u6 * p.tip_along_mm - perp(s.u6) * p.tip_up_mm;
         let theta6 = wrap_tau(q[1]);
@@ -576,7 +596,7 @@ impl Geometry {
         if !min_t.is_finite() {
             min_t = 0.0;
         }
-        Pose {
+        let pose = Pose {
             front_mm: s.lg,
             rear_mm: s.lf,
             height_mm: tip.y,
@@ -595,6 +615,7 @@ impl Geometry {
                 tip,
             },
             min_transmission: min_t,
-        }
+        };
+        (pose, j)
     }
 }

@@ -103,7 +103,7 @@ impl Geometry {
         let Some(ls) = self.loop_state(t, theta6) else {
             return Solution::failed(Status::NotConverged, it);
         };
-        let mut sol = self.finish([t, theta6], ls.lg, ls.lf, it);
+        let (mut sol, _) = self.finish([t, theta6], &ls, ls.lg, ls.lf, it);
         sol.residual_mm = (s.e.y - target).abs();
         sol
     }

@@ -105,7 +105,8 @@ FORWARD_CORNERS = [
     ("2264", "2264", "converged"),
     ("1193", "2264", "cannot_close"),
 ]
-# The equations close from about -53 deg (head-down, where the mechanism folds) to beyond +66 deg
+# The equations close from about -45..-53 deg (head-down, where the mechanism folds: the Jacobian
+# determinant goes to zero and there is no real solution beyond) to beyond +66 deg
 # (head-up, where the canopy has folded back past the shield line, theta5 < theta4, from about
 # +22 deg on). A longwall canopy works within a few degrees of level, so random forward rows that
 # close beyond this pitch are not physical poses and are dropped rather than written.
@@ -333,7 +334,6 @@ def normalise(angle):
 
 def points(th, s1, sup):
     """Pin positions (x, y) in mm, floor frame, from the angles (for the assembly check)."""
-    ar = sup.ar
     i = (0.0, float(sup.base_y))
     a = (i[0] + float(sup.ia_x), i[1] + float(sup.ia_y))
     b = (a[0] + float(sup.ab_x), a[1] + float(sup.ab_y))

@@ -1,0 +1,83 @@
+//! `shieldpose`: the command-line tool of shieldpose.
+//!
+//! Thin over the libraries: each subcommand parses its arguments, loads the configuration and
+//! calls into `shieldpose-kinematics` (and later the other crates).
+//!
+//! Exit codes: 0 success; 1 the command ran but found a problem it reports (e.g. a pose that is
+//! not converged, or a batch with bad rows); 2 usage or configuration error.
+
+mod bench;
+mod output;
+mod solve;
+mod statics_cmd;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Attitude of longwall roof supports from their column lengths.
+#[derive(Debug, Parser)]
+#[command(name = "shieldpose", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Options every kinematics command takes.
+#[derive(Debug, clap::Args)]
+pub struct Common {
+    /// Support geometry (TOML); default: the paper's support (config/examples/paper-support.toml).
+    #[arg(long, value_name = "FILE.toml", global = true)]
+    geometry: Option<PathBuf>,
+    /// Print JSON instead of text.
+    #[arg(long, global = true)]
+    json: bool,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Forward (--front/--rear), inverse (--height/--pitch) or batch (--batch) attitude solve.
+    Solve(solve::SolveArgs),
+    /// Roof-load resultant, link and pin forces from column lengths and pressures.
+    Statics(statics_cmd::StaticsArgs),
+    /// Time the solvers on an input file (used by bench/peer_fsolve.py).
+    Bench(bench::BenchArgs),
+}
+
+/// A failure that decides the exit code.
+#[derive(Debug)]
+pub enum Failure {
+    /// Usage or configuration problem (exit 2).
+    Usage(anyhow::Error),
+    /// The command ran and reported a problem in its output (exit 1).
+    Reported,
+}
+
+impl From<anyhow::Error> for Failure {
+    fn from(e: anyhow::Error) -> Self {
+        Failure::Usage(e)
+    }
+}
+
+impl From<shieldpose_config::ConfigError> for Failure {
+    fn from(e: shieldpose_config::ConfigError) -> Self {
+        Failure::Usage(e.into())
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Solve(a) => solve::run(a),
+        Command::Statics(a) => statics_cmd::run(a),
+        Command::Bench(a) => bench::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Reported) => ExitCode::from(1),
+        Err(Failure::Usage(e)) => {
+            eprintln!("shieldpose: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
