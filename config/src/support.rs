@@ -247,12 +247,18 @@ impl RawPoint {
     fn resolve(&self, key: &str, origin: &str, known: &[(&str, Vec2)]) -> Result<Vec2, ConfigError> {
         let invalid = |reason: String| ConfigError::Invalid { origin: origin.into(), key: key.into(), reason };
         let finite2 = |v: [f64; 2], what: &str| {
-            if v.iter().all(|c| c.is_finite()) { Ok(Vec2::from(v)) } else { Err(invalid(format!("{what} must be finite"))) }
+            if v.iter().all(|c| c.is_finite()) {
+                Ok(Vec2::from(v))
+            } else {
+                Err(invalid(format!("{what} must be finite")))
+            }
         };
         match (&self.at_mm, &self.from) {
             (Some(at), None) => {
                 if self.offset_mm.is_some() || self.length_mm.is_some() || self.direction.is_some() {
-                    return Err(invalid("`at_mm` is absolute: give no offset_mm, length_mm or direction with it".into()));
+                    return Err(invalid(
+                        "`at_mm` is absolute: give no offset_mm, length_mm or direction with it".into(),
+                    ));
                 }
                 finite2(*at, "at_mm")
             }

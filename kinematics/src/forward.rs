@@ -280,9 +280,9 @@ impl Geometry {
                 warm.store(q, front_mm, rear_mm, &j);
                 sol
             }
-            Err(s) => {
+            Err((status, it)) => {
                 warm.reset();
-                s
+                Solution::failed(status, it)
             }
         }
     }
@@ -293,7 +293,7 @@ impl Geometry {
         self.forward(front_mm, rear_mm, &mut warm)
     }
 
-    fn forward_cold_inner(&self, s1: f64, s2: f64) -> Result<([f64; 2], LoopState, u32), Solution> {
+    fn forward_cold_inner(&self, s1: f64, s2: f64) -> Result<([f64; 2], LoopState, u32), (Status, u32)> {
         let mut brackets = Brackets::default();
         // The canopy closes where |E - I| lies in this band (circle(E, L_EG) meets circle(I, S1)).
         let band = ((s1 - self.p.canopy_eg_mm).abs(), s1 + self.p.canopy_eg_mm);
@@ -313,7 +313,7 @@ impl Geometry {
             prev = Some((k, rk));
         }
         if brackets.n == 0 {
-            return Err(Solution::failed(Status::CannotClose, COLD_SAMPLES as u32));
+            return Err((Status::CannotClose, COLD_SAMPLES as u32));
         }
         let mut last_it = 0;
         for &(a, fa, b, fb) in &brackets.items[..brackets.n] {
@@ -324,7 +324,7 @@ impl Geometry {
                 return Ok((q, s, it + itn));
             }
         }
-        Err(Solution::failed(Status::NotConverged, last_it))
+        Err((Status::NotConverged, last_it))
     }
 
     /// The reduced function `f(theta1) = |F - H| - S2` and its derivative, with the canopy closed

@@ -256,11 +256,8 @@ impl Geometry {
         }
         let phi_lo = acos(cmax.clamp(-1.0, 1.0));
         let phi_hi = acos(cmin.clamp(-1.0, 1.0));
-        let (lo, hi) = if p.link_side > 0.0 {
-            (alpha + phi_lo, alpha + phi_hi)
-        } else {
-            (alpha - phi_hi, alpha - phi_lo)
-        };
+        let (lo, hi) =
+            if p.link_side > 0.0 { (alpha + phi_lo, alpha + phi_hi) } else { (alpha - phi_hi, alpha - phi_lo) };
         Ok((lo + ARC_MARGIN_RAD, hi - ARC_MARGIN_RAD))
     }
 
@@ -416,11 +413,9 @@ fn validate(p: &GeometryParams) -> Result<(), GeometryError> {
             return Err(GeometryError::NotPositive { name, value: v });
         }
     }
-    for (name, v) in [
-        ("link_side", p.link_side),
-        ("shield_branch", p.shield_branch),
-        ("canopy_branch", p.canopy_branch),
-    ] {
+    for (name, v) in
+        [("link_side", p.link_side), ("shield_branch", p.shield_branch), ("canopy_branch", p.canopy_branch)]
+    {
         if v != 1.0 && v != -1.0 {
             return Err(GeometryError::BadBranch { name, value: v });
         }
@@ -440,11 +435,7 @@ fn validate(p: &GeometryParams) -> Result<(), GeometryError> {
         });
     }
     if p.solver.max_iterations == 0 {
-        return Err(GeometryError::OutOfRange {
-            name: "solver.max_iterations",
-            value: 0.0,
-            why: "must be at least 1",
-        });
+        return Err(GeometryError::OutOfRange { name: "solver.max_iterations", value: 0.0, why: "must be at least 1" });
     }
     p.columns.validate()?;
     if norm(Vec2::from(p.front_link_base) - Vec2::from(p.rear_link_base)) == 0.0 {

@@ -4,10 +4,10 @@
 //! implicit function theorem, `dq/dS = (dr/dq)^-1`. The tip height and the pitch are functions of
 //! q alone, so `d(h, pitch)/dS = d(h, pitch)/dq * (dr/dq)^-1`, exact at the solved pose.
 
+use crate::Matrix2;
 use crate::fmath::{perp, sqrt};
 use crate::forward::Pose;
 use crate::geometry::Geometry;
-use crate::Matrix2;
 
 /// One standard deviation of height and pitch implied by column-length sensor noise.
 #[derive(Debug, Clone, Copy, PartialEq)]

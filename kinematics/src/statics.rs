@@ -121,12 +121,42 @@ impl Geometry {
         let ec = e - c;
         let dc = pt.d - c;
         let a = Matrix6::from_row_slice(&[
-            1.0, 0.0, 0.0, 0.0, 0.0, 0.0, //
-            0.0, 1.0, 0.0, 0.0, -1.0, 0.0, //
-            0.0, 0.0, 0.0, 0.0, 0.0, -1.0, //
-            -1.0, 0.0, fr.uac.x, fr.ubd.x, 0.0, 0.0, //
-            0.0, -1.0, fr.uac.y, fr.ubd.y, 0.0, 0.0, //
-            ec.y, -ec.x, 0.0, cross(dc, fr.ubd), 0.0, 0.0,
+            1.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0, //
+            0.0,
+            1.0,
+            0.0,
+            0.0,
+            -1.0,
+            0.0, //
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            -1.0, //
+            -1.0,
+            0.0,
+            fr.uac.x,
+            fr.ubd.x,
+            0.0,
+            0.0, //
+            0.0,
+            -1.0,
+            fr.uac.y,
+            fr.ubd.y,
+            0.0,
+            0.0, //
+            ec.y,
+            -ec.x,
+            0.0,
+            cross(dc, fr.ubd),
+            0.0,
+            0.0,
         ]);
         let m_ws = -(fr.gs.x - c.x) * fr.ws;
         let rhs = Vector6::new(-col.x, fr.wc - col.y, -(m_col + m_wc), 0.0, fr.ws, -m_ws);
@@ -151,12 +181,42 @@ impl Geometry {
         let ge = pt.g - e;
         let fe = pt.f - e;
         let a = Matrix6::from_row_slice(&[
-            1.0, 0.0, 0.0, 0.0, fr.e1.x, fr.e2.x, //
-            0.0, 1.0, 0.0, 0.0, fr.e1.y, fr.e2.y, //
-            0.0, 0.0, 0.0, 0.0, cross(ge, fr.e1), cross(fe, fr.e2), //
-            -1.0, 0.0, fr.uac.x, fr.ubd.x, 0.0, 0.0, //
-            0.0, -1.0, fr.uac.y, fr.ubd.y, 0.0, 0.0, //
-            ec.y, -ec.x, 0.0, cross(dc, fr.ubd), 0.0, 0.0,
+            1.0,
+            0.0,
+            0.0,
+            0.0,
+            fr.e1.x,
+            fr.e2.x, //
+            0.0,
+            1.0,
+            0.0,
+            0.0,
+            fr.e1.y,
+            fr.e2.y, //
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            cross(ge, fr.e1),
+            cross(fe, fr.e2), //
+            -1.0,
+            0.0,
+            fr.uac.x,
+            fr.ubd.x,
+            0.0,
+            0.0, //
+            0.0,
+            -1.0,
+            fr.uac.y,
+            fr.ubd.y,
+            0.0,
+            0.0, //
+            ec.y,
+            -ec.x,
+            0.0,
+            cross(dc, fr.ubd),
+            0.0,
+            0.0,
         ]);
         let m_wc = -(fr.gc.x - e.x) * fr.wc;
         let m_r = -(load_x - e.x) * roof_load_n;

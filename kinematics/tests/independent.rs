@@ -3,6 +3,10 @@
 //! angles, a generic 8-unknown Newton on them, and the committed high-precision reference
 //! (`tests/data/reference_random.csv`, made by `tests/data/gen_reference.py` with mpmath).
 
+// The listing is kept verbatim (`850 * -1`, `850 * 0`) so it can be compared with the paper by eye,
+// and the elimination indexes like the textbook it follows.
+#![allow(clippy::neg_multiply, clippy::erasing_op, clippy::needless_range_loop)]
+
 use shieldpose_kinematics::{Geometry, Status};
 use std::f64::consts::PI;
 

@@ -96,6 +96,10 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
         "cold_forward_ns": stats(cold_ns),
         "inverse_ns": stats(inv_ns),
     });
-    println!("{}", if a.common.json { serde_json::to_string(&out) } else { serde_json::to_string_pretty(&out) }.map_err(anyhow::Error::from)?);
+    println!(
+        "{}",
+        if a.common.json { serde_json::to_string(&out) } else { serde_json::to_string_pretty(&out) }
+            .map_err(anyhow::Error::from)?
+    );
     Ok(())
 }

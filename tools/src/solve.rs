@@ -95,7 +95,11 @@ fn batch(g: &Geometry, path: &std::path::Path) -> Result<(), Failure> {
         (Some(front), Some(rear), _, _) => Mode::Forward { front, rear },
         (_, _, Some(height), Some(pitch)) => Mode::Inverse { height, pitch },
         _ => {
-            return Err(anyhow!("{}: header `{header}` has neither front_mm,rear_mm nor height_mm,pitch_deg", path.display()).into());
+            return Err(anyhow!(
+                "{}: header `{header}` has neither front_mm,rear_mm nor height_mm,pitch_deg",
+                path.display()
+            )
+            .into());
         }
     };
     let stdout = std::io::stdout();
@@ -126,7 +130,10 @@ fn batch(g: &Geometry, path: &std::path::Path) -> Result<(), Failure> {
             }
             None => {
                 bad += 1;
-                eprintln!("shieldpose: {}: line {line_no}: not two numbers in the named columns: `{line}`", path.display());
+                eprintln!(
+                    "shieldpose: {}: line {line_no}: not two numbers in the named columns: `{line}`",
+                    path.display()
+                );
                 csv_row(&mut row, "parse_error", None);
             }
         }

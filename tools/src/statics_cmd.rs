@@ -91,7 +91,10 @@ pub fn run(a: StaticsArgs) -> Result<(), Failure> {
             Some(t) => println!("roof load       {:.1} kN at {t:.0} mm from the canopy tip", out.roof_load_kn),
             None => println!("roof load       {:.1} kN (too small to place: canopy not loaded)", out.roof_load_kn),
         }
-        println!("links           rear {:.1} kN, front {:.1} kN (compression positive)", out.rear_link_kn, out.front_link_kn);
+        println!(
+            "links           rear {:.1} kN, front {:.1} kN (compression positive)",
+            out.rear_link_kn, out.front_link_kn
+        );
         let m = |v: [f64; 2]| (v[0] * v[0] + v[1] * v[1]).sqrt();
         println!(
             "pin forces      A {:.1}  B {:.1}  C {:.1}  D {:.1}  E {:.1} kN",
