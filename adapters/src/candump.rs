@@ -23,8 +23,7 @@ use std::path::Path;
 
 use crate::Error;
 use crate::frame::{
-    CAN_ERR_FLAG, CLASSIC_MAX_LEN, CanFrame, CanId, FD_MAX_LEN, FrameKind, MAX_EXTENDED_ID,
-    ReceivedFrame,
+    CAN_ERR_FLAG, CLASSIC_MAX_LEN, CanFrame, CanId, FD_MAX_LEN, FrameKind, MAX_EXTENDED_ID, ReceivedFrame,
 };
 use crate::sink::Sink;
 use crate::source::{Clock, Source, SystemClock};
@@ -98,9 +97,7 @@ fn hex_digit(byte: u8) -> Option<u8> {
 }
 
 fn parse_hex_u32(text: &[u8]) -> Option<u32> {
-    text.iter().try_fold(0_u32, |acc, byte| {
-        Some(acc.checked_mul(16)? | u32::from(hex_digit(*byte)?))
-    })
+    text.iter().try_fold(0_u32, |acc, byte| Some(acc.checked_mul(16)? | u32::from(hex_digit(*byte)?)))
 }
 
 fn parse_timestamp(text: &[u8]) -> Result<u64, MalformedLine> {
@@ -112,9 +109,7 @@ fn parse_timestamp(text: &[u8]) -> Result<u64, MalformedLine> {
     }
     let decimal = |digits: &[u8]| {
         digits.iter().try_fold(0_u64, |acc, byte| {
-            byte.is_ascii_digit()
-                .then(|| acc.checked_mul(10)?.checked_add(u64::from(byte - b'0')))
-                .flatten()
+            byte.is_ascii_digit().then(|| acc.checked_mul(10)?.checked_add(u64::from(byte - b'0'))).flatten()
         })
     };
     let seconds = decimal(seconds).ok_or(bad)?;
@@ -122,10 +117,7 @@ fn parse_timestamp(text: &[u8]) -> Result<u64, MalformedLine> {
     for _ in fraction.len()..9 {
         nanos *= 10;
     }
-    seconds
-        .checked_mul(1_000_000_000)
-        .and_then(|ns| ns.checked_add(nanos))
-        .ok_or(bad)
+    seconds.checked_mul(1_000_000_000).and_then(|ns| ns.checked_add(nanos)).ok_or(bad)
 }
 
 /// Parses hex byte pairs (optionally `.`-separated) into `data`; the count.
@@ -134,9 +126,7 @@ fn parse_data(text: &[u8], data: &mut [u8; FD_MAX_LEN]) -> Result<usize, Malform
     let mut digits = text.iter().filter(|byte| **byte != b'.');
     while let Some(high) = digits.next() {
         let low = digits.next().ok_or(MalformedLine::BadData)?;
-        let value = hex_digit(*high)
-            .zip(hex_digit(*low))
-            .ok_or(MalformedLine::BadData)?;
+        let value = hex_digit(*high).zip(hex_digit(*low)).ok_or(MalformedLine::BadData)?;
         let slot = data.get_mut(count).ok_or(MalformedLine::BadLength)?;
         *slot = (value.0 << 4) | value.1;
         count += 1;
@@ -146,10 +136,7 @@ fn parse_data(text: &[u8], data: &mut [u8; FD_MAX_LEN]) -> Result<usize, Malform
 
 /// Parses a frame token such as `181#0011` or `12345678##1AABB`.
 pub fn parse_frame(token: &[u8]) -> Result<CanFrame, MalformedLine> {
-    let hash = token
-        .iter()
-        .position(|byte| *byte == b'#')
-        .ok_or(MalformedLine::BadId)?;
+    let hash = token.iter().position(|byte| *byte == b'#').ok_or(MalformedLine::BadId)?;
     let (id_text, rest) = (&token[..hash], &token[hash + 1..]);
     let id_word = parse_hex_u32(id_text).ok_or(MalformedLine::BadId)?;
     let mut data = [0_u8; FD_MAX_LEN];
@@ -158,8 +145,7 @@ pub fn parse_frame(token: &[u8]) -> Result<CanFrame, MalformedLine> {
             return Err(MalformedLine::BadId);
         }
         let count = parse_data(rest, &mut data)?;
-        return CanFrame::error(id_word & MAX_EXTENDED_ID, &data[..count])
-            .ok_or(MalformedLine::BadLength);
+        return CanFrame::error(id_word & MAX_EXTENDED_ID, &data[..count]).ok_or(MalformedLine::BadLength);
     }
     let id = match id_text.len() {
         3 => u16::try_from(id_word).ok().and_then(CanId::standard),
@@ -201,9 +187,7 @@ pub fn parse_frame(token: &[u8]) -> Result<CanFrame, MalformedLine> {
 
 /// Parses one `candump -l` line (without or with its line ending).
 pub fn parse_line(line: &[u8]) -> Result<CandumpRecord<'_>, MalformedLine> {
-    let mut fields = line
-        .split(|byte| byte.is_ascii_whitespace())
-        .filter(|field| !field.is_empty());
+    let mut fields = line.split(|byte| byte.is_ascii_whitespace()).filter(|field| !field.is_empty());
     let timestamp = fields
         .next()
         .and_then(|field| field.strip_prefix(b"("))
@@ -217,27 +201,13 @@ pub fn parse_line(line: &[u8]) -> Result<CandumpRecord<'_>, MalformedLine> {
         (None, _) | (Some(b"R" | b"T"), None) => {}
         _ => return Err(MalformedLine::TrailingText),
     }
-    Ok(CandumpRecord {
-        timestamp_ns,
-        interface,
-        frame,
-    })
+    Ok(CandumpRecord { timestamp_ns, interface, frame })
 }
 
 /// Writes `frame` as one `candump -l` line (microsecond timestamp, upper
 /// case hex, newline), without allocating.
-pub fn write_line(
-    out: &mut impl Write,
-    timestamp_ns: u64,
-    interface: &str,
-    frame: &CanFrame,
-) -> io::Result<()> {
-    write!(
-        out,
-        "({}.{:06}) {interface} ",
-        timestamp_ns / 1_000_000_000,
-        (timestamp_ns % 1_000_000_000) / 1_000
-    )?;
+pub fn write_line(out: &mut impl Write, timestamp_ns: u64, interface: &str, frame: &CanFrame) -> io::Result<()> {
+    write!(out, "({}.{:06}) {interface} ", timestamp_ns / 1_000_000_000, (timestamp_ns % 1_000_000_000) / 1_000)?;
     match frame.kind() {
         FrameKind::Error => write!(out, "{:08X}#", frame.id().number() | CAN_ERR_FLAG)?,
         FrameKind::Fd => write!(out, "{}##{:X}", frame.id(), frame.fd_flags())?,
@@ -376,17 +346,9 @@ impl CandumpSource<BufReader<File>, SystemClock> {
     /// Opens the log at `path` for replay against the system clock.
     pub fn open(path: impl AsRef<Path>, options: CandumpOptions) -> Result<Self, Error> {
         let path = path.as_ref();
-        let file = File::open(path).map_err(|source| Error::CandumpOpen {
-            path: path.to_owned(),
-            source,
-        })?;
+        let file = File::open(path).map_err(|source| Error::CandumpOpen { path: path.to_owned(), source })?;
         let name = path.display().to_string();
-        Ok(Self::new(
-            BufReader::with_capacity(64 * 1024, file),
-            name,
-            options,
-            SystemClock,
-        ))
+        Ok(Self::new(BufReader::with_capacity(64 * 1024, file), name, options, SystemClock))
     }
 }
 
@@ -426,10 +388,7 @@ impl<R: BufRead + Seek, C: Clock> CandumpSource<R, C> {
     }
 
     fn read_error(&self, source: io::Error) -> Error {
-        Error::CandumpRead {
-            name: self.name.clone(),
-            source,
-        }
+        Error::CandumpRead { name: self.name.clone(), source }
     }
 
     /// Reads the next line into `self.line`, never keeping more than
@@ -470,10 +429,7 @@ impl<R: BufRead + Seek, C: Clock> CandumpSource<R, C> {
     }
 
     fn malformed(&mut self, kind: MalformedLine) {
-        let at = MalformedAt {
-            line: self.line_number,
-            kind,
-        };
+        let at = MalformedAt { line: self.line_number, kind };
         self.stats.malformed += 1;
         self.stats.first_malformed.get_or_insert(at);
         self.stats.last_malformed = Some(at);
@@ -491,18 +447,11 @@ impl<R: BufRead + Seek, C: Clock> CandumpSource<R, C> {
                         self.finished = true;
                         return Ok(None);
                     }
-                    let span = self
-                        .last_recorded_ns
-                        .saturating_sub(self.first_recorded_ns.unwrap_or(0));
-                    self.shift_ns = self
-                        .shift_ns
-                        .saturating_add(span)
-                        .saturating_add(self.options.loop_gap_ns);
+                    let span = self.last_recorded_ns.saturating_sub(self.first_recorded_ns.unwrap_or(0));
+                    self.shift_ns = self.shift_ns.saturating_add(span).saturating_add(self.options.loop_gap_ns);
                     self.frames_this_pass = 0;
                     self.line_number = 0;
-                    self.reader
-                        .seek(SeekFrom::Start(0))
-                        .map_err(|error| self.read_error(error))?;
+                    self.reader.seek(SeekFrom::Start(0)).map_err(|error| self.read_error(error))?;
                     continue;
                 }
                 LineRead::TooLong => {
@@ -520,11 +469,7 @@ impl<R: BufRead + Seek, C: Clock> CandumpSource<R, C> {
                 continue;
             }
             let parsed = parse_line(&self.line).map(|record| {
-                let wanted = self
-                    .options
-                    .interface
-                    .as_deref()
-                    .is_none_or(|wanted| wanted == record.interface);
+                let wanted = self.options.interface.as_deref().is_none_or(|wanted| wanted == record.interface);
                 (record.timestamp_ns, record.frame, wanted)
             });
             match parsed {
@@ -607,25 +552,13 @@ impl<W: Write> CandumpWriter<W, SystemClock> {
 impl<W: Write, C: Clock> CandumpWriter<W, C> {
     /// As [`CandumpWriter::new`] with timestamps from `clock`.
     pub fn with_clock(writer: W, interface: impl Into<String>, clock: C) -> Self {
-        Self {
-            writer,
-            interface: interface.into(),
-            clock,
-        }
+        Self { writer, interface: interface.into(), clock }
     }
 
     /// Writes a received frame with its own timestamp.
     pub fn write_received(&mut self, received: &ReceivedFrame) -> Result<(), Error> {
-        write_line(
-            &mut self.writer,
-            received.timestamp_ns,
-            &self.interface,
-            &received.frame,
-        )
-        .map_err(|source| Error::SinkWrite {
-            target: self.interface.clone(),
-            source,
-        })
+        write_line(&mut self.writer, received.timestamp_ns, &self.interface, &received.frame)
+            .map_err(|source| Error::SinkWrite { target: self.interface.clone(), source })
     }
 
     /// The underlying writer.
@@ -636,18 +569,12 @@ impl<W: Write, C: Clock> CandumpWriter<W, C> {
 
 impl<W: Write, C: Clock> Sink for CandumpWriter<W, C> {
     fn send(&mut self, frame: &CanFrame) -> Result<(), Error> {
-        let received = ReceivedFrame {
-            timestamp_ns: self.clock.now_ns(),
-            frame: *frame,
-        };
+        let received = ReceivedFrame { timestamp_ns: self.clock.now_ns(), frame: *frame };
         self.write_received(&received)
     }
 
     fn flush(&mut self) -> Result<(), Error> {
-        self.writer.flush().map_err(|source| Error::SinkWrite {
-            target: self.interface.clone(),
-            source,
-        })
+        self.writer.flush().map_err(|source| Error::SinkWrite { target: self.interface.clone(), source })
     }
 }
 
@@ -681,10 +608,7 @@ mod tests {
         assert_eq!(classic.interface, "can0");
         assert_eq!(classic.frame.id(), CanId::standard(0x181).unwrap());
         assert_eq!(classic.frame.kind(), FrameKind::Classic);
-        assert_eq!(
-            classic.frame.data(),
-            [0x00, 0x11, 0x22, 0x33, 0x44, 0x55, 0x66, 0x77]
-        );
+        assert_eq!(classic.frame.data(), [0x00, 0x11, 0x22, 0x33, 0x44, 0x55, 0x66, 0x77]);
 
         let extended = record("(1700000000.000001) vcan1 12345678#DEADbeef\r\n");
         assert_eq!(extended.frame.id(), CanId::extended(0x1234_5678).unwrap());
@@ -701,10 +625,7 @@ mod tests {
         assert_eq!(fd.frame.len(), 12);
 
         let remote = record("(1700000000.123456) can0 123#R4");
-        assert_eq!(
-            (remote.frame.kind(), remote.frame.len()),
-            (FrameKind::Remote, 4)
-        );
+        assert_eq!((remote.frame.kind(), remote.frame.len()), (FrameKind::Remote, 4));
         assert_eq!(record("(0.0) can0 123#R").frame.len(), 0);
 
         let error = record("(1700000000.123456) can0 20000080#0000000000000000");
@@ -727,10 +648,7 @@ mod tests {
             ("(1700000000) can0 181#00", MalformedLine::BadTimestamp),
             ("(17x0.1) can0 181#00", MalformedLine::BadTimestamp),
             ("(1.1234567890) can0 181#00", MalformedLine::BadTimestamp),
-            (
-                "(99999999999999999999.1) can0 181#00",
-                MalformedLine::BadTimestamp,
-            ),
+            ("(99999999999999999999.1) can0 181#00", MalformedLine::BadTimestamp),
             ("(1.0)", MalformedLine::MissingInterface),
             ("(1.0) can0", MalformedLine::MissingFrame),
             ("(1.0) can0 0181#00", MalformedLine::BadId),
@@ -740,14 +658,8 @@ mod tests {
             ("(1.0) can0 C0000000#00", MalformedLine::BadId),
             ("(1.0) can0 181#001", MalformedLine::BadData),
             ("(1.0) can0 181#0G", MalformedLine::BadData),
-            (
-                "(1.0) can0 181#001122334455667788",
-                MalformedLine::BadLength,
-            ),
-            (
-                "(1.0) can0 181##0001122334455667788",
-                MalformedLine::BadLength,
-            ),
+            ("(1.0) can0 181#001122334455667788", MalformedLine::BadLength),
+            ("(1.0) can0 181##0001122334455667788", MalformedLine::BadLength),
             ("(1.0) can0 181##", MalformedLine::BadData),
             ("(1.0) can0 181#R9", MalformedLine::BadLength),
             ("(1.0) can0 181#RX", MalformedLine::BadData),
@@ -776,10 +688,7 @@ mod tests {
             write_line(&mut text, 1_700_000_000_123_456_000, "can0", frame).unwrap();
         }
         let text = String::from_utf8(text).unwrap();
-        assert!(
-            text.starts_with("(1700000000.123456) can0 181#010203\n"),
-            "{text}"
-        );
+        assert!(text.starts_with("(1700000000.123456) can0 181#010203\n"), "{text}");
         assert!(text.contains(" 181##1ABAB"), "{text}");
         assert!(text.contains(" 20000004#0008"), "{text}");
         for (line, frame) in text.lines().zip(&frames) {
@@ -816,26 +725,14 @@ garbage line
         assert_eq!(source.poll(&mut out).unwrap(), 0);
         assert!(source.is_finished());
         let stats = source.stats();
-        assert_eq!(
-            (stats.frames, stats.malformed, stats.other_interface),
-            (3, 1, 1)
-        );
-        assert_eq!(
-            stats.first_malformed,
-            Some(MalformedAt {
-                line: 3,
-                kind: MalformedLine::MissingTimestamp
-            })
-        );
+        assert_eq!((stats.frames, stats.malformed, stats.other_interface), (3, 1, 1));
+        assert_eq!(stats.first_malformed, Some(MalformedAt { line: 3, kind: MalformedLine::MissingTimestamp }));
         assert_eq!(stats.lines, 6);
     }
 
     #[test]
     fn replays_at_recorded_pace() {
-        let options = CandumpOptions {
-            interface: Some("can0".into()),
-            ..CandumpOptions::default()
-        };
+        let options = CandumpOptions { interface: Some("can0".into()), ..CandumpOptions::default() };
         let clock = ManualClock(Cell::new(1_000_000_000));
         let mut source = CandumpSource::new(Cursor::new(LOG), "log", options, &clock);
         let mut out = [ReceivedFrame::EMPTY; 8];
@@ -849,10 +746,7 @@ garbage line
         assert_eq!(out[0].timestamp_ns, 1_010_000_000);
         clock.0.set(1_100_000_000);
         assert_eq!(source.poll(&mut out).unwrap(), 1);
-        assert_eq!(
-            out[0].timestamp_ns, 1_030_000_000,
-            "rebased to when it became due"
-        );
+        assert_eq!(out[0].timestamp_ns, 1_030_000_000, "rebased to when it became due");
         assert!(source.is_finished());
     }
 
@@ -870,10 +764,7 @@ garbage line
         let mut out = [ReceivedFrame::EMPTY; 7];
         assert_eq!(source.poll(&mut out).unwrap(), 7);
         let stamps: Vec<u64> = out.iter().map(|frame| frame.timestamp_ns).collect();
-        assert!(
-            stamps.windows(2).all(|pair| pair[0] < pair[1]),
-            "{stamps:?}"
-        );
+        assert!(stamps.windows(2).all(|pair| pair[0] < pair[1]), "{stamps:?}");
         // Second pass starts span (30 ms) + gap (5 ms) later.
         assert_eq!(stamps[3] - stamps[0], 35_000_000);
         assert_eq!(source.stats().passes, 2);
@@ -882,10 +773,7 @@ garbage line
 
     #[test]
     fn a_log_without_frames_ends_even_when_looping() {
-        let options = CandumpOptions {
-            looping: true,
-            ..CandumpOptions::default()
-        };
+        let options = CandumpOptions { looping: true, ..CandumpOptions::default() };
         let mut source = CandumpSource::from_reader(Cursor::new("nonsense\n\n"), "log", options);
         let mut out = [ReceivedFrame::EMPTY; 4];
         assert_eq!(source.poll(&mut out).unwrap(), 0);
@@ -896,39 +784,22 @@ garbage line
     #[test]
     fn long_lines_are_capped_and_skipped() {
         let long = format!("(1.0) can0 181#{}\n(2.0) can0 181#AA\n", "00".repeat(400));
-        let options = CandumpOptions {
-            pace: Pace::AsFastAsPossible,
-            max_line_len: 64,
-            ..CandumpOptions::default()
-        };
+        let options = CandumpOptions { pace: Pace::AsFastAsPossible, max_line_len: 64, ..CandumpOptions::default() };
         // A tiny BufReader capacity makes the line span many buffer fills.
         let reader = BufReader::with_capacity(7, Cursor::new(long.into_bytes()));
         let mut source = CandumpSource::from_reader(reader, "log", options);
         let mut out = [ReceivedFrame::EMPTY; 4];
         assert_eq!(source.poll(&mut out).unwrap(), 1);
         assert_eq!(out[0].frame.data(), [0xAA]);
-        assert_eq!(
-            source.stats().last_malformed,
-            Some(MalformedAt {
-                line: 1,
-                kind: MalformedLine::TooLong
-            })
-        );
-        assert!(
-            source.line.capacity() <= 64 + 7,
-            "the line buffer stays capped"
-        );
+        assert_eq!(source.stats().last_malformed, Some(MalformedAt { line: 1, kind: MalformedLine::TooLong }));
+        assert!(source.line.capacity() <= 64 + 7, "the line buffer stays capped");
     }
 
     #[test]
     fn missing_log_file_names_the_path() {
-        let error = CandumpSource::open("/nonexistent/dir/log.txt", CandumpOptions::default())
-            .err()
-            .expect("no such file");
-        assert!(
-            error.to_string().contains("/nonexistent/dir/log.txt"),
-            "{error}"
-        );
+        let error =
+            CandumpSource::open("/nonexistent/dir/log.txt", CandumpOptions::default()).err().expect("no such file");
+        assert!(error.to_string().contains("/nonexistent/dir/log.txt"), "{error}");
     }
 
     #[test]

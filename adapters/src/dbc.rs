@@ -17,8 +17,8 @@
 //! DBC convention (and cantools).
 
 use can_dbc::{
-    AttributeDefinition, AttributeValue, AttributeValueType, Dbc, MessageId, MultiplexIndicator,
-    NumericValue, SignalExtendedValueType,
+    AttributeDefinition, AttributeValue, AttributeValueType, Dbc, MessageId, MultiplexIndicator, NumericValue,
+    SignalExtendedValueType,
 };
 
 use crate::Error;
@@ -64,15 +64,10 @@ impl DbcBinding {
         let mut binding = Self::new();
         for column in Column::ALL {
             let suffix = column.abbreviation().to_ascii_uppercase();
-            for (name, quantity) in [
-                ("ColumnLength", Quantity::ColumnLength(column)),
-                ("ColumnPressure", Quantity::ColumnPressure(column)),
-            ] {
-                binding.rules.push(SignalRule {
-                    prefix: format!("{name}_{suffix}"),
-                    suffix: None,
-                    quantity,
-                });
+            for (name, quantity) in
+                [("ColumnLength", Quantity::ColumnLength(column)), ("ColumnPressure", Quantity::ColumnPressure(column))]
+            {
+                binding.rules.push(SignalRule { prefix: format!("{name}_{suffix}"), suffix: None, quantity });
             }
         }
         binding
@@ -82,33 +77,20 @@ impl DbcBinding {
     /// `pattern` is a literal name with at most one [`SUPPORT_PLACEHOLDER`],
     /// which matches the support number's decimal digits.
     pub fn add_rule(&mut self, pattern: &str, quantity: Quantity) -> Result<(), Error> {
-        let bad = |reason| Error::DbcBadPattern {
-            pattern: pattern.to_owned(),
-            reason,
-        };
+        let bad = |reason| Error::DbcBadPattern { pattern: pattern.to_owned(), reason };
         if pattern.is_empty() {
             return Err(bad("the pattern is empty"));
         }
         let rule = match pattern.split_once(SUPPORT_PLACEHOLDER) {
-            None => SignalRule {
-                prefix: pattern.to_owned(),
-                suffix: None,
-                quantity,
-            },
+            None => SignalRule { prefix: pattern.to_owned(), suffix: None, quantity },
             Some((prefix, suffix)) => {
                 if suffix.contains(SUPPORT_PLACEHOLDER) {
                     return Err(bad("the pattern has more than one {support}"));
                 }
                 if suffix.starts_with(|c: char| c.is_ascii_digit()) {
-                    return Err(bad(
-                        "a digit right after {support} makes the number ambiguous",
-                    ));
+                    return Err(bad("a digit right after {support} makes the number ambiguous"));
                 }
-                SignalRule {
-                    prefix: prefix.to_owned(),
-                    suffix: Some(suffix.to_owned()),
-                    quantity,
-                }
+                SignalRule { prefix: prefix.to_owned(), suffix: Some(suffix.to_owned()), quantity }
             }
         };
         self.rules.push(rule);
@@ -136,9 +118,7 @@ impl DbcBinding {
         self.rules.iter().find_map(|rule| match &rule.suffix {
             None => (name == rule.prefix).then_some((rule.quantity, None)),
             Some(suffix) => {
-                let digits = name
-                    .strip_prefix(rule.prefix.as_str())?
-                    .strip_suffix(suffix.as_str())?;
+                let digits = name.strip_prefix(rule.prefix.as_str())?.strip_suffix(suffix.as_str())?;
                 let all_digits = !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit());
                 all_digits.then_some((rule.quantity, Some(digits)))
             }
@@ -179,17 +159,12 @@ fn is_fd_by_attribute(dbc: &Dbc, id: MessageId) -> bool {
     let Some(value) = dbc.resolved_message_attribute(id, FRAME_FORMAT_ATTRIBUTE) else {
         return false;
     };
-    let enum_names = dbc
-        .attribute_definitions
-        .iter()
-        .find_map(|definition| match definition {
-            AttributeDefinition::Message(name, AttributeValueType::Enum(names))
-                if name == FRAME_FORMAT_ATTRIBUTE =>
-            {
-                Some(names)
-            }
-            _ => None,
-        });
+    let enum_names = dbc.attribute_definitions.iter().find_map(|definition| match definition {
+        AttributeDefinition::Message(name, AttributeValueType::Enum(names)) if name == FRAME_FORMAT_ATTRIBUTE => {
+            Some(names)
+        }
+        _ => None,
+    });
     let index = match value {
         AttributeValue::String(text) => return text.ends_with("_FD"),
         AttributeValue::Uint(index) => *index,
@@ -197,10 +172,9 @@ fn is_fd_by_attribute(dbc: &Dbc, id: MessageId) -> bool {
         AttributeValue::Double(index) => *index as u64,
     };
     match enum_names {
-        Some(names) => usize::try_from(index)
-            .ok()
-            .and_then(|index| names.get(index))
-            .is_some_and(|name| name.ends_with("_FD")),
+        Some(names) => {
+            usize::try_from(index).ok().and_then(|index| names.get(index)).is_some_and(|name| name.ends_with("_FD"))
+        }
         // Vector's enum: 14 = StandardCAN_FD, 15 = ExtendedCAN_FD.
         None => matches!(index, 14 | 15),
     }
@@ -242,31 +216,23 @@ impl FrameMapBuilder {
                 };
                 if matches!(
                     signal.multiplexer_indicator,
-                    MultiplexIndicator::MultiplexedSignal(_)
-                        | MultiplexIndicator::MultiplexorAndMultiplexedSignal(_)
+                    MultiplexIndicator::MultiplexedSignal(_) | MultiplexIndicator::MultiplexorAndMultiplexedSignal(_)
                 ) {
                     let (message, signal) = context();
                     return Err(Error::DbcMultiplexed { message, signal });
                 }
                 let Some(unit) = Unit::parse(&signal.unit) else {
                     let (message, signal_name) = context();
-                    return Err(Error::DbcUnknownUnit {
-                        message,
-                        signal: signal_name,
-                        unit: signal.unit.clone(),
-                    });
+                    return Err(Error::DbcUnknownUnit { message, signal: signal_name, unit: signal.unit.clone() });
                 };
                 let key = SignalKey { support, quantity };
-                let value_type = match dbc.extended_value_type_for_signal(message.id, &signal.name)
-                {
+                let value_type = match dbc.extended_value_type_for_signal(message.id, &signal.name) {
                     Some(SignalExtendedValueType::IEEEfloat32Bit) => ValueType::Float32,
                     Some(SignalExtendedValueType::IEEEdouble64bit) => ValueType::Float64,
-                    Some(SignalExtendedValueType::SignedOrUnsignedInteger) | None => {
-                        match signal.value_type {
-                            can_dbc::ValueType::Signed => ValueType::Signed,
-                            can_dbc::ValueType::Unsigned => ValueType::Unsigned,
-                        }
-                    }
+                    Some(SignalExtendedValueType::SignedOrUnsignedInteger) | None => match signal.value_type {
+                        can_dbc::ValueType::Signed => ValueType::Signed,
+                        can_dbc::ValueType::Unsigned => ValueType::Unsigned,
+                    },
                 };
                 let (min, max) = match (numeric(signal.min), numeric(signal.max)) {
                     (min, max) if min == 0.0 && max == 0.0 => (f64::NEG_INFINITY, f64::INFINITY),
@@ -278,8 +244,7 @@ impl FrameMapBuilder {
                     reason: format!("DBC signal {}: {reason}", signal.name),
                 };
                 let layout = SignalLayout {
-                    start_bit: u16::try_from(signal.start_bit)
-                        .map_err(|_| invalid("start bit above 65535"))?,
+                    start_bit: u16::try_from(signal.start_bit).map_err(|_| invalid("start bit above 65535"))?,
                     bit_length: u8::try_from(signal.size).map_err(|_| invalid("size above 255"))?,
                     byte_order: match signal.byte_order {
                         can_dbc::ByteOrder::LittleEndian => ByteOrder::LittleEndian,
@@ -332,10 +297,7 @@ BA_ "VFrameFormat" BO_ 1 14;
 
     fn binding() -> DbcBinding {
         DbcBinding::shieldpose_default()
-            .with_rule(
-                "S{support}_PressFL",
-                Quantity::ColumnPressure(Column::FrontLeft),
-            )
+            .with_rule("S{support}_PressFL", Quantity::ColumnPressure(Column::FrontLeft))
             .unwrap()
     }
 
@@ -343,15 +305,7 @@ BA_ "VFrameFormat" BO_ 1 14;
     fn builds_a_map_from_dbc_text() {
         let mut builder = FrameMapBuilder::new();
         let report = builder.add_dbc(SMALL_DBC, &binding()).unwrap();
-        assert_eq!(
-            report,
-            DbcReport {
-                frames: 3,
-                bound_signals: 4,
-                ignored_signals: 1,
-                skipped_messages: 0
-            }
-        );
+        assert_eq!(report, DbcReport { frames: 3, bound_signals: 4, ignored_signals: 1, skipped_messages: 0 });
         let map = builder.build().unwrap();
         let extended = CanId::extended(642).unwrap();
         assert!(map.frame(extended).is_some_and(|spec| !spec.fd));
@@ -370,65 +324,37 @@ BA_ "VFrameFormat" BO_ 1 14;
         // um with [0|0] range: unbounded, converted to mm.
         let frame = CanFrame::fd(CanId::standard(1).unwrap(), &[0xFF; 12], 0).unwrap();
         let decoded = map.decode(&frame, &mut out).unwrap();
-        assert_eq!(
-            decoded.signals[0].value(),
-            Some(f64::from(u32::MAX) * 0.001)
-        );
+        assert_eq!(decoded.signals[0].value(), Some(f64::from(u32::MAX) * 0.001));
         let classic = CanFrame::classic(CanId::standard(1).unwrap(), &[0; 8]).unwrap();
-        assert_eq!(
-            map.decode(&classic, &mut out),
-            Err(DecodeErrorKind::FdMismatch)
-        );
+        assert_eq!(map.decode(&classic, &mut out), Err(DecodeErrorKind::FdMismatch));
     }
 
     #[test]
     fn reports_unusable_bindings() {
         let furlongs = SMALL_DBC.replace("\"mm\"", "\"furlong\"");
-        let error = FrameMapBuilder::new()
-            .add_dbc(&furlongs, &binding())
-            .unwrap_err();
-        assert!(
-            matches!(error, Error::DbcUnknownUnit { ref unit, .. } if unit == "furlong"),
-            "{error}"
-        );
+        let error = FrameMapBuilder::new().add_dbc(&furlongs, &binding()).unwrap_err();
+        assert!(matches!(error, Error::DbcUnknownUnit { ref unit, .. } if unit == "furlong"), "{error}");
 
-        let no_support =
-            SMALL_DBC.replace("Motorola_Ext: 8 Gateway", "Motorola_Ext: 8 Vector__XXX");
-        let binding = DbcBinding::new()
-            .with_rule("S002_PressFL", Quantity::ColumnPressure(Column::FrontLeft))
-            .unwrap();
-        let error = FrameMapBuilder::new()
-            .add_dbc(&no_support, &binding)
-            .unwrap_err();
+        let no_support = SMALL_DBC.replace("Motorola_Ext: 8 Gateway", "Motorola_Ext: 8 Vector__XXX");
+        let binding = DbcBinding::new().with_rule("S002_PressFL", Quantity::ColumnPressure(Column::FrontLeft)).unwrap();
+        let error = FrameMapBuilder::new().add_dbc(&no_support, &binding).unwrap_err();
         assert!(matches!(error, Error::DbcNoSupport { .. }), "{error}");
 
-        let error = FrameMapBuilder::new()
-            .add_dbc("BO_ nonsense", &binding)
-            .unwrap_err();
+        let error = FrameMapBuilder::new().add_dbc("BO_ nonsense", &binding).unwrap_err();
         assert!(matches!(error, Error::DbcParse { .. }), "{error}");
 
         for pattern in ["", "A{support}{support}", "A{support}1"] {
-            assert!(
-                DbcBinding::new()
-                    .with_rule(pattern, Quantity::Custom(0))
-                    .is_err()
-            );
+            assert!(DbcBinding::new().with_rule(pattern, Quantity::Custom(0)).is_err());
         }
     }
 
     #[test]
     fn patterns_match_digits_only() {
         let binding = binding();
-        assert_eq!(
-            binding.bind("S042_PressFL"),
-            Some((Quantity::ColumnPressure(Column::FrontLeft), Some("042")))
-        );
+        assert_eq!(binding.bind("S042_PressFL"), Some((Quantity::ColumnPressure(Column::FrontLeft), Some("042"))));
         assert_eq!(binding.bind("S_PressFL"), None);
         assert_eq!(binding.bind("Sx1_PressFL"), None);
-        assert_eq!(
-            binding.bind("ColumnPressure_RR"),
-            Some((Quantity::ColumnPressure(Column::RearRight), None))
-        );
+        assert_eq!(binding.bind("ColumnPressure_RR"), Some((Quantity::ColumnPressure(Column::RearRight), None)));
         assert_eq!(trailing_support("SC042"), SupportId::new(42));
         assert_eq!(trailing_support("SC000"), None);
         assert_eq!(trailing_support("Gateway"), None);

@@ -129,14 +129,8 @@ impl DecodeErrorKind {
     pub const COUNT: usize = 6;
 
     /// Every kind in code order.
-    pub const ALL: [Self; Self::COUNT] = [
-        Self::UnknownId,
-        Self::WrongLength,
-        Self::OutOfRange,
-        Self::FdMismatch,
-        Self::ErrorFrame,
-        Self::RemoteFrame,
-    ];
+    pub const ALL: [Self; Self::COUNT] =
+        [Self::UnknownId, Self::WrongLength, Self::OutOfRange, Self::FdMismatch, Self::ErrorFrame, Self::RemoteFrame];
 
     /// The integer code (shared with `shieldpose_shm_types::DecodeErrorCode`).
     pub const fn code(self) -> u8 {
@@ -180,10 +174,7 @@ pub struct SignalBuffer {
 impl SignalBuffer {
     /// An empty buffer.
     pub const fn new() -> Self {
-        Self {
-            signals: [Signal::EMPTY; MAX_SIGNALS_PER_FRAME],
-            len: 0,
-        }
+        Self { signals: [Signal::EMPTY; MAX_SIGNALS_PER_FRAME], len: 0 }
     }
 
     /// The signals of the last decoded frame.
@@ -210,11 +201,7 @@ pub struct Decoded<'a> {
 impl Decoded<'_> {
     /// `Err(OutOfRange)` when any signal was out of range, else `Ok`.
     pub const fn status(&self) -> Result<(), DecodeErrorKind> {
-        if self.out_of_range == 0 {
-            Ok(())
-        } else {
-            Err(DecodeErrorKind::OutOfRange)
-        }
+        if self.out_of_range == 0 { Ok(()) } else { Err(DecodeErrorKind::OutOfRange) }
     }
 }
 
@@ -311,26 +298,18 @@ impl SignalLayout {
         match (self.value_type, self.bit_length) {
             (ValueType::Float32, 32) | (ValueType::Float64, 64) => {}
             (ValueType::Float32 | ValueType::Float64, bits) => {
-                return Err(format!(
-                    "an IEEE float signal needs 32 or 64 bits, not {bits}"
-                ));
+                return Err(format!("an IEEE float signal needs 32 or 64 bits, not {bits}"));
             }
             _ => {}
         }
         if !self.factor.is_finite() || self.factor == 0.0 {
-            return Err(format!(
-                "factor {} must be finite and non-zero",
-                self.factor
-            ));
+            return Err(format!("factor {} must be finite and non-zero", self.factor));
         }
         if !self.offset.is_finite() {
             return Err(format!("offset {} must be finite", self.offset));
         }
         if self.min.is_nan() || self.max.is_nan() || self.min > self.max {
-            return Err(format!(
-                "range {}..={} is empty or not a number",
-                self.min, self.max
-            ));
+            return Err(format!("range {}..={} is empty or not a number", self.min, self.max));
         }
         if self.span(frame_len).is_none() {
             return Err(format!(
@@ -352,13 +331,8 @@ impl SignalLayout {
         let bytes = &data[span.first_byte..=span.last_byte];
         // At most 9 bytes (64 bits starting mid-byte), so a u128 holds them.
         let window = match self.byte_order {
-            ByteOrder::LittleEndian => bytes
-                .iter()
-                .rev()
-                .fold(0_u128, |acc, byte| (acc << 8) | u128::from(*byte)),
-            ByteOrder::BigEndian => bytes
-                .iter()
-                .fold(0_u128, |acc, byte| (acc << 8) | u128::from(*byte)),
+            ByteOrder::LittleEndian => bytes.iter().rev().fold(0_u128, |acc, byte| (acc << 8) | u128::from(*byte)),
+            ByteOrder::BigEndian => bytes.iter().fold(0_u128, |acc, byte| (acc << 8) | u128::from(*byte)),
         };
         // The mask keeps at most 64 bits, so the cast is lossless.
         ((window >> span.shift) & self.mask()) as u64
@@ -396,20 +370,15 @@ impl SignalLayout {
     /// tests and sinks; errors when the value does not fit the bit width or
     /// `data` is too short.
     pub fn encode(&self, physical: f64, data: &mut [u8]) -> Result<(), Error> {
-        let span = self.span(data.len()).ok_or(Error::EncodeValue {
-            value: physical,
-            reason: "the frame is too short for the signal",
-        })?;
+        let span = self
+            .span(data.len())
+            .ok_or(Error::EncodeValue { value: physical, reason: "the frame is too short for the signal" })?;
         let scaled = (physical - self.offset) / self.factor;
         let bits = u32::from(self.bit_length);
         let raw: u64 = match self.value_type {
             ValueType::Unsigned => {
                 let rounded = scaled.round();
-                let max = if bits == 64 {
-                    u64::MAX as f64
-                } else {
-                    ((1_u64 << bits) - 1) as f64
-                };
+                let max = if bits == 64 { u64::MAX as f64 } else { ((1_u64 << bits) - 1) as f64 };
                 if !(0.0..=max).contains(&rounded) {
                     return Err(Error::EncodeValue {
                         value: physical,
@@ -485,17 +454,9 @@ impl FrameMapBuilder {
     /// is impossible for the frame type.
     pub fn frame(&mut self, spec: FrameSpec) -> Result<(), Error> {
         let length = usize::from(spec.length);
-        let possible = if spec.fd {
-            is_valid_fd_len(length)
-        } else {
-            length <= 8
-        };
+        let possible = if spec.fd { is_valid_fd_len(length) } else { length <= 8 };
         if !possible {
-            return Err(Error::InvalidFrameLength {
-                id: spec.id,
-                length: spec.length,
-                fd: spec.fd,
-            });
+            return Err(Error::InvalidFrameLength { id: spec.id, length: spec.length, fd: spec.fd });
         }
         if self.frames.contains_key(&spec.id) {
             return Err(Error::DuplicateFrame { id: spec.id });
@@ -507,31 +468,19 @@ impl FrameMapBuilder {
     /// Adds a signal to the declared frame `id`, validating its layout
     /// against the frame's length and its unit against its quantity.
     pub fn signal(&mut self, id: CanId, spec: SignalSpec) -> Result<(), Error> {
-        let (frame, signals) = self
-            .frames
-            .get_mut(&id)
-            .ok_or(Error::UndeclaredFrame { id })?;
-        spec.layout
-            .validate(usize::from(frame.length))
-            .map_err(|reason| Error::InvalidSignal {
-                id,
-                key: spec.key,
-                reason,
-            })?;
+        let (frame, signals) = self.frames.get_mut(&id).ok_or(Error::UndeclaredFrame { id })?;
+        spec.layout.validate(usize::from(frame.length)).map_err(|reason| Error::InvalidSignal {
+            id,
+            key: spec.key,
+            reason,
+        })?;
         if let Some(canonical) = spec.key.quantity.canonical_unit()
             && spec.layout.unit.factor_to(canonical).is_none()
         {
-            return Err(Error::UnitMismatch {
-                key: spec.key,
-                unit: spec.layout.unit,
-                expected: canonical,
-            });
+            return Err(Error::UnitMismatch { key: spec.key, unit: spec.layout.unit, expected: canonical });
         }
         if signals.len() == MAX_SIGNALS_PER_FRAME {
-            return Err(Error::TooManySignals {
-                id,
-                max: MAX_SIGNALS_PER_FRAME,
-            });
+            return Err(Error::TooManySignals { id, max: MAX_SIGNALS_PER_FRAME });
         }
         signals.push(spec);
         Ok(())
@@ -553,38 +502,17 @@ impl FrameMapBuilder {
             let first_signal = compiled.len();
             for signal in &signals {
                 if let Some(first) = seen.insert(signal.key, id) {
-                    return Err(Error::DuplicateSignal {
-                        key: signal.key,
-                        first,
-                        second: id,
-                    });
+                    return Err(Error::DuplicateSignal { key: signal.key, first, second: id });
                 }
-                let output_unit = signal
-                    .key
-                    .quantity
-                    .canonical_unit()
-                    .unwrap_or(signal.layout.unit);
+                let output_unit = signal.key.quantity.canonical_unit().unwrap_or(signal.layout.unit);
                 // Checked in `signal()`: the units share a dimension.
                 let to_output = signal.layout.unit.factor_to(output_unit).unwrap_or(1.0);
-                compiled.push(CompiledSignal {
-                    key: signal.key,
-                    layout: signal.layout,
-                    output_unit,
-                    to_output,
-                });
+                compiled.push(CompiledSignal { key: signal.key, layout: signal.layout, output_unit, to_output });
             }
             ids.push(id);
-            entries.push(FrameEntry {
-                spec,
-                first_signal,
-                signal_count: signals.len(),
-            });
+            entries.push(FrameEntry { spec, first_signal, signal_count: signals.len() });
         }
-        Ok(FrameMap {
-            ids,
-            entries,
-            signals: compiled,
-        })
+        Ok(FrameMap { ids, entries, signals: compiled })
     }
 }
 
@@ -605,11 +533,7 @@ impl FrameMap {
     /// unknown id, an FD/classic mismatch or a wrong length. `Ok` otherwise,
     /// with every signal of the frame; out-of-range ones carry
     /// [`Reading::OutOfRange`] and are counted in [`Decoded::out_of_range`].
-    pub fn decode<'a>(
-        &self,
-        frame: &CanFrame,
-        out: &'a mut SignalBuffer,
-    ) -> Result<Decoded<'a>, DecodeErrorKind> {
+    pub fn decode<'a>(&self, frame: &CanFrame, out: &'a mut SignalBuffer) -> Result<Decoded<'a>, DecodeErrorKind> {
         out.len = 0;
         match frame.kind() {
             FrameKind::Error => return Err(DecodeErrorKind::ErrorFrame),
@@ -634,18 +558,11 @@ impl FrameMap {
                 out_of_range += 1;
                 Reading::OutOfRange { physical }
             };
-            *slot = Signal {
-                key: signal.key,
-                unit: signal.output_unit,
-                reading,
-            };
+            *slot = Signal { key: signal.key, unit: signal.output_unit, reading };
         }
         // `signal()` caps a frame at the buffer's capacity.
         out.len = entry.signal_count;
-        Ok(Decoded {
-            signals: &out.signals[..out.len],
-            out_of_range,
-        })
+        Ok(Decoded { signals: &out.signals[..out.len], out_of_range })
     }
 
     /// [`Self::decode`], and counts the outcome in `counters`.
@@ -665,10 +582,7 @@ impl FrameMap {
     }
 
     fn entry(&self, id: CanId) -> Option<&FrameEntry> {
-        self.ids
-            .binary_search(&id)
-            .ok()
-            .and_then(|index| self.entries.get(index))
+        self.ids.binary_search(&id).ok().and_then(|index| self.entries.get(index))
     }
 
     /// The spec of frame `id`, if mapped.
@@ -693,13 +607,8 @@ impl FrameMap {
 
     /// The signals of frame `id` (empty if unmapped), in definition order.
     pub fn signals_of(&self, id: CanId) -> impl Iterator<Item = SignalSpec> + '_ {
-        let range = self.entry(id).map_or(0..0, |entry| {
-            entry.first_signal..entry.first_signal + entry.signal_count
-        });
-        self.signals[range].iter().map(|signal| SignalSpec {
-            key: signal.key,
-            layout: signal.layout,
-        })
+        let range = self.entry(id).map_or(0..0, |entry| entry.first_signal..entry.first_signal + entry.signal_count);
+        self.signals[range].iter().map(|signal| SignalSpec { key: signal.key, layout: signal.layout })
     }
 
     /// Every (frame id, signal), in id order.
@@ -707,15 +616,7 @@ impl FrameMap {
         self.entries.iter().flat_map(move |entry| {
             self.signals[entry.first_signal..entry.first_signal + entry.signal_count]
                 .iter()
-                .map(move |signal| {
-                    (
-                        entry.spec.id,
-                        SignalSpec {
-                            key: signal.key,
-                            layout: signal.layout,
-                        },
-                    )
-                })
+                .map(move |signal| (entry.spec.id, SignalSpec { key: signal.key, layout: signal.layout }))
         })
     }
 
@@ -734,11 +635,7 @@ impl FrameMap {
 
     /// The quantities mapped for `support`, in frame id order.
     pub fn quantities_of(&self, support: SupportId) -> Vec<Quantity> {
-        self.signals
-            .iter()
-            .filter(|signal| signal.key.support == support)
-            .map(|signal| signal.key.quantity)
-            .collect()
+        self.signals.iter().filter(|signal| signal.key.support == support).map(|signal| signal.key.quantity).collect()
     }
 
     /// Builds frame `id` from physical values (in each signal's definition
@@ -756,17 +653,10 @@ impl FrameMap {
             let value = value_of(signal.key).ok_or(Error::MissingValue { key: signal.key })?;
             signal.layout.encode(value, &mut data[..length])?;
         }
-        let frame = if entry.spec.fd {
-            CanFrame::fd(id, &data[..length], 0)
-        } else {
-            CanFrame::classic(id, &data[..length])
-        };
+        let frame =
+            if entry.spec.fd { CanFrame::fd(id, &data[..length], 0) } else { CanFrame::classic(id, &data[..length]) };
         // The length was validated for the frame type in `FrameMapBuilder::frame`.
-        frame.ok_or(Error::InvalidFrameLength {
-            id,
-            length: entry.spec.length,
-            fd: entry.spec.fd,
-        })
+        frame.ok_or(Error::InvalidFrameLength { id, length: entry.spec.length, fd: entry.spec.fd })
     }
 }
 
@@ -776,10 +666,7 @@ mod tests {
     use crate::signal::Column;
 
     fn key(support: u8, quantity: Quantity) -> SignalKey {
-        SignalKey {
-            support: SupportId::new(support).unwrap(),
-            quantity,
-        }
+        SignalKey { support: SupportId::new(support).unwrap(), quantity }
     }
 
     fn layout(start_bit: u16, bit_length: u8, byte_order: ByteOrder) -> SignalLayout {
@@ -799,19 +686,10 @@ mod tests {
     #[test]
     fn little_endian_extraction() {
         let data = [0x11, 0x22, 0x33, 0x44, 0x55, 0x66, 0x77, 0x88];
-        assert_eq!(
-            layout(0, 32, ByteOrder::LittleEndian).raw_bits(&data),
-            0x4433_2211
-        );
-        assert_eq!(
-            layout(32, 32, ByteOrder::LittleEndian).raw_bits(&data),
-            0x8877_6655
-        );
+        assert_eq!(layout(0, 32, ByteOrder::LittleEndian).raw_bits(&data), 0x4433_2211);
+        assert_eq!(layout(32, 32, ByteOrder::LittleEndian).raw_bits(&data), 0x8877_6655);
         assert_eq!(layout(4, 8, ByteOrder::LittleEndian).raw_bits(&data), 0x21);
-        assert_eq!(
-            layout(0, 64, ByteOrder::LittleEndian).raw_bits(&data),
-            0x8877_6655_4433_2211
-        );
+        assert_eq!(layout(0, 64, ByteOrder::LittleEndian).raw_bits(&data), 0x8877_6655_4433_2211);
         assert_eq!(layout(63, 1, ByteOrder::LittleEndian).raw_bits(&data), 1);
     }
 
@@ -825,10 +703,7 @@ mod tests {
         assert_eq!(layout(3, 4, ByteOrder::BigEndian).raw_bits(&data), 0x1);
         // Starts at bit 3 of byte 0, 12 bits: 0x1 then 0x22.
         assert_eq!(layout(3, 12, ByteOrder::BigEndian).raw_bits(&data), 0x122);
-        assert_eq!(
-            layout(7, 64, ByteOrder::BigEndian).raw_bits(&data),
-            0x1122_3344_5566_7788
-        );
+        assert_eq!(layout(7, 64, ByteOrder::BigEndian).raw_bits(&data), 0x1122_3344_5566_7788);
         // Motorola bit 0 of byte 0 as MSB, 9 bits: bit 0 of 0x11 then 0x22.
         assert_eq!(layout(0, 9, ByteOrder::BigEndian).raw_bits(&data), 0x122);
         // Motorola start 63 is byte 7's MSB: two bits fit; from bit 56
@@ -884,17 +759,8 @@ mod tests {
     fn pressure_map() -> FrameMap {
         let id = CanId::standard(0x381).unwrap();
         let mut builder = FrameMapBuilder::new();
-        builder
-            .frame(FrameSpec {
-                id,
-                fd: false,
-                length: 4,
-            })
-            .unwrap();
-        for (index, column) in [Column::FrontLeft, Column::FrontRight]
-            .into_iter()
-            .enumerate()
-        {
+        builder.frame(FrameSpec { id, fd: false, length: 4 }).unwrap();
+        for (index, column) in [Column::FrontLeft, Column::FrontRight].into_iter().enumerate() {
             builder
                 .signal(
                     id,
@@ -928,10 +794,7 @@ mod tests {
         let front_left = decoded.signals[0].value().unwrap();
         assert!((front_left - 30.0).abs() < 1e-12, "{front_left}");
         assert_eq!(decoded.signals[1].value(), None);
-        assert_eq!(
-            decoded.signals[1].reading,
-            Reading::OutOfRange { physical: 6553.5 }
-        );
+        assert_eq!(decoded.signals[1].reading, Reading::OutOfRange { physical: 6553.5 });
         assert_eq!(counters.count(DecodeErrorKind::OutOfRange), 1);
         assert_eq!(counters.good_frames, 0);
         // Exactly the maximum is good.
@@ -947,37 +810,16 @@ mod tests {
         let id = CanId::standard(0x381).unwrap();
         let mut out = SignalBuffer::new();
         let cases = [
-            (
-                CanFrame::classic(id, &[0; 3]).unwrap(),
-                DecodeErrorKind::WrongLength,
-            ),
-            (
-                CanFrame::classic(id, &[0; 8]).unwrap(),
-                DecodeErrorKind::WrongLength,
-            ),
-            (
-                CanFrame::fd(id, &[0; 4], 0).unwrap(),
-                DecodeErrorKind::FdMismatch,
-            ),
-            (
-                CanFrame::classic(CanId::extended(0x381).unwrap(), &[0; 4]).unwrap(),
-                DecodeErrorKind::UnknownId,
-            ),
-            (
-                CanFrame::remote(id, 4).unwrap(),
-                DecodeErrorKind::RemoteFrame,
-            ),
-            (
-                CanFrame::error(0x04, &[0; 8]).unwrap(),
-                DecodeErrorKind::ErrorFrame,
-            ),
+            (CanFrame::classic(id, &[0; 3]).unwrap(), DecodeErrorKind::WrongLength),
+            (CanFrame::classic(id, &[0; 8]).unwrap(), DecodeErrorKind::WrongLength),
+            (CanFrame::fd(id, &[0; 4], 0).unwrap(), DecodeErrorKind::FdMismatch),
+            (CanFrame::classic(CanId::extended(0x381).unwrap(), &[0; 4]).unwrap(), DecodeErrorKind::UnknownId),
+            (CanFrame::remote(id, 4).unwrap(), DecodeErrorKind::RemoteFrame),
+            (CanFrame::error(0x04, &[0; 8]).unwrap(), DecodeErrorKind::ErrorFrame),
         ];
         let mut counters = DecodeCounters::default();
         for (frame, kind) in cases {
-            assert_eq!(
-                map.decode_counted(&frame, &mut out, &mut counters),
-                Err(kind)
-            );
+            assert_eq!(map.decode_counted(&frame, &mut out, &mut counters), Err(kind));
             assert!(out.as_slice().is_empty());
         }
         assert_eq!(counters.count(DecodeErrorKind::WrongLength), 2);
@@ -989,72 +831,25 @@ mod tests {
     fn builder_rejects_bad_definitions() {
         let id = CanId::standard(0x100).unwrap();
         let mut builder = FrameMapBuilder::new();
-        let spec = FrameSpec {
-            id,
-            fd: false,
-            length: 8,
-        };
+        let spec = FrameSpec { id, fd: false, length: 8 };
         builder.frame(spec).unwrap();
-        assert!(matches!(
-            builder.frame(spec),
-            Err(Error::DuplicateFrame { .. })
-        ));
-        assert!(matches!(
-            builder.frame(FrameSpec { length: 9, ..spec }),
-            Err(Error::InvalidFrameLength { .. })
-        ));
+        assert!(matches!(builder.frame(spec), Err(Error::DuplicateFrame { .. })));
+        assert!(matches!(builder.frame(FrameSpec { length: 9, ..spec }), Err(Error::InvalidFrameLength { .. })));
         let length_key = key(2, Quantity::ColumnLength(Column::RearLeft));
-        let bad = |layout| SignalSpec {
-            key: length_key,
-            layout,
-        };
-        let good = SignalLayout {
-            unit: Unit::Millimetre,
-            ..layout(0, 32, ByteOrder::LittleEndian)
-        };
+        let bad = |layout| SignalSpec { key: length_key, layout };
+        let good = SignalLayout { unit: Unit::Millimetre, ..layout(0, 32, ByteOrder::LittleEndian) };
         for invalid in [
-            SignalLayout {
-                start_bit: 33,
-                ..good
-            },
-            SignalLayout {
-                bit_length: 0,
-                ..good
-            },
-            SignalLayout {
-                bit_length: 65,
-                ..good
-            },
-            SignalLayout {
-                factor: 0.0,
-                ..good
-            },
-            SignalLayout {
-                min: 2.0,
-                max: 1.0,
-                ..good
-            },
-            SignalLayout {
-                value_type: ValueType::Float64,
-                ..good
-            },
+            SignalLayout { start_bit: 33, ..good },
+            SignalLayout { bit_length: 0, ..good },
+            SignalLayout { bit_length: 65, ..good },
+            SignalLayout { factor: 0.0, ..good },
+            SignalLayout { min: 2.0, max: 1.0, ..good },
+            SignalLayout { value_type: ValueType::Float64, ..good },
         ] {
-            assert!(
-                matches!(
-                    builder.signal(id, bad(invalid)),
-                    Err(Error::InvalidSignal { .. })
-                ),
-                "{invalid:?}"
-            );
+            assert!(matches!(builder.signal(id, bad(invalid)), Err(Error::InvalidSignal { .. })), "{invalid:?}");
         }
         assert!(matches!(
-            builder.signal(
-                id,
-                bad(SignalLayout {
-                    unit: Unit::Bar,
-                    ..good
-                })
-            ),
+            builder.signal(id, bad(SignalLayout { unit: Unit::Bar, ..good })),
             Err(Error::UnitMismatch { .. })
         ));
         assert!(matches!(
@@ -1062,19 +857,8 @@ mod tests {
             Err(Error::UndeclaredFrame { .. })
         ));
         builder.signal(id, bad(good)).unwrap();
-        builder
-            .signal(
-                id,
-                bad(SignalLayout {
-                    start_bit: 32,
-                    ..good
-                }),
-            )
-            .unwrap();
-        assert!(matches!(
-            builder.build(),
-            Err(Error::DuplicateSignal { .. })
-        ));
+        builder.signal(id, bad(SignalLayout { start_bit: 32, ..good })).unwrap();
+        assert!(matches!(builder.build(), Err(Error::DuplicateSignal { .. })));
     }
 
     #[test]
@@ -1085,13 +869,126 @@ mod tests {
         let mut out = SignalBuffer::new();
         let decoded = map.decode(&frame, &mut out).unwrap();
         assert!(decoded.signals.iter().all(|s| s.value() == Some(25.0)));
-        assert!(matches!(
-            map.encode_frame(id, |_| None),
-            Err(Error::MissingValue { .. })
-        ));
+        assert!(matches!(map.encode_frame(id, |_| None), Err(Error::MissingValue { .. })));
         assert!(map.encode_frame(id, |_| Some(-1.0)).is_err());
         assert_eq!(map.supports(), [SupportId::new(1).unwrap()]);
         assert_eq!(map.quantities_of(SupportId::new(1).unwrap()).len(), 2);
         assert_eq!(map.signals_of(id).count(), 2);
+    }
+
+    mod properties {
+        use proptest::prelude::*;
+
+        use super::*;
+        use crate::frame::FD_FLAG_BRS;
+        use crate::layout::default_map;
+
+        fn any_frame() -> impl Strategy<Value = CanFrame> {
+            let standard = (0_u16..=0x7FF).prop_map(|id| CanId::standard(id).unwrap());
+            let extended = (0_u32..=0x1FFF_FFFF).prop_map(|id| CanId::extended(id).unwrap());
+            let id = prop_oneof![4 => standard, 1 => extended];
+            (id, proptest::collection::vec(any::<u8>(), 0..=64), 0_u8..4, any::<u32>()).prop_map(
+                |(id, bytes, kind, class)| match kind {
+                    0 => CanFrame::classic(id, &bytes[..bytes.len().min(8)]).unwrap(),
+                    1 => {
+                        let mut len = bytes.len();
+                        while !is_valid_fd_len(len) {
+                            len -= 1;
+                        }
+                        CanFrame::fd(id, &bytes[..len], FD_FLAG_BRS).unwrap()
+                    }
+                    2 => CanFrame::remote(id, (bytes.len() % 9) as u8).unwrap(),
+                    _ => CanFrame::error(class, &bytes[..bytes.len().min(8)]).unwrap(),
+                },
+            )
+        }
+
+        fn any_layout() -> impl Strategy<Value = SignalLayout> {
+            (0_u16..512, 1_u8..=64, any::<bool>(), 0_u8..4, -1e3_f64..1e3, -1e3_f64..1e3).prop_map(
+                |(start_bit, bit_length, big, kind, factor, offset)| {
+                    let value_type = match kind {
+                        0 => ValueType::Unsigned,
+                        1 => ValueType::Signed,
+                        2 => ValueType::Float32,
+                        _ => ValueType::Float64,
+                    };
+                    let bit_length = match value_type {
+                        ValueType::Float32 => 32,
+                        ValueType::Float64 => 64,
+                        _ => bit_length,
+                    };
+                    SignalLayout {
+                        start_bit,
+                        bit_length,
+                        byte_order: if big { ByteOrder::BigEndian } else { ByteOrder::LittleEndian },
+                        value_type,
+                        factor: if factor == 0.0 { 1.0 } else { factor },
+                        offset,
+                        min: -1e6,
+                        max: 1e6,
+                        unit: Unit::None,
+                    }
+                },
+            )
+        }
+
+        proptest! {
+            #[test]
+            fn random_frames_never_panic_and_never_yield_out_of_range_values(frame in any_frame()) {
+                let map = default_map();
+                let mut out = SignalBuffer::new();
+                let mut counters = DecodeCounters::default();
+                if let Ok(decoded) = map.decode_counted(&frame, &mut out, &mut counters) {
+                    for signal in decoded.signals {
+                        if let Some(value) = signal.value() {
+                            let max = match signal.key.quantity {
+                                Quantity::ColumnLength(_) => crate::layout::COLUMN_LENGTH_MAX_MM,
+                                _ => crate::layout::COLUMN_PRESSURE_MAX_MPA,
+                            };
+                            prop_assert!((0.0..=max + 1e-9).contains(&value), "{signal:?}");
+                        }
+                    }
+                }
+                prop_assert_eq!(counters.good_frames + counters.total_rejected(), 1);
+            }
+
+            #[test]
+            fn random_layouts_never_panic_on_random_data(
+                layout in any_layout(),
+                data in proptest::collection::vec(any::<u8>(), 0..=64),
+            ) {
+                let _ = layout.validate(data.len());
+                let physical = layout.physical(&data);
+                let _ = layout.in_range(physical);
+                let mut copy = data.clone();
+                let _ = layout.encode(physical, &mut copy);
+            }
+
+            #[test]
+            fn integer_raw_values_round_trip_through_encode(
+                layout in any_layout(),
+                raw in any::<u64>(),
+                fill in any::<u8>(),
+            ) {
+                let layout = SignalLayout {
+                    value_type: ValueType::Unsigned,
+                    factor: 1.0,
+                    offset: 0.0,
+                    bit_length: layout.bit_length.min(52),
+                    ..layout
+                };
+                prop_assume!(layout.validate(64).is_ok());
+                let raw = raw & ((1_u64 << layout.bit_length) - 1);
+                let mut data = [fill; 64];
+                layout.encode(raw as f64, &mut data).unwrap();
+                prop_assert_eq!(layout.raw_bits(&data), raw);
+                // Only the signal's own bits changed.
+                let mut cleared = data;
+                layout.encode(0.0, &mut cleared).unwrap();
+                let mut reference = [fill; 64];
+                layout.encode(0.0, &mut reference).unwrap();
+                prop_assert_eq!(cleared, reference);
+            }
+        }
     }
 }

@@ -43,31 +43,19 @@ pub struct CanId(u32);
 impl CanId {
     /// A standard (11-bit) id, `None` above [`MAX_STANDARD_ID`].
     pub const fn standard(id: u16) -> Option<Self> {
-        if id <= MAX_STANDARD_ID {
-            Some(Self(id as u32))
-        } else {
-            None
-        }
+        if id <= MAX_STANDARD_ID { Some(Self(id as u32)) } else { None }
     }
 
     /// An extended (29-bit) id, `None` above [`MAX_EXTENDED_ID`].
     pub const fn extended(id: u32) -> Option<Self> {
-        if id <= MAX_EXTENDED_ID {
-            Some(Self(id | CAN_EFF_FLAG))
-        } else {
-            None
-        }
+        if id <= MAX_EXTENDED_ID { Some(Self(id | CAN_EFF_FLAG)) } else { None }
     }
 
     /// A standard id for `id` when it fits in 11 bits, else an extended one;
     /// `None` above 29 bits. (Use [`Self::extended`] for an extended id
     /// below 0x800.)
     pub const fn from_number(id: u32) -> Option<Self> {
-        if id <= MAX_STANDARD_ID as u32 {
-            Some(Self(id))
-        } else {
-            Self::extended(id)
-        }
+        if id <= MAX_STANDARD_ID as u32 { Some(Self(id)) } else { Self::extended(id) }
     }
 
     /// The id from a Linux `canid_t` (flags RTR/ERR are ignored).
@@ -99,11 +87,7 @@ impl fmt::Display for CanId {
     /// candump style: three hex digits for a standard id, eight for an
     /// extended one.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if self.is_extended() {
-            write!(f, "{:08X}", self.number())
-        } else {
-            write!(f, "{:03X}", self.number())
-        }
+        if self.is_extended() { write!(f, "{:08X}", self.number()) } else { write!(f, "{:03X}", self.number()) }
     }
 }
 
@@ -143,13 +127,7 @@ pub struct CanFrame {
 
 impl CanFrame {
     /// An empty classic frame with id 0, for initialising buffers.
-    pub const EMPTY: Self = Self {
-        id: CanId(0),
-        kind: FrameKind::Classic,
-        fd_flags: 0,
-        len: 0,
-        data: [0; FD_MAX_LEN],
-    };
+    pub const EMPTY: Self = Self { id: CanId(0), kind: FrameKind::Classic, fd_flags: 0, len: 0, data: [0; FD_MAX_LEN] };
 
     const fn with(id: CanId, kind: FrameKind, fd_flags: u8, bytes: &[u8]) -> Self {
         let mut data = [0; FD_MAX_LEN];
@@ -182,12 +160,7 @@ impl CanFrame {
         if !is_valid_fd_len(bytes.len()) {
             return None;
         }
-        Some(Self::with(
-            id,
-            FrameKind::Fd,
-            flags & (FD_FLAG_BRS | FD_FLAG_ESI),
-            bytes,
-        ))
+        Some(Self::with(id, FrameKind::Fd, flags & (FD_FLAG_BRS | FD_FLAG_ESI), bytes))
     }
 
     /// A remote request for `requested_len` bytes; `None` above 8.
@@ -206,12 +179,7 @@ impl CanFrame {
         if bytes.len() > CLASSIC_MAX_LEN {
             return None;
         }
-        Some(Self::with(
-            CanId((class & MAX_EXTENDED_ID) | CAN_EFF_FLAG),
-            FrameKind::Error,
-            0,
-            bytes,
-        ))
+        Some(Self::with(CanId((class & MAX_EXTENDED_ID) | CAN_EFF_FLAG), FrameKind::Error, 0, bytes))
     }
 
     /// The frame's id (for an error frame: the error class bits as an
@@ -287,10 +255,7 @@ pub struct ReceivedFrame {
 impl ReceivedFrame {
     /// An empty entry, for initialising receive buffers
     /// (`[ReceivedFrame::EMPTY; 64]`).
-    pub const EMPTY: Self = Self {
-        timestamp_ns: 0,
-        frame: CanFrame::EMPTY,
-    };
+    pub const EMPTY: Self = Self { timestamp_ns: 0, frame: CanFrame::EMPTY };
 }
 
 #[cfg(test)]
@@ -336,9 +301,6 @@ mod tests {
     #[test]
     fn fd_lengths() {
         let valid: Vec<usize> = (0..=64).filter(|len| is_valid_fd_len(*len)).collect();
-        assert_eq!(
-            valid,
-            [0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64]
-        );
+        assert_eq!(valid, [0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64]);
     }
 }

@@ -16,9 +16,7 @@
 //! three descriptions decode alike.
 
 use crate::Error;
-use crate::decode::{
-    ByteOrder, FrameMap, FrameMapBuilder, FrameSpec, SignalLayout, SignalSpec, ValueType,
-};
+use crate::decode::{ByteOrder, FrameMap, FrameMapBuilder, FrameSpec, SignalLayout, SignalSpec, ValueType};
 use crate::frame::CanId;
 use crate::signal::{Column, Quantity, SignalKey, SupportId, Unit};
 
@@ -104,15 +102,8 @@ pub fn add_default_nodes(
     nodes: impl IntoIterator<Item = SupportId>,
 ) -> Result<(), Error> {
     for support in nodes {
-        let frame = |base| FrameSpec {
-            id: node_frame_id(base, support),
-            fd: false,
-            length: FRAME_LENGTH,
-        };
-        let signal = |quantity, layout| SignalSpec {
-            key: SignalKey { support, quantity },
-            layout,
-        };
+        let frame = |base| FrameSpec { id: node_frame_id(base, support), fd: false, length: FRAME_LENGTH };
+        let signal = |quantity, layout| SignalSpec { key: SignalKey { support, quantity }, layout };
         let front = frame(FRONT_LENGTHS_ID_BASE);
         let rear = frame(REAR_LENGTHS_ID_BASE);
         let pressures = frame(PRESSURES_ID_BASE);
@@ -126,24 +117,13 @@ pub fn add_default_nodes(
             (rear.id, Column::RearRight, 32),
         ];
         for (id, column, start_bit) in lengths {
-            builder.signal(
-                id,
-                signal(
-                    Quantity::ColumnLength(column),
-                    column_length_layout(start_bit),
-                ),
-            )?;
+            builder.signal(id, signal(Quantity::ColumnLength(column), column_length_layout(start_bit)))?;
         }
         for column in Column::ALL {
             // FL FR RL RR at bytes 0, 2, 4, 6; `index()` is below 4.
             let start_bit = 16 * column.index() as u16;
-            builder.signal(
-                pressures.id,
-                signal(
-                    Quantity::ColumnPressure(column),
-                    column_pressure_layout(start_bit),
-                ),
-            )?;
+            builder
+                .signal(pressures.id, signal(Quantity::ColumnPressure(column), column_pressure_layout(start_bit)))?;
         }
     }
     Ok(())
@@ -160,9 +140,7 @@ pub fn default_map() -> FrameMap {
     // The definitions above are valid and distinct for every node (the test
     // `default_map_has_every_node` builds it), so neither step can fail.
     add_default_nodes(&mut builder, all_nodes()).expect("the default layout is valid");
-    builder
-        .build()
-        .expect("the default layout has no duplicates")
+    builder.build().expect("the default layout has no duplicates")
 }
 
 #[cfg(test)]
@@ -188,35 +166,22 @@ mod tests {
         let mut out = SignalBuffer::new();
         let id = CanId::standard(0x281 + 41).unwrap();
         // RL 1 234 567 um, RR 0xFFFFFFFF (fault code).
-        let frame =
-            CanFrame::classic(id, &[0x87, 0xD6, 0x12, 0x00, 0xFF, 0xFF, 0xFF, 0xFF]).unwrap();
+        let frame = CanFrame::classic(id, &[0x87, 0xD6, 0x12, 0x00, 0xFF, 0xFF, 0xFF, 0xFF]).unwrap();
         let decoded = map.decode(&frame, &mut out).unwrap();
         assert_eq!(decoded.signals.len(), 2);
         let rear_left = decoded.signals[0];
         assert_eq!(rear_left.key.support.get(), 42);
-        assert_eq!(
-            rear_left.key.quantity,
-            Quantity::ColumnLength(Column::RearLeft)
-        );
+        assert_eq!(rear_left.key.quantity, Quantity::ColumnLength(Column::RearLeft));
         assert_eq!(rear_left.value(), Some(1_234_567.0 * 0.001));
         assert_eq!(decoded.signals[1].value(), None);
         assert_eq!(decoded.out_of_range, 1);
 
         // Pressures 31.20, 31.25, 0.00, 100.00 MPa.
         let id = CanId::standard(0x380 + 7).unwrap();
-        let frame =
-            CanFrame::classic(id, &[0x30, 0x0C, 0x35, 0x0C, 0x00, 0x00, 0x10, 0x27]).unwrap();
+        let frame = CanFrame::classic(id, &[0x30, 0x0C, 0x35, 0x0C, 0x00, 0x00, 0x10, 0x27]).unwrap();
         let decoded = map.decode(&frame, &mut out).unwrap();
         let values: Vec<_> = decoded.signals.iter().map(|s| s.value()).collect();
-        assert_eq!(
-            values,
-            [
-                Some(3120.0 * 0.01),
-                Some(3125.0 * 0.01),
-                Some(0.0),
-                Some(10000.0 * 0.01)
-            ]
-        );
+        assert_eq!(values, [Some(3120.0 * 0.01), Some(3125.0 * 0.01), Some(0.0), Some(10000.0 * 0.01)]);
         assert!(decoded.signals.iter().all(|s| s.unit == Unit::MegaPascal));
     }
 }

@@ -57,13 +57,11 @@ pub mod sink;
 pub mod socket;
 pub mod source;
 
-pub use candump::{
-    CandumpOptions, CandumpSource, CandumpStats, CandumpWriter, Pace, ReplayTimestamps,
-};
+pub use candump::{CandumpOptions, CandumpSource, CandumpStats, CandumpWriter, Pace, ReplayTimestamps};
 pub use dbc::{DbcBinding, DbcReport};
 pub use decode::{
-    ByteOrder, DecodeCounters, DecodeErrorKind, Decoded, FrameMap, FrameMapBuilder, FrameSpec,
-    MAX_SIGNALS_PER_FRAME, SignalBuffer, SignalLayout, SignalSpec, ValueType,
+    ByteOrder, DecodeCounters, DecodeErrorKind, Decoded, FrameMap, FrameMapBuilder, FrameSpec, MAX_SIGNALS_PER_FRAME,
+    SignalBuffer, SignalLayout, SignalSpec, ValueType,
 };
 pub use frame::{CanFrame, CanId, FrameKind, ReceivedFrame};
 pub use signal::{Column, Quantity, Reading, Signal, SignalKey, SupportId, Unit};
@@ -326,18 +324,13 @@ impl Error {
     /// `true` for errors that may go away by themselves (interface missing
     /// or down, CAN modules not loaded yet): retry with back-off.
     pub fn is_retryable(&self) -> bool {
-        matches!(
-            self,
-            Self::InterfaceMissing { .. } | Self::NoCanSupport { .. } | Self::InterfaceDown { .. }
-        )
+        matches!(self, Self::InterfaceMissing { .. } | Self::NoCanSupport { .. } | Self::InterfaceDown { .. })
     }
 }
 
 impl From<can_dbc::DbcError> for Error {
     fn from(source: can_dbc::DbcError) -> Self {
-        Self::DbcParse {
-            source: Box::new(source),
-        }
+        Self::DbcParse { source: Box::new(source) }
     }
 }
 
@@ -359,18 +352,11 @@ mod tests {
 
     #[test]
     fn interface_errors_are_retryable_and_name_the_interface() {
-        let error = Error::InterfaceMissing {
-            interface: "can0".into(),
-            source: io::Error::from_raw_os_error(libc::ENODEV),
-        };
+        let error =
+            Error::InterfaceMissing { interface: "can0".into(), source: io::Error::from_raw_os_error(libc::ENODEV) };
         assert!(error.is_retryable());
         let text = error.to_string();
         assert!(text.contains("can0") && text.contains("ENODEV"), "{text}");
-        assert!(
-            !Error::DuplicateFrame {
-                id: CanId::standard(1).unwrap()
-            }
-            .is_retryable()
-        );
+        assert!(!Error::DuplicateFrame { id: CanId::standard(1).unwrap() }.is_retryable());
     }
 }

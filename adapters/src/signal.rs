@@ -52,12 +52,7 @@ pub enum Column {
 impl Column {
     /// All columns in FL, FR, RL, RR order (the order of the default
     /// layout's pressure frame).
-    pub const ALL: [Self; 4] = [
-        Self::FrontLeft,
-        Self::FrontRight,
-        Self::RearLeft,
-        Self::RearRight,
-    ];
+    pub const ALL: [Self; 4] = [Self::FrontLeft, Self::FrontRight, Self::RearLeft, Self::RearRight];
 
     /// Index in [`Self::ALL`].
     pub const fn index(self) -> usize {
@@ -134,11 +129,7 @@ impl FromStr for Quantity {
     /// Parses the names [`Display`](fmt::Display) writes: `column-length-fl`,
     /// `column-pressure-rr`, `advance-ram-stroke`, `custom-7`.
     fn from_str(name: &str) -> Result<Self, Self::Err> {
-        let column = |abbreviation: &str| {
-            Column::ALL
-                .into_iter()
-                .find(|column| column.abbreviation() == abbreviation)
-        };
+        let column = |abbreviation: &str| Column::ALL.into_iter().find(|column| column.abbreviation() == abbreviation);
         let parsed = if let Some(rest) = name.strip_prefix("column-length-") {
             column(rest).map(Self::ColumnLength)
         } else if let Some(rest) = name.strip_prefix("column-pressure-") {
@@ -150,9 +141,7 @@ impl FromStr for Quantity {
         } else {
             None
         };
-        parsed.ok_or_else(|| crate::Error::UnknownQuantity {
-            name: name.to_owned(),
-        })
+        parsed.ok_or_else(|| crate::Error::UnknownQuantity { name: name.to_owned() })
     }
 }
 
@@ -323,10 +312,7 @@ mod tests {
             all.push(Quantity::ColumnPressure(column));
         }
         for quantity in all {
-            assert_eq!(
-                quantity.to_string().parse::<Quantity>().ok(),
-                Some(quantity)
-            );
+            assert_eq!(quantity.to_string().parse::<Quantity>().ok(), Some(quantity));
         }
         assert!("column-length-xx".parse::<Quantity>().is_err());
         assert!("custom-".parse::<Quantity>().is_err());

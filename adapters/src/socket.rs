@@ -16,8 +16,8 @@ use std::time::UNIX_EPOCH;
 
 use socketcan::id::FdFlags;
 use socketcan::{
-    CanAnyFrame, CanDataFrame, CanFdFrame, CanFdSocket, CanRemoteFrame, CanSocket, EmbeddedFrame,
-    ExtendedId, Frame, Id, Socket, SocketOptions, StandardId,
+    CanAnyFrame, CanDataFrame, CanFdFrame, CanFdSocket, CanRemoteFrame, CanSocket, EmbeddedFrame, ExtendedId, Frame,
+    Id, Socket, SocketOptions, StandardId,
 };
 
 use crate::Error;
@@ -41,11 +41,7 @@ pub struct SocketCanOptions {
 
 impl Default for SocketCanOptions {
     fn default() -> Self {
-        Self {
-            fd: false,
-            error_frames: true,
-            kernel_timestamps: true,
-        }
+        Self { fd: false, error_frames: true, kernel_timestamps: true }
     }
 }
 
@@ -81,15 +77,9 @@ fn classify(interface: &str, operation: &'static str, source: io::Error) -> Erro
     let interface = interface.to_owned();
     match source.raw_os_error() {
         Some(libc::ENODEV | libc::ENXIO) => Error::InterfaceMissing { interface, source },
-        Some(libc::EAFNOSUPPORT | libc::EPROTONOSUPPORT) => {
-            Error::NoCanSupport { interface, source }
-        }
+        Some(libc::EAFNOSUPPORT | libc::EPROTONOSUPPORT) => Error::NoCanSupport { interface, source },
         Some(libc::ENETDOWN) => Error::InterfaceDown { interface, source },
-        _ => Error::Socket {
-            interface,
-            operation,
-            source,
-        },
+        _ => Error::Socket { interface, operation, source },
     }
 }
 
@@ -99,9 +89,7 @@ fn open_socket(interface: &str, options: &SocketCanOptions) -> Result<RawSocket,
     } else {
         RawSocket::Classic(CanSocket::open(interface).map_err(|e| classify(interface, "open", e))?)
     };
-    let configure = |result: io::Result<()>, operation| {
-        result.map_err(|error| classify(interface, operation, error))
-    };
+    let configure = |result: io::Result<()>, operation| result.map_err(|error| classify(interface, operation, error));
     match &socket {
         RawSocket::Classic(raw) => {
             configure(raw.set_nonblocking(true), "set_nonblocking")?;
@@ -133,11 +121,7 @@ fn from_socketcan(frame: &CanAnyFrame) -> Option<CanFrame> {
         CanAnyFrame::Normal(data) => CanFrame::classic(id, data.data()),
         CanAnyFrame::Remote(remote) => CanFrame::remote(id, u8::try_from(remote.dlc()).ok()?),
         CanAnyFrame::Error(error) => CanFrame::error(error.error_bits(), error.data()),
-        CanAnyFrame::Fd(fd) => CanFrame::fd(
-            id,
-            fd.data(),
-            fd.flags().bits() & (FD_FLAG_BRS | FD_FLAG_ESI),
-        ),
+        CanAnyFrame::Fd(fd) => CanFrame::fd(id, fd.data(), fd.flags().bits() & (FD_FLAG_BRS | FD_FLAG_ESI)),
     }
 }
 
@@ -145,10 +129,7 @@ fn to_embedded_id(id: CanId) -> Option<Id> {
     if id.is_extended() {
         ExtendedId::new(id.number()).map(Id::Extended)
     } else {
-        u16::try_from(id.number())
-            .ok()
-            .and_then(StandardId::new)
-            .map(Id::Standard)
+        u16::try_from(id.number()).ok().and_then(StandardId::new).map(Id::Standard)
     }
 }
 
@@ -171,11 +152,7 @@ impl SocketCanSource<SystemClock> {
 impl<C: Clock> SocketCanSource<C> {
     /// As [`SocketCanSource::open`], with `clock` stamping frames that
     /// carry no kernel timestamp.
-    pub fn open_with_clock(
-        interface: &str,
-        options: SocketCanOptions,
-        clock: C,
-    ) -> Result<Self, Error> {
+    pub fn open_with_clock(interface: &str, options: SocketCanOptions, clock: C) -> Result<Self, Error> {
         Ok(Self {
             socket: open_socket(interface, &options)?,
             interface: interface.to_owned(),
@@ -193,15 +170,13 @@ impl<C: Clock> SocketCanSource<C> {
     /// Reads one frame and its kernel timestamp (if any).
     fn read_one(&self) -> io::Result<(CanAnyFrame, Option<std::time::SystemTime>)> {
         match (&self.socket, self.options.kernel_timestamps) {
-            (RawSocket::Classic(socket), true) => socket
-                .read_frame_with_timestamps()
-                .map(|(frame, stamps)| (CanAnyFrame::from(frame), stamps.socket)),
-            (RawSocket::Classic(socket), false) => socket
-                .read_frame()
-                .map(|frame| (CanAnyFrame::from(frame), None)),
-            (RawSocket::Fd(socket), true) => socket
-                .read_frame_with_timestamps()
-                .map(|(frame, stamps)| (frame, stamps.socket)),
+            (RawSocket::Classic(socket), true) => {
+                socket.read_frame_with_timestamps().map(|(frame, stamps)| (CanAnyFrame::from(frame), stamps.socket))
+            }
+            (RawSocket::Classic(socket), false) => socket.read_frame().map(|frame| (CanAnyFrame::from(frame), None)),
+            (RawSocket::Fd(socket), true) => {
+                socket.read_frame_with_timestamps().map(|(frame, stamps)| (frame, stamps.socket))
+            }
             (RawSocket::Fd(socket), false) => socket.read_frame().map(|frame| (frame, None)),
         }
     }
@@ -233,10 +208,7 @@ impl<C: Clock> Source for SocketCanSource<C> {
             if frame.kind() == FrameKind::Error {
                 self.stats.error_frames += 1;
             }
-            out[count] = ReceivedFrame {
-                timestamp_ns,
-                frame,
-            };
+            out[count] = ReceivedFrame { timestamp_ns, frame };
             count += 1;
         }
         Ok(count)
@@ -261,36 +233,22 @@ pub struct SocketCanSink {
 impl SocketCanSink {
     /// Opens `interface` for sending; `fd` for a CAN FD socket.
     pub fn open(interface: &str, fd: bool) -> Result<Self, Error> {
-        let options = SocketCanOptions {
-            fd,
-            error_frames: false,
-            kernel_timestamps: false,
-        };
-        Ok(Self {
-            socket: open_socket(interface, &options)?,
-            interface: interface.to_owned(),
-        })
+        let options = SocketCanOptions { fd, error_frames: false, kernel_timestamps: false };
+        Ok(Self { socket: open_socket(interface, &options)?, interface: interface.to_owned() })
     }
 
     fn not_sendable(&self, frame: &CanFrame, reason: &'static str) -> Error {
-        Error::FrameNotSendable {
-            id: frame.id(),
-            target: self.interface.clone(),
-            reason,
-        }
+        Error::FrameNotSendable { id: frame.id(), target: self.interface.clone(), reason }
     }
 }
 
 impl Sink for SocketCanSink {
     fn send(&mut self, frame: &CanFrame) -> Result<(), Error> {
-        let id =
-            to_embedded_id(frame.id()).ok_or_else(|| self.not_sendable(frame, "invalid id"))?;
+        let id = to_embedded_id(frame.id()).ok_or_else(|| self.not_sendable(frame, "invalid id"))?;
         let invalid = || self.not_sendable(frame, "the frame's length is invalid for its type");
         let result = match (frame.kind(), &self.socket) {
             (FrameKind::Error, _) => {
-                return Err(
-                    self.not_sendable(frame, "error frames are generated by the controller")
-                );
+                return Err(self.not_sendable(frame, "error frames are generated by the controller"));
             }
             (FrameKind::Fd, RawSocket::Classic(_)) => {
                 return Err(self.not_sendable(frame, "a classic socket cannot send CAN FD frames"));
@@ -298,27 +256,22 @@ impl Sink for SocketCanSink {
             (FrameKind::Classic, RawSocket::Classic(socket)) => {
                 socket.write_frame(&CanDataFrame::new(id, frame.data()).ok_or_else(invalid)?)
             }
-            (FrameKind::Remote, RawSocket::Classic(socket)) => socket
-                .write_frame(&CanRemoteFrame::new_remote(id, frame.len()).ok_or_else(invalid)?),
+            (FrameKind::Remote, RawSocket::Classic(socket)) => {
+                socket.write_frame(&CanRemoteFrame::new_remote(id, frame.len()).ok_or_else(invalid)?)
+            }
             (FrameKind::Classic, RawSocket::Fd(socket)) => {
                 socket.write_frame(&CanDataFrame::new(id, frame.data()).ok_or_else(invalid)?)
             }
-            (FrameKind::Remote, RawSocket::Fd(socket)) => socket
-                .write_frame(&CanRemoteFrame::new_remote(id, frame.len()).ok_or_else(invalid)?),
+            (FrameKind::Remote, RawSocket::Fd(socket)) => {
+                socket.write_frame(&CanRemoteFrame::new_remote(id, frame.len()).ok_or_else(invalid)?)
+            }
             (FrameKind::Fd, RawSocket::Fd(socket)) => {
                 let flags = FdFlags::from_bits_truncate(frame.fd_flags());
-                socket.write_frame(
-                    &CanFdFrame::with_flags(id, frame.data(), flags).ok_or_else(invalid)?,
-                )
+                socket.write_frame(&CanFdFrame::with_flags(id, frame.data(), flags).ok_or_else(invalid)?)
             }
         };
         result.map_err(|source| match classify(&self.interface, "write", source) {
-            Error::Socket {
-                interface, source, ..
-            } => Error::SinkWrite {
-                target: interface,
-                source,
-            },
+            Error::Socket { interface, source, .. } => Error::SinkWrite { target: interface, source },
             retryable => retryable,
         })
     }
@@ -333,16 +286,10 @@ mod tests {
         let error = SocketCanSource::open("spnocan9", SocketCanOptions::default())
             .err()
             .expect("no interface of that name exists");
-        assert!(
-            matches!(&error, Error::InterfaceMissing { interface, .. } if interface == "spnocan9"),
-            "{error:?}"
-        );
+        assert!(matches!(&error, Error::InterfaceMissing { interface, .. } if interface == "spnocan9"), "{error:?}");
         assert!(error.is_retryable());
         let text = error.to_string();
-        assert!(
-            text.contains("spnocan9") && text.contains("ENODEV"),
-            "{text}"
-        );
+        assert!(text.contains("spnocan9") && text.contains("ENODEV"), "{text}");
         assert!(SocketCanSink::open("spnocan9", true).is_err());
     }
 
@@ -351,9 +298,7 @@ mod tests {
         // `lo` exists everywhere. Without kernel CAN support the socket
         // itself fails (EAFNOSUPPORT); with it, binding to a non-CAN device
         // fails with ENODEV. Either way the daemon should retry.
-        let error = SocketCanSource::open("lo", SocketCanOptions::default())
-            .err()
-            .expect("lo is not a CAN interface");
+        let error = SocketCanSource::open("lo", SocketCanOptions::default()).err().expect("lo is not a CAN interface");
         assert!(error.is_retryable(), "{error:?}");
         assert!(error.to_string().contains("`lo`"), "{error}");
     }
@@ -363,10 +308,7 @@ mod tests {
         let id = Id::Standard(StandardId::new(0x181).unwrap());
         let data = CanAnyFrame::Normal(CanDataFrame::new(id, &[1, 2, 3]).unwrap());
         let converted = from_socketcan(&data).unwrap();
-        assert_eq!(
-            converted,
-            CanFrame::classic(CanId::standard(0x181).unwrap(), &[1, 2, 3]).unwrap()
-        );
+        assert_eq!(converted, CanFrame::classic(CanId::standard(0x181).unwrap(), &[1, 2, 3]).unwrap());
         let extended = Id::Extended(ExtendedId::new(0x1234_5678).unwrap());
         let fd = CanAnyFrame::Fd(CanFdFrame::with_flags(extended, &[7; 12], FdFlags::BRS).unwrap());
         let converted = from_socketcan(&fd).unwrap();

@@ -59,9 +59,7 @@ impl Clock for SystemClock {
         // A clock before 1970 reads as 0; past the year 2554 it saturates.
         SystemTime::now()
             .duration_since(UNIX_EPOCH)
-            .map_or(0, |since| {
-                u64::try_from(since.as_nanos()).unwrap_or(u64::MAX)
-            })
+            .map_or(0, |since| u64::try_from(since.as_nanos()).unwrap_or(u64::MAX))
     }
 }
 

@@ -6,6 +6,7 @@
 //! [`shieldpose_kinematics::Geometry`]; sensor settings ride along.
 #![deny(missing_docs)]
 
+pub mod face;
 pub mod support;
 
 pub use support::{SensorConfig, SupportConfig};

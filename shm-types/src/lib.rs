@@ -177,8 +177,7 @@ impl SupportStatus {
 
     /// Flags after which the geometric fields must not be used as a
     /// measurement (they are NaN or meaningless).
-    pub const GEOMETRY_INVALID: Self =
-        Self::from_bits(Self::MISSING.bits | Self::CANNOT_CLOSE.bits);
+    pub const GEOMETRY_INVALID: Self = Self::from_bits(Self::MISSING.bits | Self::CANNOT_CLOSE.bits);
 
     /// Every defined flag with its name, in bit order (for logs and displays).
     pub const ALL: [(Self, &'static str); 13] = [
@@ -236,10 +235,7 @@ impl SupportStatus {
 
     /// Names of the defined flags that are set, in bit order.
     pub fn names(self) -> impl Iterator<Item = &'static str> {
-        Self::ALL
-            .into_iter()
-            .filter(move |(flag, _)| self.contains(*flag))
-            .map(|(_, name)| name)
+        Self::ALL.into_iter().filter(move |(flag, _)| self.contains(*flag)).map(|(_, name)| name)
     }
 }
 
@@ -567,10 +563,7 @@ impl FaceAttitude {
     /// entries are sorted by id).
     pub fn support(&self, support_id: u16) -> Option<&SupportAttitude> {
         let in_use = self.in_use();
-        in_use
-            .binary_search_by_key(&support_id, |entry| entry.support_id)
-            .ok()
-            .map(|index| &in_use[index])
+        in_use.binary_search_by_key(&support_id, |entry| entry.support_id).ok().map(|index| &in_use[index])
     }
 }
 
@@ -607,14 +600,8 @@ pub enum DecodeErrorCode {
 
 impl DecodeErrorCode {
     /// Every code, in code order.
-    pub const ALL: [Self; 6] = [
-        Self::UnknownId,
-        Self::WrongLength,
-        Self::OutOfRange,
-        Self::FdMismatch,
-        Self::ErrorFrame,
-        Self::RemoteFrame,
-    ];
+    pub const ALL: [Self; 6] =
+        [Self::UnknownId, Self::WrongLength, Self::OutOfRange, Self::FdMismatch, Self::ErrorFrame, Self::RemoteFrame];
 
     /// The integer code (index into [`DaemonStats::decode_errors_total`]).
     pub const fn code(self) -> u8 {
@@ -742,18 +729,8 @@ impl DaemonStats {
         missing_sensors: 0,
         stale_supports: 0,
         missing_supports: 0,
-        cycle_work: TimingSummary {
-            samples: 0,
-            p50_ns: 0,
-            p99_ns: 0,
-            max_ns: 0,
-        },
-        input_to_publish: TimingSummary {
-            samples: 0,
-            p50_ns: 0,
-            p99_ns: 0,
-            max_ns: 0,
-        },
+        cycle_work: TimingSummary { samples: 0, p50_ns: 0, p99_ns: 0, max_ns: 0 },
+        input_to_publish: TimingSummary { samples: 0, p50_ns: 0, p99_ns: 0, max_ns: 0 },
         deadline_misses_total: 0,
         solver_failures_total: 0,
         interval_cycles: 0,
