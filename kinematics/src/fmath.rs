@@ -21,6 +21,10 @@ mod imp {
     pub fn acos(x: f64) -> f64 {
         x.acos()
     }
+    #[inline(always)]
+    pub fn floor(x: f64) -> f64 {
+        x.floor()
+    }
 }
 
 #[cfg(not(feature = "std"))]
@@ -40,6 +44,10 @@ mod imp {
     #[inline(always)]
     pub fn acos(x: f64) -> f64 {
         libm::acos(x)
+    }
+    #[inline(always)]
+    pub fn floor(x: f64) -> f64 {
+        libm::floor(x)
     }
 }
 
@@ -73,14 +81,22 @@ pub fn norm(v: crate::Vec2) -> f64 {
 /// `a` reduced to `[0, 2*pi)`.
 #[inline(always)]
 pub fn wrap_tau(a: f64) -> f64 {
-    let r = a % core::f64::consts::TAU;
-    if r < 0.0 { r + core::f64::consts::TAU } else { r }
+    use core::f64::consts::TAU;
+    // The solver's angles are within one turn of the range; `%` (a libm fmod call) only otherwise.
+    if a < 0.0 {
+        if a >= -TAU { a + TAU } else { (a % TAU) + TAU }
+    } else if a >= TAU {
+        if a < 2.0 * TAU { a - TAU } else { a % TAU }
+    } else {
+        a
+    }
 }
 
 /// Direction angle of `v` normalised to `[0, 2*pi)`, the range the paper's angles live in.
 #[inline(always)]
 pub fn angle_of(v: crate::Vec2) -> f64 {
-    wrap_tau(atan2(v.y, v.x))
+    let a = atan2(v.y, v.x);
+    if a < 0.0 { a + core::f64::consts::TAU } else { a }
 }
 
 /// `v` rotated by the angle whose cosine and sine are `c`, `s`.
@@ -118,4 +134,114 @@ pub fn circle_intersection(
     let inv = 1.0 / dist;
     let x = p + d * (a * inv) + perp(d) * (branch * h * inv);
     Some((x, h / rp))
+}
+
+/// Steps below this (rad) are taken by rotation with truncated Taylor series (error below 1e-25).
+const SMALL_RAD: f64 = 0.02;
+
+/// `(sin d, cos d)` for |d| < [`SMALL_RAD`] from their Taylor series, to below 1e-25.
+#[inline(always)]
+fn small_sin_cos(d: f64) -> (f64, f64) {
+    let d2 = d * d;
+    let s = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
+    let c = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))));
+    (s, c)
+}
+
+/// `atan t` for |t| < [`SMALL_RAD`] from its series, to below 1e-24.
+#[inline(always)]
+fn small_atan(t: f64) -> f64 {
+    let t2 = t * t;
+    t * (1.0 - t2 * (1.0 / 3.0 - t2 * (1.0 / 5.0 - t2 * (1.0 / 7.0 - t2 * (1.0 / 9.0 - t2 / 11.0)))))
+}
+
+/// An angle together with its unit vector, so that small steps (the warm solver's) need no
+/// transcendental function: the vector is turned by the step and the angle of a nearby direction
+/// is found from its small offset. Large steps fall back to the exact functions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Angle {
+    /// The angle (rad), not reduced to a range.
+    pub rad: f64,
+    /// `u(rad)`.
+    pub u: crate::Vec2,
+}
+
+impl Angle {
+    /// The angle `rad` with its unit vector computed exactly.
+    #[inline(always)]
+    pub fn new(rad: f64) -> Self {
+        Angle { rad, u: unit(rad) }
+    }
+
+    /// `self + d`.
+    #[inline(always)]
+    pub fn add(self, d: f64) -> Self {
+        if d.abs() < SMALL_RAD {
+            let (s, c) = small_sin_cos(d);
+            let v = rotate(self.u, c, s);
+            // One Newton step of 1/sqrt keeps |u| = 1 to round-off without a square root.
+            let k = 0.5 * (3.0 - (v.x * v.x + v.y * v.y));
+            Angle { rad: self.rad + d, u: v * k }
+        } else {
+            Angle::new(self.rad + d)
+        }
+    }
+
+    /// The same direction with `rad` recomputed from `u` (kept within half a turn of the old
+    /// value): the geometry is built from `u`, so `rad` is brought back to it, bounding the
+    /// rounding that small steps accumulate in `rad`.
+    #[inline]
+    pub fn resync(self) -> Angle {
+        let a = atan2(self.u.y, self.u.x);
+        let turns = floor((self.rad - a) / core::f64::consts::TAU + 0.5);
+        Angle { rad: a + turns * core::f64::consts::TAU, u: self.u }
+    }
+
+    /// The angle of the unit vector `v`, continued from `self` when `v` is close to `self.u`,
+    /// else `angle_of(v)`.
+    #[inline(always)]
+    pub fn follow(self, v: crate::Vec2) -> Angle {
+        let y = cross(self.u, v);
+        let x = self.u.dot(&v);
+        if x > 0.0 && y.abs() < SMALL_RAD * x {
+            Angle { rad: self.rad + small_atan(y / x), u: v }
+        } else {
+            Angle { rad: angle_of(v), u: v }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_series_match_the_exact_functions() {
+        for k in -200..=200 {
+            let d = k as f64 * 0.0199 / 200.0;
+            let (s, c) = small_sin_cos(d);
+            let (se, ce) = sin_cos(d);
+            assert!((s - se).abs() < 2e-17 && (c - ce).abs() < 2e-16, "d = {d}");
+            assert!((small_atan(d) - d.atan()).abs() < 2e-17, "t = {d}");
+        }
+    }
+
+    #[test]
+    fn angle_steps_and_follow() {
+        let mut a = Angle::new(1.0);
+        // Over one resynchronisation interval of the warm solver the pair stays consistent.
+        for _ in 0..1024 {
+            a = a.add(1.3e-4);
+        }
+        let exact = Angle::new(a.rad);
+        assert!((a.u - exact.u).norm() < 1e-13, "drift {:e}", (a.u - exact.u).norm());
+        assert!((a.u.norm() - 1.0).abs() < 1e-15);
+        let r = a.resync();
+        assert!((r.u - a.u).norm() == 0.0 && (Angle::new(r.rad).u - r.u).norm() < 1e-15);
+        let b = Angle::new(2.0);
+        let f = b.follow(unit(2.003));
+        assert!((f.rad - 2.003).abs() < 1e-15);
+        let far = b.follow(unit(-2.5));
+        assert!((far.rad - (-2.5 + core::f64::consts::TAU)).abs() < 1e-15);
+    }
 }

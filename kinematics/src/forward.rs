@@ -21,7 +21,7 @@
 //!
 //! Every result carries a [`Status`]; no input produces a NaN or a panic.
 
-use crate::fmath::{angle_of, circle_intersection, cross, norm, perp, rotate, sqrt, unit, wrap_tau};
+use crate::fmath::{Angle, angle_of, circle_intersection, cross, norm, perp, rotate, sqrt, unit, wrap_tau};
 use crate::geometry::{COLD_SAMPLES, Geometry, ShieldState};
 use crate::{Matrix2, Vec2};
 use core::f64::consts::PI;
@@ -156,14 +156,29 @@ impl Solution {
 /// Warm-start state of one support's forward solver: the last converged (theta1, theta6).
 ///
 /// A few bytes, `Copy`; keep one per support and pass it to every [`Geometry::forward`].
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WarmStart {
-    q: Option<[f64; 2]>,
+    q: Option<[Angle; 2]>,
     /// Column lengths of that solution.
     s: [f64; 2],
     /// dq/dS = (dr/dq)^-1 there, row-major: the first-order predictor for the next input.
     dq_ds: [f64; 4],
+    /// theta2, theta3, theta7, theta8 of that solution, continued by small steps.
+    out: [Angle; 4],
+    /// Warm solves since the angles' unit vectors were last recomputed exactly.
+    since_exact: u32,
 }
+
+impl Default for WarmStart {
+    fn default() -> Self {
+        let zero = Angle { rad: 0.0, u: Vec2::new(1.0, 0.0) };
+        WarmStart { q: None, s: [0.0; 2], dq_ds: [0.0; 4], out: [zero; 4], since_exact: 0 }
+    }
+}
+
+/// Warm solves between exact recomputations of the tracked unit vectors (bounds the drift of
+/// the small-step rotations to round-off).
+const RESYNC_EVERY: u32 = 1024;
 
 impl WarmStart {
     /// Forget the previous solution (the next solve is a cold start).
@@ -173,16 +188,25 @@ impl WarmStart {
 
     /// The previous solution moved to first order toward the new lengths:
     /// q0 = q + (dr/dq)^-1 (S - S_prev).
-    fn predict(&self, s1: f64, s2: f64) -> Option<[f64; 2]> {
-        let q = self.q?;
+    fn predict(&mut self, s1: f64, s2: f64) -> Option<[Angle; 2]> {
+        let mut q = self.q?;
+        self.since_exact += 1;
+        if self.since_exact >= RESYNC_EVERY {
+            self.since_exact = 0;
+            q = [q[0].resync(), q[1].resync()];
+            for a in &mut self.out {
+                *a = a.resync();
+            }
+        }
         let (d1, d2) = (s1 - self.s[0], s2 - self.s[1]);
         let m = &self.dq_ds;
-        Some([q[0] + m[0] * d1 + m[1] * d2, q[1] + m[2] * d1 + m[3] * d2])
+        Some([q[0].add(m[0] * d1 + m[1] * d2), q[1].add(m[2] * d1 + m[3] * d2)])
     }
 
-    fn store(&mut self, q: [f64; 2], s1: f64, s2: f64, j: &Matrix2) {
+    fn store(&mut self, q: [Angle; 2], out: [Angle; 4], s1: f64, s2: f64, j: &Matrix2) {
         let det = j.m11 * j.m22 - j.m12 * j.m21;
         self.q = Some(q);
+        self.out = out;
         self.s = [s1, s2];
         self.dq_ds = if det != 0.0 && det.is_finite() {
             [j.m22 / det, -j.m12 / det, -j.m21 / det, j.m11 / det]
@@ -239,8 +263,13 @@ impl Geometry {
     /// The mechanism at (theta1, theta6): shield from the four-bar, canopy from its angle.
     #[inline(always)]
     pub(crate) fn loop_state(&self, theta1: f64, theta6: f64) -> Option<LoopState> {
-        let st = self.shield(theta1)?;
-        let u6 = unit(theta6);
+        self.loop_state_u(unit(theta1), unit(theta6))
+    }
+
+    /// [`Geometry::loop_state`] at the directions u1 = u(theta1), u6 = u(theta6).
+    #[inline(always)]
+    pub(crate) fn loop_state_u(&self, u1: Vec2, u6: Vec2) -> Option<LoopState> {
+        let st = self.shield_u(u1)?;
         let u5 = rotate(u6, self.rot5.0, self.rot5.1);
         let g = st.e + u5 * self.p.canopy_eg_mm;
         let f = g - u6 * self.p.canopy_fg_mm;
@@ -270,14 +299,14 @@ impl Geometry {
             warm.reset();
             return Solution::failed(Status::InvalidInput, 0);
         }
-        let found = match warm.predict(front_mm, rear_mm).and_then(|q0| self.newton(front_mm, rear_mm, q0)) {
-            Some(n) => Ok(n),
-            None => self.forward_cold_inner(front_mm, rear_mm),
+        let (found, prev) = match warm.predict(front_mm, rear_mm).and_then(|q0| self.newton(front_mm, rear_mm, q0)) {
+            Some(n) => (Ok(n), Some(warm.out)),
+            None => (self.forward_cold_inner(front_mm, rear_mm), None),
         };
         match found {
             Ok((q, s, it)) => {
-                let (sol, j) = self.finish(q, &s, front_mm, rear_mm, it);
-                warm.store(q, front_mm, rear_mm, &j);
+                let (sol, j, out) = self.finish(q, &s, prev.as_ref(), front_mm, rear_mm, it);
+                warm.store(q, out, front_mm, rear_mm, &j);
                 sol
             }
             Err((status, it)) => {
@@ -293,7 +322,7 @@ impl Geometry {
         self.forward(front_mm, rear_mm, &mut warm)
     }
 
-    fn forward_cold_inner(&self, s1: f64, s2: f64) -> Result<([f64; 2], LoopState, u32), (Status, u32)> {
+    fn forward_cold_inner(&self, s1: f64, s2: f64) -> Result<([Angle; 2], LoopState, u32), (Status, u32)> {
         let mut brackets = Brackets::default();
         // The canopy closes where |E - I| lies in this band (circle(E, L_EG) meets circle(I, S1)).
         let band = ((s1 - self.p.canopy_eg_mm).abs(), s1 + self.p.canopy_eg_mm);
@@ -320,7 +349,7 @@ impl Geometry {
             let (t1, it) = self.illinois(a, fa, b, fb, s1, s2);
             last_it = it;
             let Some(t6) = self.reduced_theta6(t1, s1) else { continue };
-            if let Some((q, s, itn)) = self.newton(s1, s2, [t1, t6]) {
+            if let Some((q, s, itn)) = self.newton(s1, s2, [Angle::new(t1), Angle::new(t6)]) {
                 return Ok((q, s, it + itn));
             }
         }
@@ -364,8 +393,17 @@ impl Geometry {
         if !(a.df * b.df < 0.0 && a.df * a.f < 0.0) {
             return;
         }
+        // While f' runs monotonically to zero at the extremum, f changes by less than
+        // |f'(end)| * width from either end; with a factor 2 for curvature, an extremum that
+        // cannot reach zero is skipped without a search.
+        let width = (b.t - a.t).abs();
+        if a.f.abs() > 2.0 * a.df.abs() * width || b.f.abs() > 2.0 * b.df.abs() * width {
+            return;
+        }
         let (mut lo, mut hi) = (a, b);
-        for _ in 0..60 {
+        // 30 halvings locate the extremum to 1e-10 of the table step, far below any root spacing
+        // that matters at the toggle margin.
+        for _ in 0..30 {
             let Some(m) = self.reduced(0.5 * (lo.t + hi.t), s1, s2) else { return };
             if m.f * a.f <= 0.0 {
                 out.push(a.t, a.f, m.t, m.f);
@@ -415,11 +453,11 @@ impl Geometry {
         // Regula falsi (Illinois) on |E(theta1) - I| - bound, which is smooth across the edge.
         let (mut a, mut fa, mut b, mut fb) = (t_in, ei_in - bound, t_out, ei_out - bound);
         let mut side = 0i8;
-        for _ in 0..40 {
+        for _ in 0..24 {
             let c = (a * fb - b * fa) / (fb - fa);
             let Some(st) = self.shield(c) else { break };
             let fc = norm(st.e - self.i) - bound;
-            if fc == 0.0 || (b - a).abs() < 1e-13 {
+            if fc == 0.0 || (b - a).abs() < 1e-11 {
                 a = c;
                 fa = fc;
                 break;
@@ -440,7 +478,7 @@ impl Geometry {
         // `a` or `b` is the last closing point; take whichever is on the closing side.
         let t_edge = if fa * (ei_in - bound) >= 0.0 { a } else { b };
         let mut prev = r_in;
-        const SUB: usize = 8;
+        const SUB: usize = 6;
         for j in 1..=SUB {
             let x = (SUB - j) as f64 / SUB as f64;
             let w = 1.0 - x * x;
@@ -473,7 +511,9 @@ impl Geometry {
                 b = c;
                 continue;
             };
-            if fc.abs() < 1e-6 || (b - a).abs() < 1e-10 {
+            // Newton converges quadratically from here (the loop is smooth and regular inside a
+            // sign-change bracket away from toggles); leave the last digits to it.
+            if fc.abs() < 1e-3 || (b - a).abs() < 1e-9 {
                 return (c, it);
             }
             if fc * fb < 0.0 {
@@ -494,10 +534,10 @@ impl Geometry {
 
     /// Damped Newton on r(theta1, theta6) = 0 from `q0`. `Some` with the solution and iteration
     /// count only when it converged to `tolerance_mm` on the support's canopy branch.
-    pub(crate) fn newton(&self, s1: f64, s2: f64, q0: [f64; 2]) -> Option<([f64; 2], LoopState, u32)> {
+    pub(crate) fn newton(&self, s1: f64, s2: f64, q0: [Angle; 2]) -> Option<([Angle; 2], LoopState, u32)> {
         let tol = self.p.solver.tolerance_mm;
         let mut q = q0;
-        let mut s = self.loop_state(q[0], q[1])?;
+        let mut s = self.loop_state_u(q[0].u, q[1].u)?;
         let mut r = [s.lg - s1, s.lf - s2];
         let mut rn = r[0].abs().max(r[1].abs());
         let mut it = 0u32;
@@ -519,8 +559,8 @@ impl Geometry {
             let mut lambda = 1.0;
             let mut accepted = false;
             for _ in 0..12 {
-                let qn = [q[0] + lambda * dq0, q[1] + lambda * dq1];
-                if let Some(sn) = self.loop_state(qn[0], qn[1]) {
+                let qn = [q[0].add(lambda * dq0), q[1].add(lambda * dq1)];
+                if let Some(sn) = self.loop_state_u(qn[0].u, qn[1].u) {
                     let rnew = [sn.lg - s1, sn.lf - s2];
                     let rnn = rnew[0].abs().max(rnew[1].abs());
                     if rnn < rn || rnn <= tol {
@@ -551,9 +591,17 @@ impl Geometry {
 
     /// Builds the pose at a converged (theta1, theta6) with loop state `s`, classifies it, and
     /// returns the loop Jacobian there.
-    pub(crate) fn finish(&self, q: [f64; 2], s: &LoopState, s1: f64, s2: f64, iterations: u32) -> (Solution, Matrix2) {
+    pub(crate) fn finish(
+        &self,
+        q: [Angle; 2],
+        s: &LoopState,
+        prev: Option<&[Angle; 4]>,
+        s1: f64,
+        s2: f64,
+        iterations: u32,
+    ) -> (Solution, Matrix2, [Angle; 4]) {
         let residual_mm = (s.lg - s1).abs().max((s.lf - s2).abs());
-        let (pose, j) = self.pose_at(s, q);
+        let (pose, j, out) = self.pose_at(s, q, prev);
         // The stroke is checked on the given lengths: the solved ones agree to the tolerance, and a
         // length exactly at a stroke end must not flip with the last bit of the iteration.
         let status = if !(self.p.columns.in_stroke(s1) && self.p.columns.in_stroke(s2)) {
@@ -565,24 +613,37 @@ impl Geometry {
         } else {
             Status::Converged
         };
-        (Solution { status, pose: Some(pose), iterations, residual_mm }, j)
+        (Solution { status, pose: Some(pose), iterations, residual_mm }, j, out)
     }
 
     /// Every output of a pose from its loop state, and the loop Jacobian there.
-    pub(crate) fn pose_at(&self, s: &LoopState, q: [f64; 2]) -> (Pose, Matrix2) {
+    ///
+    /// With `prev` (the warm path) the link angles are continued from the previous solution's by
+    /// their small offsets ([`Angle::follow`]) instead of four `atan2` calls.
+    pub(crate) fn pose_at(
+        &self,
+        s: &LoopState,
+        q: [Angle; 2],
+        prev: Option<&[Angle; 4]>,
+    ) -> (Pose, Matrix2, [Angle; 4]) {
         let p = &self.p;
         let tip = s.g + s.u6 * p.tip_along_mm - perp(s.u6) * p.tip_up_mm;
-        let theta6 = wrap_tau(q[1]);
-        let theta3 = angle_of(s.st.d - s.st.c);
+        let dirs = [(s.st.d - self.b) / p.front_link_mm, (s.st.d - s.st.c) / p.shield_cd_mm, s.fh / s.lf, s.gi / s.lg];
+        let out = match prev {
+            Some(pr) => [pr[0].follow(dirs[0]), pr[1].follow(dirs[1]), pr[2].follow(dirs[2]), pr[3].follow(dirs[3])],
+            None => dirs.map(|d| Angle { rad: angle_of(d), u: d }),
+        };
+        let theta6 = wrap_tau(q[1].rad);
+        let theta3 = wrap_tau(out[1].rad);
         let theta = [
-            wrap_tau(q[0]),
-            angle_of(s.st.d - self.b),
+            wrap_tau(q[0].rad),
+            wrap_tau(out[0].rad),
             theta3,
             wrap_tau(theta3 - p.shield_offset_rad),
             wrap_tau(theta6 + p.canopy_offset_rad),
             theta6,
-            angle_of(s.fh),
-            angle_of(s.gi),
+            wrap_tau(out[2].rad),
+            wrap_tau(out[3].rad),
         ];
         let j = self.loop_jacobian(s);
         let c1 = sqrt(j.m11 * j.m11 + j.m21 * j.m21);
@@ -616,6 +677,6 @@ impl Geometry {
             },
             min_transmission: min_t,
         };
-        (pose, j)
+        (pose, j, out)
     }
 }

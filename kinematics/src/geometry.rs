@@ -21,7 +21,7 @@ use crate::fmath::{acos, angle_of, circle_intersection, cross, norm, perp, sin_c
 use crate::{GeometryError, Vec2};
 
 /// Number of rear-link angles at which the shield's four-bar is tabulated for the cold start.
-pub(crate) const COLD_SAMPLES: usize = 64;
+pub(crate) const COLD_SAMPLES: usize = 32;
 
 /// Rear-link angles this close to a four-bar toggle (rad) are left out of the tabulated arc.
 const ARC_MARGIN_RAD: f64 = 1e-6;
@@ -267,8 +267,13 @@ impl Geometry {
     /// w3 perp(D - C)). `None` where the loop cannot close.
     #[inline(always)]
     pub(crate) fn shield(&self, theta1: f64) -> Option<ShieldState> {
+        self.shield_u(unit(theta1))
+    }
+
+    /// [`Geometry::shield`] at the rear-link direction `u1` = u(theta1).
+    #[inline(always)]
+    pub(crate) fn shield_u(&self, u1: Vec2) -> Option<ShieldState> {
         let p = &self.p;
-        let u1 = unit(theta1);
         let c = self.a + u1 * p.rear_link_mm;
         let (d, _) = circle_intersection(c, p.shield_cd_mm, self.b, p.front_link_mm, p.shield_branch)?;
         let cd = d - c;

@@ -103,7 +103,8 @@ impl Geometry {
         let Some(ls) = self.loop_state(t, theta6) else {
             return Solution::failed(Status::NotConverged, it);
         };
-        let (mut sol, _) = self.finish([t, theta6], &ls, ls.lg, ls.lf, it);
+        let q = [crate::fmath::Angle::new(t), crate::fmath::Angle::new(theta6)];
+        let (mut sol, _, _) = self.finish(q, &ls, None, ls.lg, ls.lf, it);
         sol.residual_mm = (s.e.y - target).abs();
         sol
     }

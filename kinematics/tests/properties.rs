@@ -224,3 +224,26 @@ fn uncertainty_propagation() {
     assert_eq!(zero.height_mm, 0.0);
     assert_eq!(zero.correlation, 0.0);
 }
+
+/// 200 000 warm solves along a slow trajectory (the daemon's normal path, with the small-step
+/// angle tracking and its periodic resynchronisation) agree with cold solves to round-off.
+#[test]
+fn long_warm_run_matches_cold() {
+    let g = Geometry::paper();
+    let mut warm = WarmStart::default();
+    let n = 200_000;
+    let mut worst = (0.0f64, 0.0f64);
+    for k in 0..n {
+        let t = k as f64 / n as f64 * std::f64::consts::TAU * 3.0;
+        let (f, r) = (1750.0 + 330.0 * t.sin(), 1750.0 + 300.0 * (t + 0.4).sin());
+        let w = g.forward(f, r, &mut warm).pose.unwrap();
+        if k % 97 == 0 {
+            let c = g.forward_cold(f, r).pose.unwrap();
+            worst.0 = worst.0.max((w.height_mm - c.height_mm).abs());
+            for (a, b) in w.theta_rad.iter().zip(c.theta_rad.iter()) {
+                worst.1 = worst.1.max((a - b).abs());
+            }
+        }
+    }
+    assert!(worst.0 < 1e-9 && worst.1 < 1e-11, "height {:e} mm, angle {:e} rad", worst.0, worst.1);
+}
