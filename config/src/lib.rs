@@ -6,9 +6,11 @@
 //! [`shieldpose_kinematics::Geometry`]; sensor settings ride along.
 #![deny(missing_docs)]
 
+pub mod daemon;
 pub mod face;
 pub mod support;
 
+pub use daemon::DaemonConfig;
 pub use support::{SensorConfig, SupportConfig};
 
 use std::path::PathBuf;

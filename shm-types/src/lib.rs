@@ -69,6 +69,33 @@ macro_rules! service_name {
     };
 }
 
+/// The three service names of one daemon instance: the constants below for the default
+/// instance (`None`), `shieldpose/v1/<instance>/...` for a named one (two CAN buses on one PC,
+/// or parallel tests).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ServiceNames {
+    /// Publish-subscribe service of [`FaceAttitude`].
+    pub attitude: String,
+    /// Publish-subscribe service of [`DaemonStats`].
+    pub stats: String,
+    /// Event service ([`PublishEvent`]).
+    pub event: String,
+}
+
+impl ServiceNames {
+    /// Names for `instance` (`None` or empty: the default [`ATTITUDE_SERVICE`] etc.).
+    pub fn for_instance(instance: Option<&str>) -> Self {
+        match instance.filter(|i| !i.is_empty()) {
+            None => ServiceNames { attitude: ATTITUDE_SERVICE.into(), stats: STATS_SERVICE.into(), event: EVENT_SERVICE.into() },
+            Some(i) => ServiceNames {
+                attitude: format!("shieldpose/v{LAYOUT_VERSION}/{i}/attitude"),
+                stats: format!("shieldpose/v{LAYOUT_VERSION}/{i}/stats"),
+                event: format!("shieldpose/v{LAYOUT_VERSION}/{i}/event"),
+            },
+        }
+    }
+}
+
 /// iceoryx2 publish-subscribe service carrying one [`FaceAttitude`] per cycle.
 pub const ATTITUDE_SERVICE: &str = service_name!("attitude");
 
@@ -174,13 +201,17 @@ impl SupportStatus {
     /// Inputs did not change since the previous cycle, so the previous
     /// solution was carried over without solving (informational, not a fault).
     pub const HELD: Self = Self::from_bits(1 << 12);
+    /// The pose closes within the stroke but its canopy pitch exceeds the
+    /// support's mechanical limit (`solver.max_pitch_deg` of the geometry):
+    /// a sensor is wrong or the model does not describe this support.
+    pub const PITCH_LIMIT: Self = Self::from_bits(1 << 13);
 
     /// Flags after which the geometric fields must not be used as a
     /// measurement (they are NaN or meaningless).
     pub const GEOMETRY_INVALID: Self = Self::from_bits(Self::MISSING.bits | Self::CANNOT_CLOSE.bits);
 
     /// Every defined flag with its name, in bit order (for logs and displays).
-    pub const ALL: [(Self, &'static str); 13] = [
+    pub const ALL: [(Self, &'static str); 14] = [
         (Self::STALE, "STALE"),
         (Self::MISSING, "MISSING"),
         (Self::OUT_OF_STROKE, "OUT_OF_STROKE"),
@@ -194,6 +225,7 @@ impl SupportStatus {
         (Self::PRESSURE_STALE, "PRESSURE_STALE"),
         (Self::PRESSURE_MISSING, "PRESSURE_MISSING"),
         (Self::HELD, "HELD"),
+        (Self::PITCH_LIMIT, "PITCH_LIMIT"),
     ];
 
     /// Wraps a raw bit set (unknown bits are kept, not dropped, so a newer
@@ -301,11 +333,10 @@ impl SolverOutcome {
 /// a zero-copy transport. Fields that cannot be computed this cycle are NaN
 /// and the reason is in [`Self::status`].
 ///
-/// Angle conventions follow the kinematics crate: the face side is "front",
-/// angles are measured in the support's side view from the floor (base)
-/// plane, counter-clockwise positive when looking with the face on the
-/// right; left/right are as seen standing in the travelling road facing the
-/// face.
+/// Angle conventions follow the kinematics crate (REFERENCE.md): side view,
+/// +x pointing away from the coal face, angles counter-clockwise from +x; the
+/// face side is "front"; left/right are as seen standing in the travelling
+/// road facing the face.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("shieldpose::v1::SupportAttitude")]
 #[repr(C)]
@@ -339,21 +370,21 @@ pub struct SupportAttitude {
     pub column_rl_mm: f64,
     /// Rear-right column length as measured.
     pub column_rr_mm: f64,
-    /// Support height: canopy top above the base at the reference point
-    /// defined by the kinematics geometry.
+    /// Support height: the canopy tip above the floor (the paper's h, Eq. (4)).
     pub height_mm: f64,
-    /// Canopy pitch relative to the base, positive when the canopy tip
-    /// (face end) is higher than its rear.
+    /// Canopy pitch = pi - theta6, positive head-up (canopy tip, face end,
+    /// higher than its heel).
     pub pitch_deg: f64,
-    /// Shield (gob shield) angle against the base.
+    /// Shield angle theta4 (direction C->E), degrees from +x (away from the
+    /// face), counter-clockwise, as in the kinematics crate.
     pub shield_angle_deg: f64,
-    /// Front lemniscate link angle against the base.
+    /// Front link angle theta2 (B->D), same convention.
     pub front_link_angle_deg: f64,
-    /// Rear lemniscate link angle against the base.
+    /// Rear link angle theta1 (A->C), same convention.
     pub rear_link_angle_deg: f64,
-    /// Front column group inclination against the base.
+    /// Front column angle theta8 (I->G), same convention (90 = vertical).
     pub front_column_inclination_deg: f64,
-    /// Rear column group inclination against the base.
+    /// Rear column angle theta7 (H->F), same convention.
     pub rear_column_inclination_deg: f64,
     /// Front left-right difference, front-left minus front-right.
     pub front_lr_difference_mm: f64,

@@ -1,0 +1,399 @@
+//! The daemon's pure core: frames in, one [`FaceAttitude`] out per cycle. No IPC, no clock, no
+//! allocation after [`Engine::new`]; the cycle loop ([`crate::run`]) feeds it and publishes.
+//!
+//! Per support the engine keeps the latest value and receive time of each of the four column
+//! lengths and pressures, and a warm start of the forward solver. Each cycle it re-solves only the
+//! supports whose inputs changed, re-evaluates every support's freshness, and writes all of them.
+
+use shieldpose_adapters::{
+    CanId, Column, DecodeCounters, DecodeErrorKind, FrameMap, Quantity, Reading, ReceivedFrame, SignalBuffer,
+};
+use shieldpose_config::daemon::CheckConfig;
+use shieldpose_kinematics::{Geometry, Status, WarmStart, propagate_sigma};
+use shieldpose_shm_types::{FaceAttitude, MAX_SUPPORTS, SolverOutcome, SupportAttitude, SupportStatus};
+
+/// Distinct extended unknown ids tracked (standard ids are tracked in a full bitset).
+const EXTENDED_UNKNOWN_SLOTS: usize = 64;
+
+/// One measured input: the latest good value and when it arrived.
+#[derive(Debug, Clone, Copy, Default)]
+struct Input {
+    value: f64,
+    at_ns: u64,
+    seen: bool,
+    /// The latest frame for this input carried an out-of-range value (discarded).
+    rejected: bool,
+}
+
+/// Engine state of one support.
+#[derive(Debug, Clone)]
+struct Slot {
+    id: u8,
+    length: [Input; 4],
+    pressure: [Input; 4],
+    warm: WarmStart,
+    /// Inputs changed since the last solve.
+    dirty: bool,
+    newest_ns: u64,
+    /// The last solved attitude (flags from the solve only; freshness is re-evaluated per cycle).
+    last: SupportAttitude,
+}
+
+/// Counters the engine keeps since start.
+#[derive(Debug, Clone, Default)]
+pub struct EngineCounters {
+    /// Frames ingested.
+    pub frames: u64,
+    /// Decode outcomes by kind.
+    pub decode: DecodeCounters,
+    /// Distinct unknown ids seen (saturates at the tracking capacity for extended ids).
+    pub distinct_unknown_ids: u32,
+    /// Signals decoded for supports this daemon does not solve (another PC's, or not configured).
+    pub foreign_signals: u64,
+    /// Support solves that ended other than converged.
+    pub solver_failures: u64,
+    /// Support solves run.
+    pub solves: u64,
+}
+
+/// What one cycle's [`Engine::write_face`] found, for the statistics.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct CycleSummary {
+    /// Supports solved this cycle (inputs changed).
+    pub solved: u32,
+    /// Of those, not converged or outside the workspace.
+    pub failures: u32,
+    /// Length/pressure inputs older than `stale_ms`.
+    pub stale_sensors: u32,
+    /// Inputs never received.
+    pub missing_sensors: u32,
+    /// Supports flagged STALE.
+    pub stale_supports: u32,
+    /// Supports flagged MISSING.
+    pub missing_supports: u32,
+}
+
+/// The daemon's core state machine.
+pub struct Engine {
+    geometry: Geometry,
+    sigma_mm: f64,
+    checks: CheckConfig,
+    stale_ns: u64,
+    map: FrameMap,
+    signals: SignalBuffer,
+    slot_of: [u16; 256],
+    slots: Vec<Slot>,
+    unknown_std: [u64; 32],
+    unknown_ext: [u32; EXTENDED_UNKNOWN_SLOTS],
+    unknown_ext_len: usize,
+    newest_frame_ns: u64,
+    counters: EngineCounters,
+}
+
+impl Engine {
+    /// An engine for `supports` (ascending ids, at most 256). All memory is allocated here.
+    pub fn new(
+        geometry: Geometry,
+        sigma_mm: f64,
+        checks: CheckConfig,
+        stale_ns: u64,
+        map: FrameMap,
+        supports: &[u8],
+    ) -> Self {
+        let mut slot_of = [0u16; 256];
+        let slots: Vec<Slot> = supports
+            .iter()
+            .take(MAX_SUPPORTS)
+            .enumerate()
+            .map(|(k, &id)| {
+                slot_of[usize::from(id)] = (k + 1) as u16;
+                Slot {
+                    id,
+                    length: [Input::default(); 4],
+                    pressure: [Input::default(); 4],
+                    warm: WarmStart::default(),
+                    dirty: true,
+                    newest_ns: 0,
+                    last: SupportAttitude::unsolved(u16::from(id)),
+                }
+            })
+            .collect();
+        Engine {
+            geometry,
+            sigma_mm,
+            checks,
+            stale_ns,
+            map,
+            signals: SignalBuffer::new(),
+            slot_of,
+            slots,
+            unknown_std: [0; 32],
+            unknown_ext: [0; EXTENDED_UNKNOWN_SLOTS],
+            unknown_ext_len: 0,
+            newest_frame_ns: 0,
+            counters: EngineCounters::default(),
+        }
+    }
+
+    /// Counters since start.
+    pub fn counters(&self) -> &EngineCounters {
+        &self.counters
+    }
+
+    /// Number of supports solved.
+    pub fn supports(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// Receive time of the newest frame ingested since the last [`Engine::take_newest_frame_ns`].
+    pub fn take_newest_frame_ns(&mut self) -> u64 {
+        core::mem::take(&mut self.newest_frame_ns)
+    }
+
+    fn note_unknown(&mut self, id: CanId) {
+        if id.is_extended() {
+            let raw = id.number();
+            if !self.unknown_ext[..self.unknown_ext_len].contains(&raw) && self.unknown_ext_len < EXTENDED_UNKNOWN_SLOTS {
+                self.unknown_ext[self.unknown_ext_len] = raw;
+                self.unknown_ext_len += 1;
+                self.counters.distinct_unknown_ids += 1;
+            }
+        } else {
+            let n = id.number() as usize & 0x7ff;
+            let (word, bit) = (n / 64, 1u64 << (n % 64));
+            if self.unknown_std[word] & bit == 0 {
+                self.unknown_std[word] |= bit;
+                self.counters.distinct_unknown_ids += 1;
+            }
+        }
+    }
+
+    /// Takes one received frame: decodes it and updates the inputs it carries. Rejected frames
+    /// (unknown id, wrong length, out-of-range value, error and remote frames) are counted by
+    /// kind and never reach the solver.
+    pub fn ingest(&mut self, rx: &ReceivedFrame) {
+        self.counters.frames += 1;
+        let id = rx.frame.id();
+        let decoded = match self.map.decode(&rx.frame, &mut self.signals) {
+            Ok(d) => d,
+            Err(kind) => {
+                self.counters.decode.record(id, Err(kind));
+                if kind == DecodeErrorKind::UnknownId {
+                    self.note_unknown(id);
+                }
+                return;
+            }
+        };
+        self.counters.decode.record(id, decoded.status());
+        let ts = rx.timestamp_ns;
+        let mut used = false;
+        for sig in decoded.signals {
+            let k = self.slot_of[usize::from(sig.key.support.get())];
+            if k == 0 {
+                self.counters.foreign_signals += 1;
+                continue;
+            }
+            let slot = &mut self.slots[usize::from(k - 1)];
+            let input = match sig.key.quantity {
+                Quantity::ColumnLength(c) => &mut slot.length[c.index()],
+                Quantity::ColumnPressure(c) => &mut slot.pressure[c.index()],
+                _ => continue,
+            };
+            match sig.reading {
+                Reading::Value(v) => {
+                    if !input.seen || input.value != v || input.rejected {
+                        slot.dirty = true;
+                    }
+                    *input = Input { value: v, at_ns: ts, seen: true, rejected: false };
+                }
+                Reading::OutOfRange { .. } => {
+                    input.rejected = true;
+                    slot.dirty = true;
+                }
+            }
+            slot.newest_ns = slot.newest_ns.max(ts);
+            used = true;
+        }
+        if used {
+            self.newest_frame_ns = self.newest_frame_ns.max(ts);
+        }
+    }
+
+    /// Writes every support into `face` for a cycle at wall-clock time `now_ns` (the clock of the
+    /// frames' timestamps), solving those whose inputs changed. `clock` measures solve times.
+    pub fn write_face(&mut self, now_ns: u64, face: &mut FaceAttitude, clock: &impl Fn() -> u64) -> CycleSummary {
+        let mut sum = CycleSummary::default();
+        for (k, slot) in self.slots.iter_mut().enumerate() {
+            let solved = slot.dirty;
+            if solved {
+                slot.dirty = false;
+                solve_slot(&self.geometry, self.sigma_mm, &self.checks, slot, clock);
+                self.counters.solves += 1;
+                sum.solved += 1;
+                let failed = slot.last.status.intersects(
+                    SupportStatus::CANNOT_CLOSE
+                        .union(SupportStatus::NOT_CONVERGED)
+                        .union(SupportStatus::TOGGLE)
+                        .union(SupportStatus::OUT_OF_STROKE)
+                        .union(SupportStatus::PITCH_LIMIT),
+                );
+                if failed {
+                    sum.failures += 1;
+                    self.counters.solver_failures += 1;
+                }
+            }
+            let mut out = slot.last;
+            if !solved {
+                out.status.insert(SupportStatus::HELD);
+                out.solver_iterations = 0;
+                out.solve_time_ns = 0;
+            }
+            // Freshness, every cycle.
+            let age = |i: &Input| now_ns.saturating_sub(i.at_ns);
+            let mut stale_len = false;
+            let mut stale_p = false;
+            for i in &slot.length {
+                if !i.seen {
+                    sum.missing_sensors += 1;
+                } else if age(i) > self.stale_ns {
+                    sum.stale_sensors += 1;
+                    stale_len = true;
+                }
+            }
+            for i in &slot.pressure {
+                if !i.seen {
+                    sum.missing_sensors += 1;
+                } else if age(i) > self.stale_ns {
+                    sum.stale_sensors += 1;
+                    stale_p = true;
+                }
+            }
+            if stale_len {
+                out.status.insert(SupportStatus::STALE);
+                sum.stale_supports += 1;
+            }
+            if stale_p {
+                out.status.insert(SupportStatus::PRESSURE_STALE);
+            }
+            if out.status.contains(SupportStatus::MISSING) {
+                sum.missing_supports += 1;
+            }
+            face.supports[k] = out;
+        }
+        face.supports_in_use = self.slots.len() as u32;
+        sum
+    }
+}
+
+fn mean(a: &Input, b: &Input) -> f64 {
+    if a.seen && b.seen { 0.5 * (a.value + b.value) } else { f64::NAN }
+}
+
+fn value(i: &Input) -> f64 {
+    if i.seen { i.value } else { f64::NAN }
+}
+
+/// Solves one support from its inputs into `slot.last` (flags from the solve and the checks;
+/// the caller adds freshness flags).
+fn solve_slot(g: &Geometry, sigma_mm: f64, checks: &CheckConfig, slot: &mut Slot, clock: &impl Fn() -> u64) {
+    let mut a = SupportAttitude::unsolved(u16::from(slot.id));
+    a.status = SupportStatus::EMPTY;
+    a.newest_input_ns = slot.newest_ns;
+    let [fl, fr, rl, rr] = slot.length;
+    a.column_fl_mm = value(&fl);
+    a.column_fr_mm = value(&fr);
+    a.column_rl_mm = value(&rl);
+    a.column_rr_mm = value(&rr);
+    a.front_column_mm = mean(&fl, &fr);
+    a.rear_column_mm = mean(&rl, &rr);
+    a.front_lr_difference_mm = a.column_fl_mm - a.column_fr_mm;
+    a.rear_lr_difference_mm = a.column_rl_mm - a.column_rr_mm;
+    // Left higher than right on average over both groups: the canopy rolls by the mean
+    // left-right difference over the column spacing.
+    a.canopy_roll_deg =
+        (0.5 * (a.front_lr_difference_mm + a.rear_lr_difference_mm) / checks.column_spacing_mm).atan().to_degrees();
+    if a.front_lr_difference_mm.abs() > checks.lr_mismatch_mm || a.rear_lr_difference_mm.abs() > checks.lr_mismatch_mm {
+        a.status.insert(SupportStatus::LR_MISMATCH);
+    }
+    let [pfl, pfr, prl, prr] = slot.pressure;
+    a.pressure_fl_mpa = value(&pfl);
+    a.pressure_fr_mpa = value(&pfr);
+    a.pressure_rl_mpa = value(&prl);
+    a.pressure_rr_mpa = value(&prr);
+    a.front_pressure_mpa = mean(&pfl, &pfr);
+    a.rear_pressure_mpa = mean(&prl, &prr);
+    let pressures_seen = slot.pressure.iter().all(|i| i.seen);
+    if !pressures_seen {
+        a.status.insert(SupportStatus::PRESSURE_MISSING);
+    }
+    for p in &slot.pressure {
+        if p.seen && !(p.value >= checks.pressure_min_mpa && p.value <= checks.pressure_max_mpa) {
+            a.status.insert(SupportStatus::PRESSURE_RANGE);
+        }
+    }
+    if slot.length.iter().chain(slot.pressure.iter()).any(|i| i.rejected) {
+        a.status.insert(SupportStatus::DECODE_ERROR);
+    }
+    if !slot.length.iter().all(|i| i.seen) {
+        a.status.insert(SupportStatus::MISSING);
+        a.solver_outcome = SolverOutcome::NotRun.code();
+        slot.warm.reset();
+        slot.last = a;
+        return;
+    }
+    let t0 = clock();
+    let sol = g.forward(a.front_column_mm, a.rear_column_mm, &mut slot.warm);
+    a.solver_iterations = sol.iterations;
+    let (flag, outcome) = match sol.status {
+        Status::Converged => (SupportStatus::EMPTY, SolverOutcome::Converged),
+        Status::OutOfStroke => (SupportStatus::OUT_OF_STROKE, SolverOutcome::Converged),
+        Status::PitchLimit => (SupportStatus::PITCH_LIMIT, SolverOutcome::Converged),
+        Status::Toggle => (SupportStatus::TOGGLE, SolverOutcome::NearSingular),
+        Status::NotConverged => (SupportStatus::NOT_CONVERGED, SolverOutcome::IterationLimit),
+        Status::CannotClose | Status::InvalidInput => (SupportStatus::CANNOT_CLOSE, SolverOutcome::NoSolution),
+    };
+    a.status.insert(flag);
+    a.solver_outcome = outcome.code();
+    if let Some(pose) = &sol.pose {
+        let deg = |r: f64| r.to_degrees();
+        a.height_mm = pose.height_mm;
+        a.pitch_deg = pose.pitch_deg();
+        a.rear_link_angle_deg = deg(pose.theta_rad[0]);
+        a.front_link_angle_deg = deg(pose.theta_rad[1]);
+        a.shield_angle_deg = deg(pose.theta_rad[3]);
+        a.rear_column_inclination_deg = deg(pose.theta_rad[6]);
+        a.front_column_inclination_deg = deg(pose.theta_rad[7]);
+        if let Some(j) = g.attitude_jacobian(pose) {
+            let s = propagate_sigma(&j, sigma_mm, sigma_mm);
+            a.sigma_height_mm = s.height_mm;
+            a.sigma_pitch_deg = s.pitch_rad.to_degrees();
+        }
+        if pressures_seen {
+            let f1 = g.group_force_n(a.front_pressure_mpa);
+            let f2 = g.group_force_n(a.rear_pressure_mpa);
+            a.front_force_kn = f1 / 1e3;
+            a.rear_force_kn = f2 / 1e3;
+            match g.statics(pose, f1, f2) {
+                Some(st) => {
+                    a.roof_load_kn = st.roof_load_n / 1e3;
+                    match st.load_from_tip_mm {
+                        Some(t) => a.roof_load_from_tip_mm = t,
+                        None => a.status.insert(SupportStatus::NO_ROOF_LOAD),
+                    }
+                }
+                None => a.status.insert(SupportStatus::NO_ROOF_LOAD),
+            }
+        }
+    } else {
+        slot.warm.reset();
+    }
+    if pressures_seen && a.front_force_kn.is_nan() {
+        a.front_force_kn = g.group_force_n(a.front_pressure_mpa) / 1e3;
+        a.rear_force_kn = g.group_force_n(a.rear_pressure_mpa) / 1e3;
+    }
+    a.solve_time_ns = clock().saturating_sub(t0);
+    slot.last = a;
+}
+
+/// Which [`Column`] a `[FL, FR, RL, RR]` index is (for tests and tools).
+pub const COLUMNS: [Column; 4] = [Column::FrontLeft, Column::FrontRight, Column::RearLeft, Column::RearRight];

@@ -1,0 +1,502 @@
+//! The cycle loop: drain the frame source, let the [`Engine`] write the face into a loaned
+//! iceoryx2 sample, publish, wake subscribers, measure, and sleep to the next period.
+//!
+//! Nothing in [`Daemon::cycle`] allocates after start-up (a test counts allocations over many
+//! cycles) or blocks: the source is non-blocking, samples are loaned from shared memory, the
+//! statistics are fixed-size histograms, the systemd watchdog ping is a constant datagram.
+//! Logging happens only on state changes and deadline misses, rate-limited to one line a second.
+
+use crate::engine::{CycleSummary, Engine};
+use crate::histogram::Histogram;
+use crate::notify::Notifier as SdNotifier;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::node::NodeView;
+use iceoryx2::prelude::*;
+use shieldpose_adapters::{
+    CandumpOptions, CandumpSource, Pace, ReceivedFrame, SocketCanOptions, SocketCanSource, Source, SystemClock,
+};
+use shieldpose_adapters::source::Clock;
+use shieldpose_config::DaemonConfig;
+use shieldpose_config::daemon::SourceConfig;
+use shieldpose_shm_types::{
+    DECODE_ERROR_SLOTS, DaemonStats, FaceAttitude, NO_CAN_ID, PublishEvent, ServiceNames, TimingSummary,
+};
+use std::time::{Duration, Instant};
+use tracing::{info, warn};
+
+/// Frames taken from the source per poll call.
+const FRAME_BUFFER: usize = 1024;
+
+/// Everything that stops the daemon.
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    /// iceoryx2 could not set up or use a port.
+    #[error("iceoryx2: {what}: {detail}")]
+    Ipc {
+        /// What was being done.
+        what: &'static str,
+        /// iceoryx2's error.
+        detail: String,
+    },
+    /// The frame source cannot be opened and retrying will not help (e.g. a log file missing).
+    #[error("frame source: {0}")]
+    Source(#[from] shieldpose_adapters::Error),
+}
+
+fn ipc<E: core::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> DaemonError {
+    move |e| DaemonError::Ipc { what, detail: format!("{e:?}") }
+}
+
+/// How a source is (re)opened: once at start, and again with back-off after a retryable failure.
+pub type SourceOpener = Box<dyn FnMut() -> Result<Box<dyn Source>, shieldpose_adapters::Error>>;
+
+/// A source opener for the configured source.
+pub fn opener_for(cfg: &SourceConfig) -> SourceOpener {
+    match cfg.clone() {
+        SourceConfig::SocketCan { interface, fd } => Box::new(move || {
+            let opts = SocketCanOptions { fd, ..SocketCanOptions::default() };
+            Ok(Box::new(SocketCanSource::open(&interface, opts)?) as Box<dyn Source>)
+        }),
+        SourceConfig::Candump { path, recorded_pace, looping } => Box::new(move || {
+            let opts = CandumpOptions {
+                pace: if recorded_pace { Pace::Recorded } else { Pace::AsFastAsPossible },
+                looping,
+                ..CandumpOptions::default()
+            };
+            Ok(Box::new(CandumpSource::open(&path, opts)?) as Box<dyn Source>)
+        }),
+    }
+}
+
+/// Limits of a run (the demo and tests run bounded; a service runs until SIGTERM).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunLimits {
+    /// Stop after this many cycles.
+    pub max_cycles: Option<u64>,
+    /// Stop after this long.
+    pub duration: Option<Duration>,
+    /// Stop once a finite source (a replay without loop) has delivered everything, after one
+    /// more cycle so the last frames are published.
+    pub stop_at_source_end: bool,
+    /// Run cycles back to back without sleeping (benchmarks: replay as fast as possible).
+    pub no_sleep: bool,
+}
+
+/// What a run did, printed at exit.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunSummary {
+    /// Cycles run.
+    pub cycles: u64,
+    /// Frames received.
+    pub frames: u64,
+    /// Deadline misses.
+    pub deadline_misses: u64,
+    /// Cycle work time over the whole run.
+    pub work: TimingSummary,
+    /// Input-to-publish latency over the whole run.
+    pub latency: TimingSummary,
+    /// Solver failures (solves not converged or outside the workspace).
+    pub solver_failures: u64,
+    /// Rejected frames (all kinds).
+    pub rejected_frames: u64,
+}
+
+struct SourceSlot {
+    current: Option<Box<dyn Source>>,
+    opener: SourceOpener,
+    retry_at: Instant,
+    backoff: Duration,
+    errors: u64,
+    last_error_log: Option<Instant>,
+}
+
+/// A running daemon: its engine, source and iceoryx2 ports.
+pub struct Daemon {
+    engine: Engine,
+    source: SourceSlot,
+    frames: Vec<ReceivedFrame>,
+    max_frames: usize,
+    period: Duration,
+    deadline: Duration,
+    stats_interval: Duration,
+    node: Node<ipc::Service>,
+    attitude: Publisher<ipc::Service, FaceAttitude, ()>,
+    stats: Publisher<ipc::Service, DaemonStats, ()>,
+    event: Notifier<ipc::Service>,
+    sd: SdNotifier,
+    mono_base: Instant,
+    cycle: u64,
+    work_hist: Histogram,
+    lat_hist: Histogram,
+    work_total: Histogram,
+    lat_total: Histogram,
+    deadline_misses: u64,
+    interval_misses: u64,
+    interval_cycles: u64,
+    misses_since_log: u64,
+    last_miss_log: Option<Instant>,
+    stats_seq: u64,
+    interval_start: Instant,
+    frames_at_interval: u64,
+    last_summary: CycleSummary,
+    last_ping: Instant,
+    source_finished_cycles: u32,
+}
+
+fn wall_ns() -> u64 {
+    SystemClock.now_ns()
+}
+
+/// Removes the iceoryx2 resources of dead nodes (a `kill -9`ed earlier instance), so that a
+/// restart just works. Returns how many were cleaned.
+pub fn clean_dead_nodes(config: &Config) -> usize {
+    let mut cleaned = 0;
+    let _ = Node::<ipc::Service>::list(config, |state| {
+        if let NodeState::Dead(view) = state {
+            let id = *view.id();
+            match view.try_remove_stale_resources() {
+                Ok(()) => {
+                    cleaned += 1;
+                    info!(node = ?id, "removed the stale iceoryx2 resources of a dead node");
+                }
+                Err(e) => warn!(node = ?id, "could not remove a dead node's resources: {e:?}"),
+            }
+        }
+        CallbackProgression::Continue
+    });
+    cleaned
+}
+
+impl Daemon {
+    /// Sets up everything: the engine, the source (retried later if it is not there yet), the
+    /// iceoryx2 services. `instance` scopes the service names (see [`ServiceNames`]).
+    pub fn new(cfg: &DaemonConfig, mut opener: SourceOpener, instance: Option<&str>) -> Result<Self, DaemonError> {
+        if let Some(path) = &cfg.ipc.iceoryx2_config {
+            let fp = FilePath::new(path.as_os_str().as_encoded_bytes()).map_err(ipc("iceoryx2 config path"))?;
+            Config::setup_global_config_from_file(&fp).map_err(ipc("loading the iceoryx2 config"))?;
+            info!(path = %path.display(), "iceoryx2 config loaded");
+        }
+        let cleaned = clean_dead_nodes(Config::global_config());
+        if cleaned > 0 {
+            info!(cleaned, "cleaned up after a crashed earlier instance");
+        }
+        let names = ServiceNames::for_instance(instance);
+        let node = NodeBuilder::new()
+            .name(&"shieldposed".try_into().map_err(ipc("node name"))?)
+            .create::<ipc::Service>()
+            .map_err(ipc("creating the node"))?;
+        let svc = node
+            .service_builder(&names.attitude.as_str().try_into().map_err(ipc("attitude service name"))?)
+            .publish_subscribe::<FaceAttitude>()
+            .max_subscribers(cfg.ipc.max_subscribers)
+            .subscriber_max_buffer_size(cfg.ipc.subscriber_max_buffer)
+            .history_size(cfg.ipc.history)
+            .max_publishers(1)
+            .open_or_create()
+            .map_err(ipc("attitude service"))?;
+        let attitude = svc.publisher_builder().create().map_err(ipc("attitude publisher"))?;
+        let ssvc = node
+            .service_builder(&names.stats.as_str().try_into().map_err(ipc("stats service name"))?)
+            .publish_subscribe::<DaemonStats>()
+            .max_subscribers(cfg.ipc.max_subscribers)
+            .history_size(1)
+            .max_publishers(1)
+            .open_or_create()
+            .map_err(ipc("stats service"))?;
+        let stats = ssvc.publisher_builder().create().map_err(ipc("stats publisher"))?;
+        let esvc = node
+            .service_builder(&names.event.as_str().try_into().map_err(ipc("event service name"))?)
+            .event()
+            .open_or_create()
+            .map_err(ipc("event service"))?;
+        let event = esvc.notifier_builder().create().map_err(ipc("event notifier"))?;
+        let current = match opener() {
+            Ok(s) => {
+                info!(source = s.name(), "frame source open");
+                Some(s)
+            }
+            Err(e) if e.is_retryable() => {
+                warn!("frame source not available yet ({e}); publishing flagged data and retrying");
+                None
+            }
+            Err(e) => return Err(e.into()),
+        };
+        let g = cfg.support.geometry;
+        let engine = Engine::new(
+            g,
+            cfg.support.sensors.length_sigma_mm,
+            cfg.checks,
+            cfg.cycle.stale.as_nanos() as u64,
+            cfg.layout.map.clone(),
+            &cfg.supports,
+        );
+        let now = Instant::now();
+        Ok(Daemon {
+            engine,
+            source: SourceSlot {
+                current,
+                opener,
+                retry_at: now,
+                backoff: Duration::from_millis(500),
+                errors: 0,
+                last_error_log: None,
+            },
+            frames: vec![ReceivedFrame::EMPTY; FRAME_BUFFER],
+            max_frames: cfg.cycle.max_frames_per_cycle,
+            period: cfg.cycle.period,
+            deadline: cfg.cycle.deadline,
+            stats_interval: cfg.cycle.stats_interval,
+            node,
+            attitude,
+            stats,
+            event,
+            sd: SdNotifier::from_env(),
+            mono_base: now,
+            cycle: 0,
+            work_hist: Histogram::new(),
+            lat_hist: Histogram::new(),
+            work_total: Histogram::new(),
+            lat_total: Histogram::new(),
+            deadline_misses: 0,
+            interval_misses: 0,
+            interval_cycles: 0,
+            misses_since_log: 0,
+            last_miss_log: None,
+            stats_seq: 0,
+            interval_start: now,
+            frames_at_interval: 0,
+            last_summary: CycleSummary::default(),
+            last_ping: now,
+            source_finished_cycles: 0,
+        })
+    }
+
+    /// Tells systemd the daemon is ready (after the services exist).
+    pub fn notify_ready(&self) {
+        self.sd.send("READY=1");
+        self.sd.send(&format!("STATUS=publishing {} supports every {:?}", self.engine.supports(), self.period));
+    }
+
+    /// The engine (counters, for tests and the summary).
+    pub fn engine(&self) -> &Engine {
+        &self.engine
+    }
+
+    fn poll_source(&mut self) {
+        let slot = &mut self.source;
+        if slot.current.is_none() {
+            if Instant::now() < slot.retry_at {
+                return;
+            }
+            match (slot.opener)() {
+                Ok(s) => {
+                    info!(source = s.name(), "frame source open");
+                    slot.current = Some(s);
+                    slot.backoff = Duration::from_millis(500);
+                }
+                Err(e) => {
+                    slot.errors += 1;
+                    let now = Instant::now();
+                    if slot.last_error_log.is_none_or(|t| now - t >= Duration::from_secs(10)) {
+                        warn!("frame source still unavailable ({e}); retrying every {:?}", slot.backoff);
+                        slot.last_error_log = Some(now);
+                    }
+                    slot.retry_at = now + slot.backoff;
+                    slot.backoff = (slot.backoff * 2).min(Duration::from_secs(10));
+                    return;
+                }
+            }
+        }
+        let Some(src) = slot.current.as_mut() else { return };
+        let mut taken = 0usize;
+        while taken < self.max_frames {
+            let room = (self.max_frames - taken).min(self.frames.len());
+            match src.poll(&mut self.frames[..room]) {
+                Ok(0) => break,
+                Ok(n) => {
+                    for f in &self.frames[..n] {
+                        self.engine.ingest(f);
+                    }
+                    taken += n;
+                }
+                Err(e) => {
+                    slot.errors += 1;
+                    warn!(source = src.name(), "frame source failed ({e}); reopening with back-off");
+                    slot.current = None;
+                    slot.retry_at = Instant::now() + slot.backoff;
+                    return;
+                }
+            }
+        }
+    }
+
+    /// Whether a finite source has delivered everything.
+    pub fn source_finished(&self) -> bool {
+        self.source.current.as_ref().is_some_and(|s| s.is_finished())
+    }
+
+    /// One cycle: drain, solve, publish, notify, measure.
+    pub fn cycle(&mut self) -> Result<CycleSummary, DaemonError> {
+        let t0 = Instant::now();
+        self.poll_source();
+        let now_ns = wall_ns();
+        let newest = self.engine.take_newest_frame_ns();
+        let sample = self.attitude.loan_uninit().map_err(ipc("loaning an attitude sample"))?;
+        let mut sample = sample;
+        let face = FaceAttitude::init_in_place(sample.payload_mut());
+        let base = self.mono_base;
+        let clock = move || base.elapsed().as_nanos() as u64;
+        let summary = self.engine.write_face(now_ns, face, &clock);
+        face.cycle = self.cycle;
+        face.newest_frame_ns = newest;
+        face.monotonic_ns = clock();
+        let publish_wall = wall_ns();
+        face.wall_clock_ns = publish_wall;
+        // SAFETY: `init_in_place` initialised the whole payload before it was filled in.
+        let sample = unsafe { sample.assume_init() };
+        sample.send().map_err(ipc("sending the attitude sample"))?;
+        self.event
+            .notify_with_custom_event_id(EventId::new(PublishEvent::Attitude.event_id()))
+            .map_err(ipc("notifying subscribers"))?;
+        let work = t0.elapsed();
+        let work_ns = work.as_nanos() as u64;
+        self.work_hist.record(work_ns);
+        if newest > 0 && publish_wall >= newest {
+            self.lat_hist.record(publish_wall - newest);
+        }
+        self.cycle += 1;
+        self.interval_cycles += 1;
+        if work > self.deadline {
+            self.deadline_misses += 1;
+            self.interval_misses += 1;
+            self.misses_since_log += 1;
+            let now = Instant::now();
+            if self.last_miss_log.is_none_or(|t| now - t >= Duration::from_secs(1)) {
+                warn!(
+                    cycle = self.cycle - 1,
+                    work_us = work_ns / 1000,
+                    deadline_us = self.deadline.as_micros() as u64,
+                    misses = self.misses_since_log,
+                    "deadline missed"
+                );
+                self.misses_since_log = 0;
+                self.last_miss_log = Some(now);
+            }
+        }
+        self.last_summary = summary;
+        if self.interval_start.elapsed() >= self.stats_interval {
+            self.publish_stats()?;
+        }
+        if let Some(wd) = self.sd.watchdog()
+            && self.last_ping.elapsed() >= wd / 2
+        {
+            self.sd.ping();
+            self.last_ping = Instant::now();
+        }
+        Ok(summary)
+    }
+
+    fn publish_stats(&mut self) -> Result<(), DaemonError> {
+        let interval = self.interval_start.elapsed();
+        let c = self.engine.counters();
+        let mut s = DaemonStats::ZEROED;
+        s.supports_in_use = self.engine.supports() as u32;
+        s.sequence = self.stats_seq;
+        s.monotonic_ns = self.mono_base.elapsed().as_nanos() as u64;
+        s.wall_clock_ns = wall_ns();
+        s.interval_ns = interval.as_nanos() as u64;
+        s.cycles_total = self.cycle;
+        s.frames_total = c.frames;
+        s.frames_per_s = (c.frames - self.frames_at_interval) as f64 / interval.as_secs_f64().max(1e-9);
+        for (k, v) in c.decode.rejected.iter().enumerate().take(DECODE_ERROR_SLOTS) {
+            s.decode_errors_total[k] = *v;
+        }
+        s.last_unknown_id = c.decode.last_unknown_id.map_or(NO_CAN_ID, |id| id.to_canid_t());
+        s.distinct_unknown_ids = c.distinct_unknown_ids;
+        s.source_errors_total = self.source.errors;
+        s.stale_sensors = self.last_summary.stale_sensors;
+        s.missing_sensors = self.last_summary.missing_sensors;
+        s.stale_supports = self.last_summary.stale_supports;
+        s.missing_supports = self.last_summary.missing_supports;
+        s.cycle_work = self.work_hist.summary();
+        s.input_to_publish = self.lat_hist.summary();
+        s.deadline_misses_total = self.deadline_misses;
+        s.solver_failures_total = c.solver_failures;
+        s.interval_cycles = self.interval_cycles;
+        s.interval_deadline_misses = self.interval_misses;
+        let frames_now = c.frames;
+        let sample = self.stats.loan_uninit().map_err(ipc("loaning a stats sample"))?;
+        sample.write_payload(s).send().map_err(ipc("sending stats"))?;
+        self.event
+            .notify_with_custom_event_id(EventId::new(PublishEvent::Stats.event_id()))
+            .map_err(ipc("notifying subscribers"))?;
+        self.work_total.merge(&self.work_hist);
+        self.lat_total.merge(&self.lat_hist);
+        self.work_hist.clear();
+        self.lat_hist.clear();
+        self.interval_misses = 0;
+        self.interval_cycles = 0;
+        self.frames_at_interval = frames_now;
+        self.interval_start = Instant::now();
+        self.stats_seq += 1;
+        Ok(())
+    }
+
+    /// Runs cycles every period until SIGTERM/SIGINT or a limit. SIGTERM is seen at the next
+    /// cycle boundary (within one period).
+    pub fn run(&mut self, limits: RunLimits) -> Result<RunSummary, DaemonError> {
+        let start = Instant::now();
+        let mut next = Instant::now();
+        loop {
+            self.cycle()?;
+            if limits.max_cycles.is_some_and(|m| self.cycle >= m) || limits.duration.is_some_and(|d| start.elapsed() >= d)
+            {
+                break;
+            }
+            if limits.stop_at_source_end && self.source_finished() {
+                self.source_finished_cycles += 1;
+                if self.source_finished_cycles > 1 {
+                    break;
+                }
+            }
+            if limits.no_sleep {
+                if self.node.wait(Duration::ZERO).is_err() {
+                    break;
+                }
+                continue;
+            }
+            next += self.period;
+            let now = Instant::now();
+            if next < now {
+                // Overran a whole period: do not try to catch up with a burst of cycles.
+                next = now;
+            }
+            if self.node.wait(next - now).is_err() {
+                info!("termination requested");
+                break;
+            }
+        }
+        self.sd.send("STOPPING=1");
+        self.publish_stats()?;
+        Ok(self.summary())
+    }
+
+    /// Totals so far.
+    pub fn summary(&self) -> RunSummary {
+        let mut work = self.work_total.clone();
+        work.merge(&self.work_hist);
+        let mut lat = self.lat_total.clone();
+        lat.merge(&self.lat_hist);
+        let c = self.engine.counters();
+        RunSummary {
+            cycles: self.cycle,
+            frames: c.frames,
+            deadline_misses: self.deadline_misses,
+            work: work.summary(),
+            latency: lat.summary(),
+            solver_failures: c.solver_failures,
+            rejected_frames: c.decode.rejected.iter().sum(),
+        }
+    }
+}
