@@ -1,0 +1,284 @@
+//! The blind check: make N datasets with a hidden random choice of effects (none, each single
+//! effect, some pairs), random parameters and noise, diagnose each without telling, and score
+//! the verdicts and the parameter recovery.
+//!
+//! The datasets come from a [`DatasetSource`]; [`SyntheticSource`] is the diagnosis's own
+//! generator ([`crate::synth`], *not* independent). The project's digital twin plugs in here
+//! later by implementing the trait.
+
+use crate::DiagnoseError;
+use crate::input::Dataset;
+use crate::model::Effect;
+use crate::select::{Diagnosis, Options, diagnose};
+use crate::synth::{Noise, Rng, RowDesign, Truth, generate};
+use serde::Serialize;
+use shieldpose_kinematics::Geometry;
+use std::collections::BTreeMap;
+
+/// Something that makes a dataset for a hidden truth.
+pub trait DatasetSource {
+    /// Short name for the report.
+    fn name(&self) -> &str;
+    /// Whether the source is independent of the diagnosis's own effect models.
+    fn independent(&self) -> bool;
+    /// One dataset with the effects of `truth`, reference noise `noise`, from `seed`.
+    ///
+    /// # Errors
+    /// Whatever the source cannot make.
+    fn dataset(&mut self, truth: &Truth, noise: Noise, seed: u64) -> Result<Dataset, DiagnoseError>;
+}
+
+/// The diagnosis's own synthetic generator as a [`DatasetSource`].
+#[derive(Debug, Clone)]
+pub struct SyntheticSource {
+    /// Geometry the generator uses (masses may differ from the diagnosis's via `design`).
+    pub geometry: Geometry,
+    /// Row layout.
+    pub design: RowDesign,
+    /// Rows per dataset.
+    pub rows: usize,
+}
+
+impl DatasetSource for SyntheticSource {
+    fn name(&self) -> &str {
+        "synthetic (the diagnosis's own generator, not independent)"
+    }
+
+    fn independent(&self) -> bool {
+        false
+    }
+
+    fn dataset(&mut self, truth: &Truth, noise: Noise, seed: u64) -> Result<Dataset, DiagnoseError> {
+        let mut rng = Rng::new(seed);
+        let rows = generate(&self.geometry, &self.design, truth, noise, self.rows, &mut rng)?;
+        Ok(Dataset { rows, skipped: Vec::new() })
+    }
+}
+
+/// The hidden scenarios: none, each single effect, and five pairs.
+pub const SCENARIOS: [&[Effect]; 10] = [
+    &[],
+    &[Effect::Compression],
+    &[Effect::Clearance],
+    &[Effect::Elastic],
+    &[Effect::SensorOffset],
+    &[Effect::Compression, Effect::Clearance],
+    &[Effect::Compression, Effect::SensorOffset],
+    &[Effect::Clearance, Effect::Elastic],
+    &[Effect::Clearance, Effect::SensorOffset],
+    &[Effect::Elastic, Effect::SensorOffset],
+];
+
+/// One diagnosed dataset.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BlindCase {
+    /// Seed of the dataset.
+    pub seed: u64,
+    /// Hidden truth.
+    pub truth: Truth,
+    /// Truth label (`rigid` for none).
+    pub truth_label: String,
+    /// Verdict label.
+    pub verdict_label: String,
+    /// Whether the verdict equals the truth.
+    pub exact: bool,
+    /// Withheld height RMS after correction over the true noise.
+    pub heldout_h_over_noise: f64,
+    /// Relative error of beta_e when compression is true and named.
+    pub beta_rel_error: Option<f64>,
+    /// Relative error of the clearance (vs the mean of both classes) when true and named.
+    pub clearance_rel_error: Option<f64>,
+    /// Largest sensor offset error (mm) when true and named.
+    pub offset_abs_error_mm: Option<f64>,
+}
+
+/// Summary of a blind check.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BlindReport {
+    /// Source name.
+    pub source: String,
+    /// Whether the source is independent.
+    pub independent: bool,
+    /// Reference noise.
+    pub noise: Noise,
+    /// Every case.
+    pub cases: Vec<BlindCase>,
+    /// truth label -> verdict label -> count.
+    pub confusion: BTreeMap<String, BTreeMap<String, usize>>,
+    /// Share of exact verdicts.
+    pub exact_share: f64,
+    /// Null datasets.
+    pub null_datasets: usize,
+    /// Share of null datasets with a false effect.
+    pub null_false_share: f64,
+    /// Largest withheld height RMS after correction over the noise.
+    pub max_heldout_h_over_noise: f64,
+    /// Largest relative beta_e error.
+    pub max_beta_rel_error: Option<f64>,
+    /// Largest relative clearance error.
+    pub max_clearance_rel_error: Option<f64>,
+    /// Largest offset error (mm).
+    pub max_offset_abs_error_mm: Option<f64>,
+    /// Datasets that could not be made or diagnosed, with the reason.
+    pub failures: Vec<String>,
+}
+
+/// Runs `n` blind datasets from `source`, diagnosed against `g`.
+pub fn blind_check(
+    source: &mut dyn DatasetSource,
+    g: &Geometry,
+    opts: &Options,
+    n: usize,
+    noise: Noise,
+    seed: u64,
+) -> BlindReport {
+    let mut rng = Rng::new(seed);
+    let mut cases = Vec::with_capacity(n);
+    let mut failures = Vec::new();
+    for k in 0..n {
+        let scenario = SCENARIOS[rng.index(SCENARIOS.len())];
+        let truth = Truth::draw(scenario, &mut rng);
+        let ds_seed = rng.next_u64();
+        let result = source.dataset(&truth, noise, ds_seed).and_then(|d| diagnose(g, &d, opts));
+        match result {
+            Ok(d) => cases.push(score(&truth, &d, noise, ds_seed, g)),
+            Err(e) => failures.push(format!("dataset {k} (seed {ds_seed}): {e}")),
+        }
+    }
+    summarize(source, noise, cases, failures)
+}
+
+fn label(effects: &[Effect]) -> String {
+    Effect::mask_label(effects.iter().fold(0u8, |m, e| m | e.bit()))
+}
+
+fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64, g: &Geometry) -> BlindCase {
+    let te = truth.effects();
+    let truth_label = label(&te);
+    let verdict: Vec<Effect> = d.verdict.iter().filter_map(|n| Effect::from_name(n)).collect();
+    let verdict_label = label(&verdict);
+    let param = |name: &str, p: &str| {
+        d.effects.iter().find(|e| e.name == name && e.selected).and_then(|e| e.params.get(p).copied())
+    };
+    let _ = g;
+    let beta_rel_error = truth.beta_e_mpa.and_then(|b| param("compression", "beta_e_mpa").map(|v| (v - b).abs() / b));
+    let clearance_rel_error = truth.clearance_mm.and_then(|c| {
+        let c = 0.5 * (c[0] + c[1]);
+        param("clearance", "clearance_mm").map(|v| (v - c).abs() / c)
+    });
+    let offset_abs_error_mm = truth.offsets_mm.and_then(|o| {
+        let f = param("sensor_offset", "front_offset_mm")?;
+        let r = param("sensor_offset", "rear_offset_mm")?;
+        Some((f - o[0]).abs().max((r - o[1]).abs()))
+    });
+    BlindCase {
+        seed,
+        truth: truth.clone(),
+        exact: truth_label == verdict_label,
+        truth_label,
+        verdict_label,
+        heldout_h_over_noise: d.shrink.heldout_rms_h_mm_after / noise.sigma_h_mm,
+        beta_rel_error,
+        clearance_rel_error,
+        offset_abs_error_mm,
+    }
+}
+
+fn summarize(source: &dyn DatasetSource, noise: Noise, cases: Vec<BlindCase>, failures: Vec<String>) -> BlindReport {
+    let mut confusion: BTreeMap<String, BTreeMap<String, usize>> = BTreeMap::new();
+    for c in &cases {
+        *confusion.entry(c.truth_label.clone()).or_default().entry(c.verdict_label.clone()).or_default() += 1;
+    }
+    let n = cases.len().max(1) as f64;
+    let nulls: Vec<&BlindCase> = cases.iter().filter(|c| c.truth_label == "rigid").collect();
+    let max_opt = |f: &dyn Fn(&BlindCase) -> Option<f64>| {
+        cases.iter().filter_map(f).fold(None, |a: Option<f64>, v| Some(a.map_or(v, |a| a.max(v))))
+    };
+    BlindReport {
+        source: source.name().to_string(),
+        independent: source.independent(),
+        noise,
+        exact_share: cases.iter().filter(|c| c.exact).count() as f64 / n,
+        null_datasets: nulls.len(),
+        null_false_share: if nulls.is_empty() {
+            0.0
+        } else {
+            nulls.iter().filter(|c| c.verdict_label != "rigid").count() as f64 / nulls.len() as f64
+        },
+        max_heldout_h_over_noise: cases.iter().map(|c| c.heldout_h_over_noise).fold(0.0, f64::max),
+        max_beta_rel_error: max_opt(&|c| c.beta_rel_error),
+        max_clearance_rel_error: max_opt(&|c| c.clearance_rel_error),
+        max_offset_abs_error_mm: max_opt(&|c| c.offset_abs_error_mm),
+        confusion,
+        cases,
+        failures,
+    }
+}
+
+impl BlindReport {
+    /// A plain-text summary: confusion matrix, shares, parameter recovery.
+    pub fn to_text(&self) -> String {
+        use core::fmt::Write;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "blind check: {} datasets from {}{}, noise {:.2} mm / {:.3} deg",
+            self.cases.len(),
+            self.source,
+            if self.independent { "" } else { " [NOT an independent check]" },
+            self.noise.sigma_h_mm,
+            self.noise.sigma_pitch_deg
+        );
+        let mut verdicts: Vec<&String> = self.confusion.values().flat_map(|m| m.keys()).collect();
+        verdicts.sort();
+        verdicts.dedup();
+        let _ = writeln!(s, "\nconfusion (rows: truth, columns: verdict)");
+        let _ = write!(s, "{:<28}", "truth \\ verdict");
+        for v in &verdicts {
+            let _ = write!(s, " {:>8}", abbreviate(v));
+        }
+        let _ = writeln!(s);
+        for (t, row) in &self.confusion {
+            let _ = write!(s, "{t:<28}");
+            for v in &verdicts {
+                let _ = write!(s, " {:>8}", row.get(*v).copied().unwrap_or(0));
+            }
+            let _ = writeln!(s);
+        }
+        let _ = writeln!(s, "(columns abbreviated: C compression, K clearance, E elastic, O sensor_offset, R rigid)");
+        let _ = writeln!(s, "\nexact verdicts          {:.1} %", 100.0 * self.exact_share);
+        let _ = writeln!(
+            s,
+            "null datasets with a false effect  {:.1} % of {}",
+            100.0 * self.null_false_share,
+            self.null_datasets
+        );
+        let _ = writeln!(s, "withheld h RMS after / noise, worst  {:.2}", self.max_heldout_h_over_noise);
+        let pct = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{:.1} %", 100.0 * v));
+        let _ = writeln!(s, "bulk modulus error, worst          {}", pct(self.max_beta_rel_error));
+        let _ = writeln!(s, "clearance error, worst             {}", pct(self.max_clearance_rel_error));
+        let _ = writeln!(
+            s,
+            "sensor offset error, worst         {}",
+            self.max_offset_abs_error_mm.map_or("n/a".to_string(), |v| format!("{v:.3} mm"))
+        );
+        for f in &self.failures {
+            let _ = writeln!(s, "failed: {f}");
+        }
+        s
+    }
+}
+
+fn abbreviate(label: &str) -> String {
+    label
+        .split('+')
+        .map(|n| match n {
+            "compression" => "C",
+            "clearance" => "K",
+            "elastic" => "E",
+            "sensor_offset" => "O",
+            _ => "R",
+        })
+        .collect::<Vec<_>>()
+        .join("+")
+}

@@ -1,0 +1,218 @@
+//! Weighted nonlinear least-squares fit of one subset of effects on some rows, with the
+//! `levenberg-marquardt` crate (MINPACK's LM) on nalgebra's dynamic matrices.
+//!
+//! Residuals, two per row: `((r_h - dh(theta)) / sigma_h, (r_p - dpitch(theta)) / sigma_p)`, with
+//! `r` the rigid model's residual and `sigma` the channels' noise floor. The model is nearly
+//! linear in the fitting units of [`crate::model::Theta`] (the compliance ratio instead of the
+//! bulk modulus keeps "absent" at zero); the Jacobian is by central differences of the model
+//! (cheap: the model is a few multiply-adds per row). The parameter covariance is
+//! `s^2 (J^T J)^-1` with `s^2 = SSE / (m - p)` (the weights are estimates, so the scatter is
+//! re-scaled by the fit's own residual variance).
+
+use crate::model::{Effect, N_THETA, RowModel, Theta, predict};
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use nalgebra::storage::Owned;
+use nalgebra::{DMatrix, DVector, Dyn};
+use shieldpose_kinematics::ColumnSpec;
+
+/// Noise floor of the two channels, the residuals' weights.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Weights {
+    /// Height noise (mm).
+    pub sigma_h_mm: f64,
+    /// Pitch noise (deg).
+    pub sigma_pitch_deg: f64,
+}
+
+/// Result of fitting one subset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitResult {
+    /// Subset mask (bits of [`Effect::bit`]).
+    pub mask: u8,
+    /// Fitted parameters; zero for effects outside the mask.
+    pub theta: Theta,
+    /// Indices into `theta` of the fitted parameters.
+    pub active: Vec<usize>,
+    /// Covariance of the active parameters (fitting units), `None` if `J^T J` is singular.
+    pub covariance: Option<DMatrix<f64>>,
+    /// Condition number of the column-normalised `J^T J`.
+    pub condition: f64,
+    /// Weighted sum of squared residuals.
+    pub sse: f64,
+    /// Whether the LM reported success.
+    pub converged: bool,
+}
+
+impl FitResult {
+    /// Standard deviation of `theta[i]`, if it is active and the covariance exists.
+    pub fn sigma(&self, i: usize) -> Option<f64> {
+        let k = self.active.iter().position(|&a| a == i)?;
+        self.covariance.as_ref().map(|c| c[(k, k)].max(0.0).sqrt())
+    }
+
+    /// Correlation of active parameters `i` and `j` (theta indices).
+    pub fn correlation(&self, i: usize, j: usize) -> Option<f64> {
+        let a = self.active.iter().position(|&x| x == i)?;
+        let b = self.active.iter().position(|&x| x == j)?;
+        let c = self.covariance.as_ref()?;
+        let d = (c[(a, a)] * c[(b, b)]).sqrt();
+        (d > 0.0).then(|| c[(a, b)] / d)
+    }
+}
+
+/// The theta indices a mask fits.
+pub fn active_indices(mask: u8) -> Vec<usize> {
+    Effect::in_mask(mask).flat_map(Effect::theta_range).collect()
+}
+
+struct Problem<'a> {
+    cols: &'a ColumnSpec,
+    rows: &'a [&'a RowModel],
+    w: Weights,
+    active: &'a [usize],
+    p: DVector<f64>,
+}
+
+impl Problem<'_> {
+    fn theta(&self, p: &DVector<f64>) -> Theta {
+        let mut th = [0.0; N_THETA];
+        for (k, &i) in self.active.iter().enumerate() {
+            th[i] = p[k];
+        }
+        th
+    }
+
+    fn residuals_at(&self, p: &DVector<f64>) -> DVector<f64> {
+        let th = self.theta(p);
+        let mut r = DVector::zeros(2 * self.rows.len());
+        for (k, row) in self.rows.iter().enumerate() {
+            let d = predict(self.cols, row, &th);
+            r[2 * k] = (row.resid[0] - d[0]) / self.w.sigma_h_mm;
+            r[2 * k + 1] = (row.resid[1] - d[1]) / self.w.sigma_pitch_deg;
+        }
+        r
+    }
+
+    fn jacobian_at(&self, p: &DVector<f64>) -> DMatrix<f64> {
+        let mut j = DMatrix::zeros(2 * self.rows.len(), p.len());
+        for c in 0..p.len() {
+            // Steps in fitting units: 1e-4 of the compliance ratio, 1e-3 mm or mm/MN otherwise.
+            let h = if self.active[c] == 0 { 1e-4 } else { 1e-3 };
+            let mut pp = p.clone();
+            pp[c] += h;
+            let rp = self.residuals_at(&pp);
+            pp[c] -= 2.0 * h;
+            let rm = self.residuals_at(&pp);
+            j.set_column(c, &((rp - rm) / (2.0 * h)));
+        }
+        j
+    }
+}
+
+impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, Dyn>;
+    type ParameterStorage = Owned<f64, Dyn>;
+
+    fn set_params(&mut self, x: &DVector<f64>) {
+        self.p.copy_from(x);
+    }
+
+    fn params(&self) -> DVector<f64> {
+        self.p.clone()
+    }
+
+    fn residuals(&self) -> Option<DVector<f64>> {
+        let r = self.residuals_at(&self.p);
+        r.iter().all(|v| v.is_finite()).then_some(r)
+    }
+
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        let j = self.jacobian_at(&self.p);
+        j.iter().all(|v| v.is_finite()).then_some(j)
+    }
+}
+
+/// Fits the effects of `mask` to `rows` with weights `w`.
+pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights) -> FitResult {
+    let active = active_indices(mask);
+    let start: Vec<f64> = Effect::in_mask(mask).flat_map(|e| e.start().iter().copied()).collect();
+    let problem = Problem { cols, rows, w, active: &active, p: DVector::from_vec(start) };
+    if active.is_empty() {
+        let r = problem.residuals_at(&problem.p);
+        return FitResult {
+            mask,
+            theta: [0.0; N_THETA],
+            active,
+            covariance: None,
+            condition: 1.0,
+            sse: r.norm_squared(),
+            converged: true,
+        };
+    }
+    let (problem, report) = LevenbergMarquardt::new().with_patience(200).minimize(problem);
+    let p = problem.p.clone();
+    let r = problem.residuals_at(&p);
+    let j = problem.jacobian_at(&p);
+    let sse = r.norm_squared();
+    let m = r.len();
+    let n = p.len();
+    let jtj = j.transpose() * &j;
+    let d: Vec<f64> = (0..n).map(|k| jtj[(k, k)].max(f64::MIN_POSITIVE).sqrt()).collect();
+    let scaled = DMatrix::from_fn(n, n, |a, b| jtj[(a, b)] / (d[a] * d[b]));
+    let sv = scaled.clone().symmetric_eigenvalues();
+    let (lo, hi) = sv.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &v| (lo.min(v.abs()), hi.max(v.abs())));
+    let condition = if lo > 0.0 { hi / lo } else { f64::INFINITY };
+    let s2 = if m > n { sse / (m - n) as f64 } else { 1.0 };
+    let covariance = scaled
+        .try_inverse()
+        .map(|inv| DMatrix::from_fn(n, n, |a, b| inv[(a, b)] / (d[a] * d[b]) * s2))
+        .filter(|c| c.iter().all(|v| v.is_finite()));
+    FitResult {
+        mask,
+        theta: problem.theta(&p),
+        active,
+        covariance,
+        condition,
+        sse,
+        converged: report.termination.was_successful(),
+    }
+}
+
+/// Predicted (dh, dpitch) of a fit on a row.
+pub fn predict_fit(cols: &ColumnSpec, f: &FitResult, row: &RowModel) -> [f64; 2] {
+    predict(cols, row, &f.theta)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Sensitivity, prepare};
+    use crate::synth::{Rng, RowDesign, design_rows};
+    use shieldpose_kinematics::Geometry;
+
+    /// A purely linear model recovers exact offsets from noise-free synthetic residuals.
+    #[test]
+    fn recovers_offsets_without_noise() {
+        let g = Geometry::paper();
+        let sens = Sensitivity::new(&g).unwrap();
+        let mut rng = Rng::new(7);
+        let obs = design_rows(&g, &RowDesign::default(), 60, &mut rng).unwrap();
+        let (mut rows, bad) = prepare(&g, &sens, &obs);
+        assert!(bad.is_empty());
+        let th = [0.0, 0.0, 0.0, 0.0, 1.5, -2.0];
+        for r in rows.iter_mut() {
+            let d = predict(g.columns(), r, &th);
+            r.resid = d;
+        }
+        let refs: Vec<&RowModel> = rows.iter().collect();
+        let w = Weights { sigma_h_mm: 0.3, sigma_pitch_deg: 0.03 };
+        let f = fit(g.columns(), &refs, Effect::SensorOffset.bit(), w);
+        assert!(f.converged);
+        assert!((f.theta[4] - 1.5).abs() < 1e-6 && (f.theta[5] + 2.0).abs() < 1e-6, "{:?}", f.theta);
+        assert!(f.sse < 1e-10);
+        let full = fit(g.columns(), &refs, 0b1111, w);
+        assert!(full.sse < 1e-8, "{}", full.sse);
+        assert!(full.theta[0].abs() < 1e-4, "{:?}", full.theta);
+    }
+}

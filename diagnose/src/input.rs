@@ -1,0 +1,197 @@
+//! The CSV input: a header line, columns in any order, extra columns ignored, one row per
+//! observed pose. Required columns: `s_front_mm`, `s_rear_mm` (column lengths as the system knows
+//! them, group means), `p_front_mpa`, `p_rear_mpa` (rodless-chamber pressures, group means),
+//! `h_meas_mm`, `pitch_meas_deg` (independent reference: canopy tip height above the floor, pitch
+//! positive head-up). Optional: `support`, `t_s`. Malformed rows are kept as [`SkippedRow`]s with
+//! their 1-based line number; blank lines and lines starting with `#` are ignored.
+
+use crate::DiagnoseError;
+use serde::Serialize;
+
+/// One observed pose.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Observation {
+    /// 1-based line number in the input (0 when not read from a file).
+    pub line: usize,
+    /// Front column length S1 as the system knows it (mm).
+    pub s_front_mm: f64,
+    /// Rear column length S2 as the system knows it (mm).
+    pub s_rear_mm: f64,
+    /// Front columns' rodless-chamber pressure (MPa).
+    pub p_front_mpa: f64,
+    /// Rear columns' rodless-chamber pressure (MPa).
+    pub p_rear_mpa: f64,
+    /// Measured support height (mm).
+    pub h_meas_mm: f64,
+    /// Measured canopy pitch (deg, head-up positive).
+    pub pitch_meas_deg: f64,
+    /// Support identifier, when given.
+    pub support: Option<String>,
+    /// Time stamp (s), when given.
+    pub t_s: Option<f64>,
+}
+
+/// A row that was not used, and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SkippedRow {
+    /// 1-based line number (0 when not read from a file).
+    pub line: usize,
+    /// What was wrong with it.
+    pub reason: String,
+}
+
+/// The parsed input.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Dataset {
+    /// Rows that parsed, in file order.
+    pub rows: Vec<Observation>,
+    /// Rows that did not.
+    pub skipped: Vec<SkippedRow>,
+}
+
+const REQUIRED: [&str; 6] = ["s_front_mm", "s_rear_mm", "p_front_mpa", "p_rear_mpa", "h_meas_mm", "pitch_meas_deg"];
+
+/// Parses the CSV text. Fields are comma-separated and may be double-quoted (no embedded
+/// commas in numbers are supported; quotes are stripped).
+///
+/// # Errors
+/// [`DiagnoseError::Empty`] without a header, [`DiagnoseError::MissingColumn`] or
+/// [`DiagnoseError::DuplicateColumn`] for a bad header. Bad rows are not errors: they land in
+/// [`Dataset::skipped`].
+pub fn parse_csv(text: &str) -> Result<Dataset, DiagnoseError> {
+    let mut lines = text.lines().enumerate().filter(|(_, l)| {
+        let t = l.trim();
+        !t.is_empty() && !t.starts_with('#')
+    });
+    let Some((_, header)) = lines.next() else {
+        return Err(DiagnoseError::Empty);
+    };
+    let names: Vec<String> = split(header).map(|s| s.to_ascii_lowercase()).collect();
+    for (k, n) in names.iter().enumerate() {
+        if names[..k].contains(n) {
+            return Err(DiagnoseError::DuplicateColumn { name: n.clone() });
+        }
+    }
+    let find = |n: &str| names.iter().position(|h| h == n);
+    let mut idx = [0usize; 6];
+    for (slot, name) in idx.iter_mut().zip(REQUIRED) {
+        *slot = find(name).ok_or(DiagnoseError::MissingColumn { name })?;
+    }
+    let support_col = find("support");
+    let t_col = find("t_s");
+    let mut out = Dataset::default();
+    let mut fields: Vec<&str> = Vec::with_capacity(names.len());
+    for (k, line) in lines {
+        let line_no = k + 1;
+        fields.clear();
+        fields.extend(split(line));
+        if fields.len() < names.len() {
+            out.skipped.push(SkippedRow {
+                line: line_no,
+                reason: format!("{} fields, the header has {}", fields.len(), names.len()),
+            });
+            continue;
+        }
+        let mut vals = [0.0f64; 6];
+        let mut bad = None;
+        for (v, (&col, name)) in vals.iter_mut().zip(idx.iter().zip(REQUIRED)) {
+            match fields[col].parse::<f64>() {
+                Ok(x) if x.is_finite() => *v = x,
+                _ => {
+                    bad = Some(format!("`{name}` = {:?} is not a finite number", fields[col]));
+                    break;
+                }
+            }
+        }
+        if bad.is_none() {
+            bad = plausibility(&vals);
+        }
+        if let Some(reason) = bad {
+            out.skipped.push(SkippedRow { line: line_no, reason });
+            continue;
+        }
+        let t_s = match t_col.map(|c| fields[c]) {
+            None | Some("") => None,
+            Some(t) => match t.parse::<f64>() {
+                Ok(x) if x.is_finite() => Some(x),
+                _ => {
+                    out.skipped.push(SkippedRow { line: line_no, reason: format!("`t_s` = {t:?} is not a number") });
+                    continue;
+                }
+            },
+        };
+        out.rows.push(Observation {
+            line: line_no,
+            s_front_mm: vals[0],
+            s_rear_mm: vals[1],
+            p_front_mpa: vals[2],
+            p_rear_mpa: vals[3],
+            h_meas_mm: vals[4],
+            pitch_meas_deg: vals[5],
+            support: support_col.map(|c| fields[c].to_string()).filter(|s| !s.is_empty()),
+            t_s,
+        });
+    }
+    Ok(out)
+}
+
+/// Range checks that catch unit mix-ups (bar for MPa, rad for deg) rather than physics.
+fn plausibility(v: &[f64; 6]) -> Option<String> {
+    for (name, p) in [("p_front_mpa", v[2]), ("p_rear_mpa", v[3])] {
+        if !(-1.0..=100.0).contains(&p) {
+            return Some(format!("`{name}` = {p} MPa is outside -1..=100 MPa (bar instead of MPa?)"));
+        }
+    }
+    if v[5].abs() > 60.0 {
+        return Some(format!("`pitch_meas_deg` = {} is beyond +-60 deg", v[5]));
+    }
+    None
+}
+
+fn split(line: &str) -> impl Iterator<Item = &str> {
+    line.split(',').map(|f| f.trim().trim_matches('"').trim())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn any_column_order_and_extra_columns() {
+        let text = "t_s,h_meas_mm,extra,pitch_meas_deg,s_rear_mm,s_front_mm,p_rear_mpa,p_front_mpa,support\n\
+                    1.5,2467.2,foo,-0.35,2100,2100,20,21,S12\n";
+        let d = parse_csv(text).unwrap();
+        assert_eq!(d.rows.len(), 1);
+        let r = &d.rows[0];
+        assert_eq!((r.s_front_mm, r.s_rear_mm, r.p_front_mpa, r.p_rear_mpa), (2100.0, 2100.0, 21.0, 20.0));
+        assert_eq!((r.h_meas_mm, r.pitch_meas_deg, r.t_s), (2467.2, -0.35, Some(1.5)));
+        assert_eq!(r.support.as_deref(), Some("S12"));
+        assert_eq!(r.line, 2);
+    }
+
+    #[test]
+    fn malformed_rows_are_skipped_with_line_numbers() {
+        let text = "s_front_mm,s_rear_mm,p_front_mpa,p_rear_mpa,h_meas_mm,pitch_meas_deg\n\
+                    2100,2100,20,20,2467,-0.3\n\
+                    2100,abc,20,20,2467,-0.3\n\
+                    \n\
+                    2100,2100,20\n\
+                    2100,2100,250,20,2467,-0.3\n\
+                    2100,2100,20,20,NaN,-0.3\n";
+        let d = parse_csv(text).unwrap();
+        assert_eq!(d.rows.len(), 1);
+        let lines: Vec<usize> = d.skipped.iter().map(|s| s.line).collect();
+        assert_eq!(lines, vec![3, 5, 6, 7]);
+        assert!(d.skipped[0].reason.contains("s_rear_mm"));
+    }
+
+    #[test]
+    fn header_errors() {
+        assert_eq!(parse_csv(""), Err(DiagnoseError::Empty));
+        assert_eq!(
+            parse_csv("s_front_mm,s_rear_mm,p_front_mpa,p_rear_mpa,h_meas_mm\n"),
+            Err(DiagnoseError::MissingColumn { name: "pitch_meas_deg" })
+        );
+        assert!(matches!(parse_csv("a,a\n"), Err(DiagnoseError::DuplicateColumn { .. })));
+    }
+}

@@ -1,0 +1,135 @@
+//! Diagnosis of the sim-to-real gap of the rigid attitude model: where the residuals lie, which
+//! unmodelled physical effect explains them, how far they shrink once it is added, all checked
+//! on withheld rows.
+//!
+//! The input is one row per observed pose ([`input`]): the column lengths the system knows
+//! (S1, S2), the rodless-chamber pressures (p1, p2) and an independent measurement of the support
+//! height and canopy pitch. The rigid model ([`shieldpose_kinematics`]) predicts height and pitch
+//! from S1, S2 alone; the residual `r = measured - rigid` is what the effects must explain.
+//!
+//! # Effect models
+//!
+//! Every effect is a small perturbation of the mechanism, driven by the forces of the rigid
+//! statics at that row's pose and pressures: group forces `F_i = n p_i A1`, the link axial forces
+//! `N_AC`, `N_BD` (compression positive) and the pin force on the canopy at E, `P_E`. Every
+//! perturbation is a change of the column lengths `dS = (dS1, dS2)` or of the *link and hinge
+//! geometry* `dg = (dL_AC, dL_BD, dE_a, dE_b)` (two effective link lengths and the shift of the
+//! canopy's hinge hole relative to the shield's pin E, in the canopy frame: `a` along u(theta6),
+//! `b` along perp(u(theta6))). Its effect on the attitude is first-order,
+//!
+//! ```text
+//!   (dh, dpitch) = J_S dS + J_g dg
+//! ```
+//!
+//! with `J_S` = d(h, pitch)/d(S1, S2) (the attitude Jacobian of the kinematics) and `J_g` the
+//! sensitivity to the four geometry perturbations, both evaluated per row at the rigid pose by
+//! central differences of the real solver on perturbed geometries ([`model`]). Perturbations are
+//! at most ~10 mm on lengths of ~1000 mm, so the neglected second-order terms are ~0.01 mm; the
+//! tests generate data with the exact nonlinear model (perturbed geometry, re-solved loop) and
+//! fit this linearised one.
+//!
+//! - `compression` (parameter: effective bulk modulus beta_e, MPa; fitted as the compliance
+//!   ratio `x = beta_ref / beta_e`, `beta_ref` the configured 1820 MPa, so that "no compression"
+//!   is `x = 0` and not `beta_e = inf`). The known lengths are set/flow lengths; the real column
+//!   is shorter by `c_i = F_i / (n k(L_i))`, Eq. (17) `k = beta_e (A1 / L1 + A2 / (L - L1))`,
+//!   `L1 = L_i - 1193` (Eq. (18)) at the real length `L_i = S_i - o_i - c_i` (fixed point):
+//!   `dS_i = -c_i`.
+//! - `clearance` (parameter: diametral pin clearance c, hole minus pin, mm, one value for both
+//!   pin classes of Table 4: 101/100 at B, D, E and 140/139 at A, C). A pin sits against its hole
+//!   in the direction of the joint force, so the hole centre of the body receiving force `P`
+//!   lies `c/2` from the pin centre, against `P`. For the two-force links this shortens the
+//!   effective link by `c/2` at each end when it is in compression and lengthens it in tension:
+//!   `dL_AC = -c sgn(N_AC)`, `dL_BD = -c sgn(N_BD)`; at E the canopy sinks along its pin force:
+//!   `dE = -(c/2) P_E / |P_E|`. The sign follows the load; the size does not.
+//! - `elastic` (parameters: link compliance lambda and hinge/shield compliance kappa, mm/MN):
+//!   the links shorten under their axial force, `dL_AC = -lambda N_AC`, `dL_BD = -lambda N_BD`,
+//!   and the shield-canopy hinge region (shield bending, pin and lug deformation) yields along
+//!   its force, `dE = -kappa P_E`. Like clearance in direction, but proportional to the force.
+//! - `sensor_offset` (parameters: o1, o2 mm, sensor reading minus true length): `dS_i = -o_i`.
+//!
+//! # Selection
+//!
+//! Every subset of the four effects (16 models, the rigid one included) is fitted by nonlinear
+//! least squares ([`fit`], the `levenberg-marquardt` crate) on training rows and scored on
+//! withheld rows: K contiguous blocks in file order (K = 5), so each block is predicted by a fit
+//! that never saw its neighbours. Residuals are weighted by the noise floor of each channel,
+//! estimated from the residual scatter of the full model fitted on all rows. A subset with fewer
+//! effects is preferred unless the best subset beats it on the withheld rows by more than noise:
+//! by more than twice the standard error of the paired per-row difference of withheld chi^2 and
+//! by more than a materiality margin ([`select::SelectionRule`]). Fits with unphysical signs
+//! (negative compliance, clearance) are not eligible. Where two effects are confounded
+//! (parameter correlation above 0.95 in the joint fit, or two different subsets equally good)
+//! the diagnosis says so and names the data that would separate them.
+//!
+//! # Layout
+//! - [`input`]: the CSV reader.
+//! - [`model`]: per-row rigid solution, statics and sensitivities; the effect equations.
+//! - [`fit`]: the least-squares fit of one subset on some rows.
+//! - [`select`]: the whole diagnosis ([`diagnose`]) and its result ([`Diagnosis`]).
+//! - [`report`]: terminal summary and the Markdown + SVG report; [`svg`]: the plot writer.
+//! - [`synth`]: the diagnosis's own synthetic data generator (tests and `--blind-check-source
+//!   synthetic`; *not* an independent model).
+//! - [`blind`]: the blind-check driver, generic over a [`blind::DatasetSource`].
+#![deny(missing_docs)]
+
+pub mod blind;
+pub mod fit;
+pub mod input;
+pub mod model;
+pub mod report;
+pub mod select;
+pub mod svg;
+pub mod synth;
+
+pub use input::{Dataset, Observation, SkippedRow, parse_csv};
+pub use model::Effect;
+pub use select::{Diagnosis, Options, diagnose};
+
+/// Why a diagnosis could not be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DiagnoseError {
+    /// The CSV has no header line.
+    #[error(
+        "the input is empty: expected a CSV header line with s_front_mm, s_rear_mm, p_front_mpa, p_rear_mpa, h_meas_mm, pitch_meas_deg"
+    )]
+    Empty,
+    /// A required column is missing from the header.
+    #[error(
+        "the CSV header has no column `{name}` (required: s_front_mm, s_rear_mm, p_front_mpa, p_rear_mpa, h_meas_mm, pitch_meas_deg)"
+    )]
+    MissingColumn {
+        /// The missing column's name.
+        name: &'static str,
+    },
+    /// A column name appears twice in the header.
+    #[error("the CSV header names column `{name}` twice")]
+    DuplicateColumn {
+        /// The repeated name.
+        name: String,
+    },
+    /// Too few rows survive parsing and solving to diagnose anything.
+    #[error(
+        "only {usable} usable rows ({skipped} skipped): the diagnosis needs at least {needed} (more, at several heights and loads, for a trustworthy answer)"
+    )]
+    TooFewRows {
+        /// Rows that parsed and solved.
+        usable: usize,
+        /// Rows needed.
+        needed: usize,
+        /// Rows skipped as malformed or unsolvable.
+        skipped: usize,
+    },
+    /// The geometry cannot be perturbed to compute the sensitivities (it is at the edge of
+    /// assembling).
+    #[error("cannot compute the geometry sensitivities: {what}")]
+    Sensitivity {
+        /// What failed.
+        what: String,
+    },
+    /// The synthetic generator could not make a dataset.
+    #[error("synthetic data generation failed: {what}")]
+    Generator {
+        /// What failed.
+        what: String,
+    },
+}

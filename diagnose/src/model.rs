@@ -1,0 +1,361 @@
+//! Per-row rigid model and the effect equations (see the crate docs for the physics).
+//!
+//! For each usable row [`prepare`] solves the rigid pose from (S1, S2), the statics from the
+//! pressures, and the sensitivities
+//!
+//! ```text
+//!   J_S = d(h, pitch_deg)/d(S1, S2)                              (attitude Jacobian)
+//!   J_g = d(h, pitch_deg)/d(L_AC, L_BD, E_a, E_b)                (central differences)
+//! ```
+//!
+//! `J_g` comes from four pairs of perturbed geometries built once per dataset (rear link length,
+//! front link length, and the canopy's hinge hole moved by +-eps along and across the canopy:
+//! the canopy vector E->G becomes `L_EG u5 + a u6 + b perp(u6)`, which is a new `canopy_eg_mm`
+//! and `canopy_offset_rad`), each solved at the row's (S1, S2). [`predict`] then evaluates
+//! `(dh, dpitch) = J_S dS + J_g dg` for a full parameter vector [`Theta`].
+
+use crate::DiagnoseError;
+use crate::input::Observation;
+use serde::Serialize;
+use shieldpose_kinematics::{ColumnSpec, Geometry, GeometryParams, Matrix2, Pose, Status};
+
+/// A candidate unmodelled effect.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Effect {
+    /// Column oil compression under load (parameter: effective bulk modulus).
+    Compression,
+    /// Radial pin clearance, direction from the pin forces (parameter: diametral clearance).
+    Clearance,
+    /// Compliance of the links and of the shield-canopy hinge (two compliances).
+    Elastic,
+    /// Constant offsets of the front and rear length sensors.
+    SensorOffset,
+}
+
+/// Number of entries of the full parameter vector [`Theta`].
+pub const N_THETA: usize = 6;
+
+/// The full parameter vector, every effect's parameters in fitting units:
+/// `[x = beta_ref/beta_e, clearance c (mm), lambda (mm/MN), kappa (mm/MN), o1 (mm), o2 (mm)]`.
+/// An effect that is absent has its entries at zero.
+pub type Theta = [f64; N_THETA];
+
+impl Effect {
+    /// All four, in their canonical order (bit k of a subset mask is `ALL[k]`).
+    pub const ALL: [Effect; 4] = [Effect::Compression, Effect::Clearance, Effect::Elastic, Effect::SensorOffset];
+
+    /// The name used in the report and JSON.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Effect::Compression => "compression",
+            Effect::Clearance => "clearance",
+            Effect::Elastic => "elastic",
+            Effect::SensorOffset => "sensor_offset",
+        }
+    }
+
+    /// Parses a name as printed by [`Effect::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|e| e.name() == name)
+    }
+
+    /// Bit of this effect in a subset mask.
+    pub const fn bit(self) -> u8 {
+        1 << (self as u8)
+    }
+
+    /// Indices of this effect's parameters in [`Theta`].
+    pub const fn theta_range(self) -> core::ops::Range<usize> {
+        match self {
+            Effect::Compression => 0..1,
+            Effect::Clearance => 1..2,
+            Effect::Elastic => 2..4,
+            Effect::SensorOffset => 4..6,
+        }
+    }
+
+    /// Starting values of this effect's parameters for the fit (the paper's bulk modulus for
+    /// compression, Table 4's 1 mm for clearance, zero otherwise).
+    pub const fn start(self) -> &'static [f64] {
+        match self {
+            Effect::Compression => &[1.0],
+            Effect::Clearance => &[1.0],
+            Effect::Elastic => &[0.0, 0.0],
+            Effect::SensorOffset => &[0.0, 0.0],
+        }
+    }
+
+    /// The effects in a subset mask, in canonical order.
+    pub fn in_mask(mask: u8) -> impl Iterator<Item = Effect> {
+        Self::ALL.into_iter().filter(move |e| mask & e.bit() != 0)
+    }
+
+    /// Names of the effects in a mask, joined with `+` (`rigid` for none).
+    pub fn mask_label(mask: u8) -> String {
+        if mask == 0 {
+            return "rigid".into();
+        }
+        Self::in_mask(mask).map(Effect::name).collect::<Vec<_>>().join("+")
+    }
+}
+
+/// The rigid solution, statics and sensitivities of one row.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RowModel {
+    /// Index of the row in the dataset's `rows`.
+    pub index: usize,
+    /// Known column lengths (S1, S2), mm.
+    pub s_mm: [f64; 2],
+    /// Rigid height (mm) and pitch (deg).
+    pub rigid: [f64; 2],
+    /// Measured minus rigid: height (mm), pitch (deg).
+    pub resid: [f64; 2],
+    /// d(h mm, pitch deg)/d(S1, S2 mm).
+    pub j_s: Matrix2,
+    /// d(h mm, pitch deg)/d(L_AC, L_BD, E_a, E_b mm): rows h, pitch.
+    pub j_g: [[f64; 4]; 2],
+    /// Column group forces F1, F2 (N, from the pressures).
+    pub column_n: [f64; 2],
+    /// Link axial forces N_AC, N_BD (N, compression positive).
+    pub link_n: [f64; 2],
+    /// Pin force on the canopy at E in the canopy frame (along u(theta6), along perp), N.
+    pub pin_e_local_n: [f64; 2],
+    /// Roof-load resultant (N, down positive).
+    pub roof_load_n: f64,
+    /// Where it meets the canopy, measured from the tip (mm); `None` for a tiny load.
+    pub load_from_tip_mm: Option<f64>,
+}
+
+/// Step of the central differences for `J_g` (mm). The model is linear to ~1e-5 over it.
+const FD_STEP_MM: f64 = 0.5;
+
+/// The perturbed geometries for `J_g`: index 2k is +eps, 2k+1 is -eps in direction k.
+pub struct Sensitivity {
+    plus_minus: Vec<Geometry>,
+}
+
+/// Moves the canopy's hinge hole by (a, b) in the canopy frame relative to the shield pin E:
+/// the canopy vector E->G = L_EG u(theta6 + off) becomes L_EG u5 + a u6 + b perp(u6).
+pub fn shift_canopy_hinge(p: &mut GeometryParams, a_mm: f64, b_mm: f64) {
+    let (s, c) = p.canopy_offset_rad.sin_cos();
+    let along = p.canopy_eg_mm * c + a_mm;
+    let across = p.canopy_eg_mm * s + b_mm;
+    p.canopy_eg_mm = along.hypot(across);
+    p.canopy_offset_rad = across.atan2(along);
+}
+
+/// Applies a link and hinge perturbation `dg = (dL_AC, dL_BD, dE_a, dE_b)` to geometry parameters.
+pub fn perturb(p: &GeometryParams, dg: [f64; 4]) -> GeometryParams {
+    let mut q = *p;
+    q.rear_link_mm += dg[0];
+    q.front_link_mm += dg[1];
+    shift_canopy_hinge(&mut q, dg[2], dg[3]);
+    q
+}
+
+impl Sensitivity {
+    /// Builds the eight perturbed geometries.
+    ///
+    /// # Errors
+    /// [`DiagnoseError::Sensitivity`] when a perturbed geometry does not validate.
+    pub fn new(g: &Geometry) -> Result<Self, DiagnoseError> {
+        let mut plus_minus = Vec::with_capacity(8);
+        for k in 0..4 {
+            for sign in [1.0, -1.0] {
+                let mut dg = [0.0; 4];
+                dg[k] = sign * FD_STEP_MM;
+                let gp = Geometry::new(perturb(g.params(), dg))
+                    .map_err(|e| DiagnoseError::Sensitivity { what: format!("perturbation {k}: {e}") })?;
+                plus_minus.push(gp);
+            }
+        }
+        Ok(Sensitivity { plus_minus })
+    }
+
+    /// `J_g` at (S1, S2); `None` when a perturbed geometry does not close there.
+    pub fn j_g(&self, s1: f64, s2: f64) -> Option<[[f64; 4]; 2]> {
+        let mut out = [[0.0; 4]; 2];
+        for k in 0..4 {
+            let p = self.plus_minus[2 * k].forward_cold(s1, s2).pose?;
+            let m = self.plus_minus[2 * k + 1].forward_cold(s1, s2).pose?;
+            out[0][k] = (p.height_mm - m.height_mm) / (2.0 * FD_STEP_MM);
+            out[1][k] = (p.pitch_deg() - m.pitch_deg()) / (2.0 * FD_STEP_MM);
+        }
+        Some(out)
+    }
+}
+
+/// Canopy-frame components (along u(theta6), along perp(u(theta6))) of a world vector at `pose`.
+pub fn to_canopy_frame(pose: &Pose, v: [f64; 2]) -> [f64; 2] {
+    let (s, c) = pose.theta_rad[5].sin_cos();
+    [v[0] * c + v[1] * s, -v[0] * s + v[1] * c]
+}
+
+/// Solves the rigid pose, statics and sensitivities of every row. Rows that do not solve are
+/// returned as `(index, reason)`.
+pub fn prepare(g: &Geometry, sens: &Sensitivity, rows: &[Observation]) -> (Vec<RowModel>, Vec<(usize, String)>) {
+    let mut ok = Vec::with_capacity(rows.len());
+    let mut bad = Vec::new();
+    for (index, r) in rows.iter().enumerate() {
+        match prepare_row(g, sens, index, r) {
+            Ok(m) => ok.push(m),
+            Err(why) => bad.push((index, why)),
+        }
+    }
+    (ok, bad)
+}
+
+fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) -> Result<RowModel, String> {
+    let sol = g.forward_cold(r.s_front_mm, r.s_rear_mm);
+    let pose = match (sol.status, sol.pose) {
+        (Status::Converged, Some(p)) => p,
+        (st, _) => {
+            return Err(format!(
+                "the rigid model has no good pose for S1 = {}, S2 = {}: {st}",
+                r.s_front_mm, r.s_rear_mm
+            ));
+        }
+    };
+    let cols = g.columns();
+    for s in [r.s_front_mm, r.s_rear_mm] {
+        if cols.stiffness_n_per_mm(s).is_none() {
+            return Err(format!("column length {s} mm leaves no oil column (Eq. 17 undefined)"));
+        }
+    }
+    let j_s = g.attitude_jacobian(&pose).ok_or("singular attitude Jacobian")?;
+    let deg = 180.0 / core::f64::consts::PI;
+    let j_s = Matrix2::new(j_s.m11, j_s.m12, j_s.m21 * deg, j_s.m22 * deg);
+    let f1 = g.group_force_n(r.p_front_mpa);
+    let f2 = g.group_force_n(r.p_rear_mpa);
+    let st = g.statics(&pose, f1, f2).ok_or("singular statics")?;
+    let j_g = sens.j_g(r.s_front_mm, r.s_rear_mm).ok_or("a perturbed geometry does not close at this pose")?;
+    Ok(RowModel {
+        index,
+        s_mm: [r.s_front_mm, r.s_rear_mm],
+        rigid: [pose.height_mm, pose.pitch_deg()],
+        resid: [r.h_meas_mm - pose.height_mm, r.pitch_meas_deg - pose.pitch_deg()],
+        j_s,
+        j_g,
+        column_n: [f1, f2],
+        link_n: [st.rear_link_n, st.front_link_n],
+        pin_e_local_n: to_canopy_frame(&pose, [st.pin_e.x, st.pin_e.y]),
+        roof_load_n: st.roof_load_n,
+        load_from_tip_mm: st.load_from_tip_mm,
+    })
+}
+
+/// Column compression (mm) of a group carrying `force_n` whose known length is `length_mm`, at
+/// compliance ratio `x = beta_ref / beta_e`: the fixed point `c = F / (n k(L - c))`, Eq. (17) at
+/// the real (compressed) length. Falls back to the known length's stiffness where the compressed
+/// length leaves the stroke.
+pub fn compression_mm(cols: &ColumnSpec, x: f64, force_n: f64, length_mm: f64) -> f64 {
+    if x == 0.0 {
+        return 0.0;
+    }
+    let Some(k0) = cols.stiffness_n_per_mm(length_mm) else {
+        return 0.0;
+    };
+    let n = f64::from(cols.per_group);
+    let mut c = x * force_n / (n * k0);
+    for _ in 0..3 {
+        let k = cols.stiffness_n_per_mm(length_mm - c).unwrap_or(k0);
+        c = x * force_n / (n * k);
+    }
+    c
+}
+
+/// The perturbations of one row: column length changes dS and link/hinge changes dg.
+pub fn perturbations(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> ([f64; 2], [f64; 4]) {
+    let [x, c, lambda, kappa, o1, o2] = *th;
+    let o = [o1, o2];
+    let mut ds = [0.0; 2];
+    for i in 0..2 {
+        ds[i] = -o[i] - compression_mm(cols, x, row.column_n[i], row.s_mm[i] - o[i]);
+    }
+    let sgn = |v: f64| if v >= 0.0 { 1.0 } else { -1.0 };
+    let per_mn = 1e-6;
+    let pe = row.pin_e_local_n;
+    let pe_norm = pe[0].hypot(pe[1]);
+    let dir = if pe_norm > 0.0 { [pe[0] / pe_norm, pe[1] / pe_norm] } else { [0.0, 0.0] };
+    let dg = [
+        -c * sgn(row.link_n[0]) - lambda * per_mn * row.link_n[0],
+        -c * sgn(row.link_n[1]) - lambda * per_mn * row.link_n[1],
+        -0.5 * c * dir[0] - kappa * per_mn * pe[0],
+        -0.5 * c * dir[1] - kappa * per_mn * pe[1],
+    ];
+    (ds, dg)
+}
+
+/// Predicted (dh mm, dpitch deg) of one row under the effects of `th` (first-order in the
+/// perturbations; compression's stiffness at the compressed length).
+pub fn predict(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> [f64; 2] {
+    let (ds, dg) = perturbations(cols, row, th);
+    let mut out = [0.0; 2];
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = row.j_s[(k, 0)] * ds[0] + row.j_s[(k, 1)] * ds[1];
+        for (j, d) in dg.iter().enumerate() {
+            *o += row.j_g[k][j] * d;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// J_S from the kinematics agrees with J_g's machinery: lengthening both links is not a
+    /// column change, but the hinge shift along the canopy line must move the tip like a rigid
+    /// translation of the canopy; check J_g against one-sided differences of the real solver.
+    #[test]
+    fn j_g_matches_direct_differences() {
+        let g = Geometry::paper();
+        let sens = Sensitivity::new(&g).unwrap();
+        let (s1, s2) = (1900.0, 1880.0);
+        let jg = sens.j_g(s1, s2).unwrap();
+        let base = g.forward_cold(s1, s2).pose.unwrap();
+        for k in 0..4 {
+            let mut dg = [0.0; 4];
+            dg[k] = 1e-3;
+            let gp = Geometry::new(perturb(g.params(), dg)).unwrap();
+            let p = gp.forward_cold(s1, s2).pose.unwrap();
+            let dh = (p.height_mm - base.height_mm) / 1e-3;
+            let dp = (p.pitch_deg() - base.pitch_deg()) / 1e-3;
+            assert!((dh - jg[0][k]).abs() < 1e-3, "k {k}: {dh} vs {}", jg[0][k]);
+            assert!((dp - jg[1][k]).abs() < 1e-5, "k {k}: {dp} vs {}", jg[1][k]);
+        }
+    }
+
+    #[test]
+    fn compression_matches_eq17() {
+        let cols = ColumnSpec::paper();
+        // x = 1: the column's own Eq. (17), ~8 mm per column group at the rated load.
+        let f = cols.group_force_n(31.3);
+        let c = compression_mm(&cols, 1.0, f, 2119.2297);
+        let c0 = cols.group_compression_mm(f, 2119.2297).unwrap();
+        // Near full extension the rod-side term A2 / (L - L1) dominates Eq. (17)'s change: the
+        // compressed column (longer rod-side oil column) is softer, so a little more compression.
+        assert!(c > c0 && (c - c0) / c0 < 0.05, "{c} vs {c0}");
+        assert_eq!(compression_mm(&cols, 0.0, f, 2000.0), 0.0);
+    }
+
+    #[test]
+    fn hinge_shift_round_trip() {
+        let mut p = GeometryParams::paper();
+        let (eg, off) = (p.canopy_eg_mm, p.canopy_offset_rad);
+        shift_canopy_hinge(&mut p, 0.3, -0.2);
+        shift_canopy_hinge(&mut p, -0.3, 0.2);
+        assert!((p.canopy_eg_mm - eg).abs() < 1e-9 && (p.canopy_offset_rad - off).abs() < 1e-12);
+    }
+
+    #[test]
+    fn mask_labels() {
+        assert_eq!(Effect::mask_label(0), "rigid");
+        assert_eq!(
+            Effect::mask_label(Effect::Compression.bit() | Effect::SensorOffset.bit()),
+            "compression+sensor_offset"
+        );
+        assert_eq!(Effect::from_name("elastic"), Some(Effect::Elastic));
+    }
+}

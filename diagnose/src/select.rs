@@ -1,0 +1,651 @@
+//! The whole diagnosis: baseline, noise floor, where the residual lies, the fits of every subset
+//! of effects on training rows, their scores on withheld contiguous blocks, the selection, the
+//! identifiability checks and the shrink of the withheld error.
+//!
+//! # Selection rule ([`SelectionRule`])
+//!
+//! Let `chi2_i(S)` be row i's withheld weighted squared residual under subset S (weights: the
+//! noise floor), and `B` the eligible subset with the smallest total. A subset S is *as good as
+//! the best* when `D = sum_i (chi2_i(S) - chi2_i(B)) <= max(z SE, f sum_i chi2_i(B))`, where `SE`
+//! is the standard error of that paired sum (`sqrt(n) sd(chi2_i(S) - chi2_i(B))`, z = 2) and
+//! `f` (2 %) a materiality margin: an effect is not named for shaving a sliver off the error
+//! that model mismatch could also explain. Among the subsets as good as the best the verdict is
+//! the one with the fewest effects, then the fewest parameters, then the lowest score. So an
+//! effect is named only when leaving it out costs more than noise on rows the fit never saw.
+//!
+//! Eligible subsets have physical signs in their fit on all rows: compliance ratio (1/beta_e) and
+//! clearance positive, elastic compliances not negative beyond two standard deviations.
+//!
+//! # Noise floor
+//!
+//! The full model (all four effects) is fitted to all rows and the per-channel residual scatter
+//! (`SSE / (n - 3)`, 3 = half the parameters per channel) is the noise floor; the weights are
+//! iterated three times from the rigid residual's scatter. Model mismatch the full model cannot
+//! absorb shows up here as a higher floor, which makes the selection more conservative.
+
+use crate::DiagnoseError;
+use crate::fit::{FitResult, Weights, fit};
+use crate::input::{Dataset, SkippedRow};
+use crate::model::{Effect, RowModel, Sensitivity, predict, prepare};
+use serde::Serialize;
+use shieldpose_kinematics::{ColumnSpec, Geometry};
+use std::collections::BTreeMap;
+
+/// Thresholds of the selection.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SelectionRule {
+    /// Multiple of the paired standard error an improvement must exceed (2).
+    pub se_factor: f64,
+    /// Fraction of the best withheld chi^2 an improvement must exceed (0.02).
+    pub material_fraction: f64,
+    /// Parameter correlation above which two effects are reported as confounded (0.95).
+    pub correlation_limit: f64,
+}
+
+impl Default for SelectionRule {
+    fn default() -> Self {
+        SelectionRule { se_factor: 2.0, material_fraction: 0.02, correlation_limit: 0.95 }
+    }
+}
+
+/// Options of [`diagnose`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// Number of contiguous withheld blocks (5).
+    pub folds: usize,
+    /// Fewest usable rows (30).
+    pub min_rows: usize,
+    /// The selection thresholds.
+    pub rule: SelectionRule,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options { folds: 5, min_rows: 30, rule: SelectionRule::default() }
+    }
+}
+
+/// The rigid model's residuals on all usable rows.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Baseline {
+    /// RMS of measured minus rigid height (mm).
+    pub rms_h_mm: f64,
+    /// RMS of measured minus rigid pitch (deg).
+    pub rms_pitch_deg: f64,
+    /// Mean height residual (mm).
+    pub mean_h_mm: f64,
+    /// Mean pitch residual (deg).
+    pub mean_pitch_deg: f64,
+    /// Largest height residual magnitude (mm).
+    pub max_abs_h_mm: f64,
+    /// Largest pitch residual magnitude (deg).
+    pub max_abs_pitch_deg: f64,
+}
+
+/// The noise floor estimated from the data.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NoiseFloor {
+    /// Height (mm).
+    pub sigma_h_mm: f64,
+    /// Pitch (deg).
+    pub sigma_pitch_deg: f64,
+    /// How it was estimated.
+    pub method: &'static str,
+}
+
+/// One step of adding the selected effects.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ShrinkStep {
+    /// The effects in the model after this step.
+    pub model: String,
+    /// Withheld height RMS (mm).
+    pub heldout_rms_h_mm: f64,
+    /// Withheld pitch RMS (deg).
+    pub heldout_rms_pitch_deg: f64,
+}
+
+/// Withheld error before and after the verdict's effects.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Shrink {
+    /// Rigid model, withheld rows (mm).
+    pub heldout_rms_h_mm_before: f64,
+    /// With the verdict's effects, withheld rows (mm).
+    pub heldout_rms_h_mm_after: f64,
+    /// Rigid model, withheld rows (deg).
+    pub heldout_rms_pitch_deg_before: f64,
+    /// With the verdict's effects, withheld rows (deg).
+    pub heldout_rms_pitch_deg_after: f64,
+    /// Adding the selected effects one at a time, best first.
+    pub steps: Vec<ShrinkStep>,
+}
+
+/// One candidate effect in the result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EffectReport {
+    /// `compression`, `clearance`, `elastic` or `sensor_offset`.
+    pub name: &'static str,
+    /// Whether it is in the verdict.
+    pub selected: bool,
+    /// Fitted physical parameters (from the verdict's fit if selected, else from the verdict's
+    /// effects plus this one), by name with its unit suffix.
+    pub params: BTreeMap<&'static str, f64>,
+    /// 95 % confidence intervals of `params` (`null` bounds where unbounded).
+    pub ci95: BTreeMap<&'static str, [Option<f64>; 2]>,
+    /// Whether this data determines the effect apart from the others (no parameter correlation
+    /// above the limit with another effect's, a well-conditioned fit).
+    pub identifiable: bool,
+    /// Whether its fit has physical signs.
+    pub physical: bool,
+    /// Withheld height RMS with this effect alone (mm).
+    pub heldout_rms_h_mm: f64,
+    /// Withheld pitch RMS with this effect alone (deg).
+    pub heldout_rms_pitch_deg: f64,
+    /// Effects whose parameters correlate with this one's above the limit.
+    pub confounded_with: Vec<&'static str>,
+}
+
+/// Score of one subset on the withheld blocks.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModelScore {
+    /// Effects, `+`-joined (`rigid` for none).
+    pub model: String,
+    /// Number of fitted parameters.
+    pub n_params: usize,
+    /// Total withheld weighted squared residual.
+    pub heldout_chi2: f64,
+    /// Withheld height RMS (mm).
+    pub heldout_rms_h_mm: f64,
+    /// Withheld pitch RMS (deg).
+    pub heldout_rms_pitch_deg: f64,
+    /// Excess withheld chi^2 over the best eligible subset.
+    pub excess_chi2: f64,
+    /// The tolerance it was compared with.
+    pub tolerance_chi2: f64,
+    /// Physical signs in its fit on all rows.
+    pub eligible: bool,
+    /// Condition number of its fit on all rows.
+    pub condition: f64,
+}
+
+/// Two effects this data cannot tell apart.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Ambiguity {
+    /// The two effects.
+    pub effects: [&'static str; 2],
+    /// Why (correlation or equal withheld error).
+    pub reason: String,
+    /// What data would separate them.
+    pub separate_by: &'static str,
+}
+
+/// Residual statistics in one band of the workspace.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Band {
+    /// Lower edge of the band.
+    pub lo: f64,
+    /// Upper edge.
+    pub hi: f64,
+    /// Rows in it.
+    pub n: usize,
+    /// Mean rigid height residual (mm).
+    pub mean_h_mm: f64,
+    /// RMS rigid height residual (mm).
+    pub rms_h_mm: f64,
+    /// Mean rigid pitch residual (deg).
+    pub mean_pitch_deg: f64,
+    /// RMS rigid pitch residual (deg).
+    pub rms_pitch_deg: f64,
+    /// RMS withheld height residual with the verdict (mm).
+    pub after_rms_h_mm: f64,
+    /// RMS withheld pitch residual with the verdict (deg).
+    pub after_rms_pitch_deg: f64,
+}
+
+/// Where the rigid model fails: by channel and by band of height, load and load position.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Where {
+    /// Overall statistics by channel (height mm, pitch deg): mean, RMS, share of the
+    /// weighted squared residual.
+    pub channels: BTreeMap<&'static str, ChannelStats>,
+    /// Quartile bands of the rigid height (mm).
+    pub height_mm: Vec<Band>,
+    /// Quartile bands of the roof load (kN) from the statics.
+    pub roof_load_kn: Vec<Band>,
+    /// Quartile bands of where the roof load acts, from the canopy tip (mm).
+    pub load_from_tip_mm: Vec<Band>,
+}
+
+/// One channel's residual.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ChannelStats {
+    /// Mean residual.
+    pub mean: f64,
+    /// RMS residual.
+    pub rms: f64,
+    /// RMS in units of the noise floor.
+    pub rms_over_noise: f64,
+}
+
+/// Per-row data for the plots.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RowPoint {
+    /// Input line.
+    pub line: usize,
+    /// Rigid height (mm).
+    pub height_mm: f64,
+    /// Roof load (kN).
+    pub roof_load_kn: f64,
+    /// Load position from the tip (mm).
+    pub load_from_tip_mm: Option<f64>,
+    /// Rigid residual (mm, deg).
+    pub before: [f64; 2],
+    /// Withheld residual with the verdict (mm, deg).
+    pub after: [f64; 2],
+    /// Withheld residual with each effect alone, in [`Effect::ALL`] order.
+    pub per_effect: [[f64; 2]; 4],
+}
+
+/// The diagnosis.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Diagnosis {
+    /// Selected effects (empty: the rigid model fits within noise).
+    pub verdict: Vec<&'static str>,
+    /// Rows used.
+    pub rows_used: usize,
+    /// Rows skipped, with line numbers and reasons.
+    pub skipped: Vec<SkippedRow>,
+    /// Rigid residuals.
+    pub baseline: Baseline,
+    /// Estimated noise floor.
+    pub noise: NoiseFloor,
+    /// Withheld error before and after.
+    pub shrink: Shrink,
+    /// Every candidate effect.
+    pub effects: Vec<EffectReport>,
+    /// Every subset's withheld score.
+    pub models: Vec<ModelScore>,
+    /// Effects this data cannot tell apart.
+    pub ambiguities: Vec<Ambiguity>,
+    /// Where the residual lies.
+    #[serde(rename = "where")]
+    pub where_: Where,
+    /// Number of withheld blocks.
+    pub folds: usize,
+    /// Thresholds used.
+    pub rule: SelectionRule,
+    /// Per-row data for the plots (not in the JSON).
+    #[serde(skip)]
+    pub points: Vec<RowPoint>,
+}
+
+/// Runs the diagnosis of `data` against the rigid model of `g`.
+///
+/// # Errors
+/// [`DiagnoseError::TooFewRows`] when fewer than `opts.min_rows` rows parse and solve;
+/// [`DiagnoseError::Sensitivity`] when the geometry cannot be perturbed.
+pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosis, DiagnoseError> {
+    let sens = Sensitivity::new(g)?;
+    let (rows, bad) = prepare(g, &sens, &data.rows);
+    let mut skipped = data.skipped.clone();
+    for (i, why) in bad {
+        skipped.push(SkippedRow { line: data.rows[i].line, reason: why });
+    }
+    skipped.sort_by_key(|s| s.line);
+    let needed = opts.min_rows.max(2 * opts.folds.max(2));
+    if rows.len() < needed {
+        return Err(DiagnoseError::TooFewRows { usable: rows.len(), needed, skipped: skipped.len() });
+    }
+    let cols = *g.columns();
+    let n = rows.len();
+    let all: Vec<&RowModel> = rows.iter().collect();
+
+    // Baseline.
+    let rms = |f: &dyn Fn(&RowModel) -> f64| (rows.iter().map(|r| f(r).powi(2)).sum::<f64>() / n as f64).sqrt();
+    let mean = |f: &dyn Fn(&RowModel) -> f64| rows.iter().map(f).sum::<f64>() / n as f64;
+    let baseline = Baseline {
+        rms_h_mm: rms(&|r| r.resid[0]),
+        rms_pitch_deg: rms(&|r| r.resid[1]),
+        mean_h_mm: mean(&|r| r.resid[0]),
+        mean_pitch_deg: mean(&|r| r.resid[1]),
+        max_abs_h_mm: rows.iter().map(|r| r.resid[0].abs()).fold(0.0, f64::max),
+        max_abs_pitch_deg: rows.iter().map(|r| r.resid[1].abs()).fold(0.0, f64::max),
+    };
+
+    // Noise floor: scatter of the full model on all rows, weights iterated.
+    let mut w = Weights { sigma_h_mm: baseline.rms_h_mm.max(1e-4), sigma_pitch_deg: baseline.rms_pitch_deg.max(1e-5) };
+    const FULL: u8 = 0b1111;
+    for _ in 0..3 {
+        let f = fit(&cols, &all, FULL, w);
+        let (sh, sp) = channel_sse(&cols, &f, &all);
+        let dof = (n as f64 - 3.0).max(1.0);
+        w = Weights { sigma_h_mm: (sh / dof).sqrt().max(1e-4), sigma_pitch_deg: (sp / dof).sqrt().max(1e-5) };
+    }
+    let noise = NoiseFloor {
+        sigma_h_mm: w.sigma_h_mm,
+        sigma_pitch_deg: w.sigma_pitch_deg,
+        method: "residual scatter of all four effects fitted to all rows",
+    };
+
+    // Fits of every subset on all rows (eligibility, parameters, correlations).
+    let full_fits: Vec<FitResult> = (0..16u8).map(|m| fit(&cols, &all, m, w)).collect();
+
+    // Withheld blocks.
+    let k = opts.folds.max(2);
+    let blocks: Vec<(usize, usize)> = (0..k).map(|f| (f * n / k, (f + 1) * n / k)).collect();
+    let mut heldout = vec![vec![[0.0f64; 2]; n]; 16];
+    for (lo, hi) in &blocks {
+        let train: Vec<&RowModel> = rows[..*lo].iter().chain(rows[*hi..].iter()).collect();
+        for (m, out) in heldout.iter_mut().enumerate() {
+            let f = fit(&cols, &train, m as u8, w);
+            for i in *lo..*hi {
+                let d = predict(&cols, &rows[i], &f.theta);
+                out[i] = [rows[i].resid[0] - d[0], rows[i].resid[1] - d[1]];
+            }
+        }
+    }
+    let chi2 = |m: usize, i: usize| {
+        let r = heldout[m][i];
+        (r[0] / w.sigma_h_mm).powi(2) + (r[1] / w.sigma_pitch_deg).powi(2)
+    };
+    let total: Vec<f64> = (0..16).map(|m| (0..n).map(|i| chi2(m, i)).sum()).collect();
+    let eligible: Vec<bool> = full_fits.iter().map(physical).collect();
+    let best = (0..16).filter(|&m| eligible[m]).min_by(|&a, &b| total[a].total_cmp(&total[b])).unwrap_or(0);
+    let mut models = Vec::with_capacity(16);
+    let mut as_good = Vec::new();
+    for m in 0..16 {
+        let diffs: Vec<f64> = (0..n).map(|i| chi2(m, i) - chi2(best, i)).collect();
+        let d: f64 = diffs.iter().sum();
+        let md = d / n as f64;
+        let sd = (diffs.iter().map(|x| (x - md).powi(2)).sum::<f64>() / (n as f64 - 1.0)).sqrt();
+        let tol = (opts.rule.se_factor * sd * (n as f64).sqrt()).max(opts.rule.material_fraction * total[best]);
+        if eligible[m] && d <= tol {
+            as_good.push(m as u8);
+        }
+        let (rh, rp) = heldout_rms(&heldout[m]);
+        models.push(ModelScore {
+            model: Effect::mask_label(m as u8),
+            n_params: crate::fit::active_indices(m as u8).len(),
+            heldout_chi2: total[m],
+            heldout_rms_h_mm: rh,
+            heldout_rms_pitch_deg: rp,
+            excess_chi2: d,
+            tolerance_chi2: tol,
+            eligible: eligible[m],
+            condition: full_fits[m].condition,
+        });
+    }
+    let key = |m: &u8| (m.count_ones(), crate::fit::active_indices(*m).len());
+    let chosen = as_good
+        .iter()
+        .copied()
+        .min_by(|a, b| key(a).cmp(&key(b)).then(total[*a as usize].total_cmp(&total[*b as usize])))
+        .unwrap_or(0);
+
+    // Ambiguities: equally good alternatives of the same size, and correlated pairs.
+    let mut ambiguities = Vec::new();
+    for &alt in &as_good {
+        if alt != chosen && alt.count_ones() == chosen.count_ones() {
+            let only_chosen = chosen & !alt;
+            let only_alt = alt & !chosen;
+            if only_chosen.count_ones() == 1 && only_alt.count_ones() == 1 {
+                let a = Effect::in_mask(only_chosen).next().unwrap_or(Effect::Compression);
+                let b = Effect::in_mask(only_alt).next().unwrap_or(Effect::Compression);
+                ambiguities.push(Ambiguity {
+                    effects: [a.name(), b.name()],
+                    reason: format!(
+                        "{} and {} explain the withheld rows equally well (excess chi^2 {:.1} within tolerance {:.1})",
+                        Effect::mask_label(chosen),
+                        Effect::mask_label(alt),
+                        models[alt as usize].excess_chi2 - models[chosen as usize].excess_chi2,
+                        models[alt as usize].tolerance_chi2
+                    ),
+                    separate_by: separate_by(a, b),
+                });
+            }
+        }
+    }
+    let mut confounded: BTreeMap<Effect, Vec<&'static str>> = BTreeMap::new();
+    for (ia, a) in Effect::ALL.into_iter().enumerate() {
+        for b in Effect::ALL.into_iter().skip(ia + 1) {
+            let f = &full_fits[(a.bit() | b.bit()) as usize];
+            let mut worst = 0.0f64;
+            for i in a.theta_range() {
+                for j in b.theta_range() {
+                    worst = worst.max(f.correlation(i, j).map_or(1.0, f64::abs));
+                }
+            }
+            if worst > opts.rule.correlation_limit {
+                confounded.entry(a).or_default().push(b.name());
+                confounded.entry(b).or_default().push(a.name());
+                let involved = chosen & (a.bit() | b.bit()) != 0;
+                if involved
+                    && !ambiguities.iter().any(|x| x.effects.contains(&a.name()) && x.effects.contains(&b.name()))
+                {
+                    ambiguities.push(Ambiguity {
+                        effects: [a.name(), b.name()],
+                        reason: format!("their parameters correlate at {worst:.3} in a joint fit of all rows"),
+                        separate_by: separate_by(a, b),
+                    });
+                }
+            }
+        }
+    }
+
+    // Effect reports.
+    let mut effects = Vec::with_capacity(4);
+    for e in Effect::ALL {
+        let selected = chosen & e.bit() != 0;
+        let src = &full_fits[(chosen | e.bit()) as usize];
+        let alone = &full_fits[e.bit() as usize];
+        let (params, ci95) = physical_params(&cols, e, src);
+        let (rh, rp) = heldout_rms(&heldout[e.bit() as usize]);
+        let conf = confounded.get(&e).cloned().unwrap_or_default();
+        effects.push(EffectReport {
+            name: e.name(),
+            selected,
+            params,
+            ci95,
+            identifiable: conf.is_empty() && alone.covariance.is_some() && alone.condition < 1e10,
+            physical: physical_effect(e, src),
+            heldout_rms_h_mm: rh,
+            heldout_rms_pitch_deg: rp,
+            confounded_with: conf,
+        });
+    }
+
+    // Shrink, greedy order among the chosen effects.
+    let (bh, bp) = heldout_rms(&heldout[0]);
+    let (ah, ap) = heldout_rms(&heldout[chosen as usize]);
+    let mut steps = vec![ShrinkStep { model: "rigid".into(), heldout_rms_h_mm: bh, heldout_rms_pitch_deg: bp }];
+    let mut cur = 0u8;
+    while cur != chosen {
+        let next = Effect::in_mask(chosen & !cur)
+            .map(|e| cur | e.bit())
+            .min_by(|a, b| total[*a as usize].total_cmp(&total[*b as usize]))
+            .unwrap_or(chosen);
+        cur = next;
+        let (h, p) = heldout_rms(&heldout[cur as usize]);
+        steps.push(ShrinkStep { model: Effect::mask_label(cur), heldout_rms_h_mm: h, heldout_rms_pitch_deg: p });
+    }
+    let shrink = Shrink {
+        heldout_rms_h_mm_before: bh,
+        heldout_rms_h_mm_after: ah,
+        heldout_rms_pitch_deg_before: bp,
+        heldout_rms_pitch_deg_after: ap,
+        steps,
+    };
+
+    // Where, and the plot points.
+    let points: Vec<RowPoint> = rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| RowPoint {
+            line: data.rows[r.index].line,
+            height_mm: r.rigid[0],
+            roof_load_kn: r.roof_load_n / 1e3,
+            load_from_tip_mm: r.load_from_tip_mm,
+            before: r.resid,
+            after: heldout[chosen as usize][i],
+            per_effect: Effect::ALL.map(|e| heldout[e.bit() as usize][i]),
+        })
+        .collect();
+    let where_ = breakdown(&points, &w);
+
+    Ok(Diagnosis {
+        verdict: Effect::in_mask(chosen).map(Effect::name).collect(),
+        rows_used: n,
+        skipped,
+        baseline,
+        noise,
+        shrink,
+        effects,
+        models,
+        ambiguities,
+        where_,
+        folds: k,
+        rule: opts.rule,
+        points,
+    })
+}
+
+fn channel_sse(cols: &ColumnSpec, f: &FitResult, rows: &[&RowModel]) -> (f64, f64) {
+    rows.iter().fold((0.0, 0.0), |(a, b), r| {
+        let d = predict(cols, r, &f.theta);
+        (a + (r.resid[0] - d[0]).powi(2), b + (r.resid[1] - d[1]).powi(2))
+    })
+}
+
+fn heldout_rms(res: &[[f64; 2]]) -> (f64, f64) {
+    let n = res.len().max(1) as f64;
+    let (a, b) = res.iter().fold((0.0, 0.0), |(a, b), r| (a + r[0] * r[0], b + r[1] * r[1]));
+    ((a / n).sqrt(), (b / n).sqrt())
+}
+
+/// Whether effect `e`'s parameters in fit `f` have physical signs.
+fn physical_effect(e: Effect, f: &FitResult) -> bool {
+    let th = &f.theta;
+    let s = |i: usize| f.sigma(i).unwrap_or(0.0);
+    match e {
+        Effect::Compression => th[0] > 0.0,
+        Effect::Clearance => th[1] > 0.0,
+        Effect::Elastic => th[2] > -2.0 * s(2) && th[3] > -2.0 * s(3) && (th[2] > 0.0 || th[3] > 0.0),
+        Effect::SensorOffset => true,
+    }
+}
+
+fn physical(f: &FitResult) -> bool {
+    Effect::in_mask(f.mask).all(|e| physical_effect(e, f))
+}
+
+type Params = (BTreeMap<&'static str, f64>, BTreeMap<&'static str, [Option<f64>; 2]>);
+
+/// Physical parameters and 95 % intervals of effect `e` from fit `f`.
+fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
+    let mut p = BTreeMap::new();
+    let mut ci = BTreeMap::new();
+    let z = 1.96;
+    let th = &f.theta;
+    let fin = |v: f64| v.is_finite().then_some(v);
+    let lin = |name: &'static str, i: usize, p: &mut BTreeMap<_, _>, ci: &mut BTreeMap<_, _>| {
+        p.insert(name, th[i]);
+        let s = f.sigma(i);
+        ci.insert(name, [s.map(|s| th[i] - z * s), s.map(|s| th[i] + z * s)]);
+    };
+    match e {
+        Effect::Compression => {
+            let b0 = cols.bulk_modulus_mpa;
+            let x = th[0];
+            p.insert("beta_e_mpa", if x > 0.0 { b0 / x } else { f64::INFINITY });
+            p.insert("compliance_ratio", x);
+            let s = f.sigma(0);
+            ci.insert(
+                "beta_e_mpa",
+                [
+                    s.and_then(|s| fin(b0 / (x + z * s)).filter(|v| *v > 0.0)),
+                    s.and_then(|s| fin(b0 / (x - z * s)).filter(|v| *v > 0.0)),
+                ],
+            );
+            ci.insert("compliance_ratio", [s.map(|s| x - z * s), s.map(|s| x + z * s)]);
+        }
+        Effect::Clearance => lin("clearance_mm", 1, &mut p, &mut ci),
+        Effect::Elastic => {
+            lin("link_compliance_mm_per_mn", 2, &mut p, &mut ci);
+            lin("hinge_compliance_mm_per_mn", 3, &mut p, &mut ci);
+        }
+        Effect::SensorOffset => {
+            lin("front_offset_mm", 4, &mut p, &mut ci);
+            lin("rear_offset_mm", 5, &mut p, &mut ci);
+        }
+    }
+    // JSON has no infinity: keep finite values only.
+    p.retain(|_, v| v.is_finite());
+    (p, ci)
+}
+
+/// What data separates two effects.
+pub fn separate_by(a: Effect, b: Effect) -> &'static str {
+    use Effect::*;
+    let pair = if (a as u8) < (b as u8) { (a, b) } else { (b, a) };
+    match pair {
+        (Compression, SensorOffset) => {
+            "vary the load (column pressure) at fixed height: compression follows the load, a sensor offset does not"
+        }
+        (Compression, Elastic) => {
+            "rows at several heights under the same loads: column stiffness (Eq. 17) and link forces change differently with height"
+        }
+        (Compression, Clearance) | (Clearance, Elastic) => {
+            "vary the load over a wide range at fixed height, down to nearly unloaded: clearance is taken up at once and then stays, deformation grows with the load"
+        }
+        (Clearance, SensorOffset) => {
+            "rows with the load moved along the canopy (tip to heel) and at several heights: the pin forces turn, clearance follows them, an offset does not"
+        }
+        (Elastic, SensorOffset) => {
+            "vary the load at fixed height: deformation follows the load, a sensor offset does not"
+        }
+        _ => "rows at several heights and loads",
+    }
+}
+
+fn breakdown(points: &[RowPoint], w: &Weights) -> Where {
+    let n = points.len().max(1) as f64;
+    let mut channels = BTreeMap::new();
+    for (k, (name, sigma)) in [("height_mm", w.sigma_h_mm), ("pitch_deg", w.sigma_pitch_deg)].into_iter().enumerate() {
+        let mean = points.iter().map(|p| p.before[k]).sum::<f64>() / n;
+        let rms = (points.iter().map(|p| p.before[k].powi(2)).sum::<f64>() / n).sqrt();
+        channels.insert(name, ChannelStats { mean, rms, rms_over_noise: rms / sigma });
+    }
+    Where {
+        channels,
+        height_mm: bands(points, |p| Some(p.height_mm)),
+        roof_load_kn: bands(points, |p| Some(p.roof_load_kn)),
+        load_from_tip_mm: bands(points, |p| p.load_from_tip_mm),
+    }
+}
+
+/// Quartile bands of the key.
+fn bands(points: &[RowPoint], key: impl Fn(&RowPoint) -> Option<f64>) -> Vec<Band> {
+    let mut v: Vec<(f64, &RowPoint)> = points.iter().filter_map(|p| key(p).map(|k| (k, p))).collect();
+    if v.len() < 4 {
+        return Vec::new();
+    }
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let q = 4;
+    (0..q)
+        .map(|b| {
+            let s = &v[b * v.len() / q..(b + 1) * v.len() / q];
+            let m = s.len().max(1) as f64;
+            let f = |g: &dyn Fn(&RowPoint) -> f64| s.iter().map(|(_, p)| g(p)).sum::<f64>() / m;
+            Band {
+                lo: s.first().map_or(0.0, |x| x.0),
+                hi: s.last().map_or(0.0, |x| x.0),
+                n: s.len(),
+                mean_h_mm: f(&|p| p.before[0]),
+                rms_h_mm: f(&|p| p.before[0].powi(2)).sqrt(),
+                mean_pitch_deg: f(&|p| p.before[1]),
+                rms_pitch_deg: f(&|p| p.before[1].powi(2)).sqrt(),
+                after_rms_h_mm: f(&|p| p.after[0].powi(2)).sqrt(),
+                after_rms_pitch_deg: f(&|p| p.after[1].powi(2)).sqrt(),
+            }
+        })
+        .collect()
+}
