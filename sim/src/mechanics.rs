@@ -447,10 +447,11 @@ impl Mechanics {
     }
 
     fn compression_mm(&self, force_n: f64, length_mm: f64) -> Result<f64, SimError> {
-        self.base
-            .columns
-            .group_compression_mm(force_n, length_mm)
-            .ok_or(SimError::NoEquilibrium { iterations: 0, residual_mm: f64::NAN, reason: "column out of its stroke" })
+        self.base.columns.group_compression_mm(force_n, length_mm).ok_or(SimError::NoEquilibrium {
+            iterations: 0,
+            residual_mm: f64::NAN,
+            reason: "column out of its stroke",
+        })
     }
 
     fn evaluate(&self, x: &Vector, drives: &[ColumnDrive; 2], roof: Option<&Roof>) -> Result<Evaluation, SimError> {
@@ -473,11 +474,7 @@ impl Mechanics {
                 }
                 ColumnDrive::Oil { flow_length_mm } => s - flow_length_mm,
                 ColumnDrive::Force { force_n } => {
-                    let k_group = self
-                        .base
-                        .columns
-                        .stiffness_n_per_mm(s)
-                        .ok_or(fail("column out of its stroke"))?
+                    let k_group = self.base.columns.stiffness_n_per_mm(s).ok_or(fail("column out of its stroke"))?
                         * f64::from(self.base.columns.per_group);
                     (force[k] - force_n) / k_group
                 }
@@ -522,7 +519,8 @@ impl Mechanics {
             let a = (gs - pt.c).dot(&u4).clamp(0.0, len);
             let w = Vec2::new(0.0, -m.shield_kg * m.gravity_mps2);
             let ei = big_e * e.shield_inertia_mm4;
-            let bend = on_shield.dot(&t4) * len.powi(3) / (3.0 * ei) + w.dot(&t4) * a * a * (3.0 * len - a) / (6.0 * ei);
+            let bend =
+                on_shield.dot(&t4) * len.powi(3) / (3.0 * ei) + w.dot(&t4) * a * a * (3.0 * len - a) / (6.0 * ei);
             let stretch = (on_shield.dot(&u4) * len + w.dot(&u4) * a) / (big_e * e.shield_area_mm2);
             de += t4 * bend + u4 * stretch;
         }
@@ -542,7 +540,16 @@ impl Mechanics {
             let g = pt.g;
             let ee = g - unit(theta6 + p.canopy_offset_rad) * p.canopy_eg_mm;
             let tip0 = g + u6 * p.tip_along_mm + n * p.tip_up_mm;
-            let beam = canopy_deflection(self, pose, st, roof, roof_load_n, u6, n, e.youngs_modulus_mpa * e.canopy_inertia_mm4);
+            let beam = canopy_deflection(
+                self,
+                pose,
+                st,
+                roof,
+                roof_load_n,
+                u6,
+                n,
+                e.youngs_modulus_mpa * e.canopy_inertia_mm4,
+            );
             let e_def = ee + n * beam.w_e;
             let tip_def = tip0 + n * beam.w_tip - u6 * (p.tip_up_mm * beam.slope_tip);
             dims[4] = (g - e_def).norm();
@@ -588,11 +595,8 @@ fn canopy_deflection(
     // Point loads, transverse components (N, + along n) at their stations.
     let e1 = (pt.g - pt.i) / pose.front_mm;
     let e2 = (pt.f - pt.h) / pose.rear_mm;
-    let points = [
-        (0.0, (e1 * st.front_column_n).dot(&n)),
-        (xi_f, (e2 * st.rear_column_n).dot(&n)),
-        (xi_e, st.pin_e.dot(&n)),
-    ];
+    let points =
+        [(0.0, (e1 * st.front_column_n).dot(&n)), (xi_f, (e2 * st.rear_column_n).dot(&n)), (xi_e, st.pin_e.dot(&n))];
     // Weight: uniform over [cg - a, cg + a] (centroid at the statics' centre of gravity).
     let cg = m.canopy_cg_mm[0];
     let half = (xi_tip - cg).min(cg - xi_e).max(1.0);
