@@ -9,6 +9,7 @@
 pub mod daemon;
 pub mod face;
 pub mod support;
+pub mod twin;
 
 pub use daemon::DaemonConfig;
 pub use support::{SensorConfig, SupportConfig};
