@@ -182,7 +182,7 @@ if sources:
             errors.append(f"config.rs {struct} fields {sorted(fields ^ KNOWN[path])} differ from the list here")
     print(f"   key list cross-checked against iceoryx2 {version} source")
 else:
-    print(f"   (iceoryx2 {version} source not in the cargo registry: embedded 0.10.0 key list only)")
+    print(f"   (iceoryx2 {version or '?'} source not found: embedded 0.10.0 key list only)")
 
 cfg = tomllib.load(open(config_path, "rb"))
 def walk(table, path):

@@ -178,7 +178,14 @@ if [ -n "$network" ]; then
     for file in $files; do
         put "$here/network/$file" /etc/systemd/network/$file 0644 keep
     done
-    say "  then: networkctl reload (udev applies 80-can0.link when the adapter next appears)"
+    if [ "$network" = can0 ]; then
+        say "  then: networkctl reload (udev applies 80-can0.link when the adapter next appears)"
+    else
+        say "  then: networkctl reload"
+    fi
+    if [ "$network" = vcan0 ] && [ "$can_if" = can0 ]; then
+        say "  NOTE       --network vcan0 with --can-if can0: the daemon is ordered after can0, not vcan0"
+    fi
 fi
 
 echo "== systemd"
