@@ -200,6 +200,7 @@ impl Daemon {
             .service_builder(&names.stats.as_str().try_into().map_err(ipc("stats service name"))?)
             .publish_subscribe::<DaemonStats>()
             .max_subscribers(cfg.ipc.max_subscribers)
+            .subscriber_max_buffer_size(cfg.ipc.subscriber_max_buffer.min(64))
             .history_size(1)
             .max_publishers(1)
             .open_or_create()
