@@ -10,6 +10,7 @@ mod bench;
 mod output;
 mod solve;
 mod statics_cmd;
+mod twin;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -42,6 +43,8 @@ enum Command {
     Statics(statics_cmd::StaticsArgs),
     /// Time the solvers on an input file (used by bench/peer_fsolve.py).
     Bench(bench::BenchArgs),
+    /// Digital twin: simulated supports sending sensor frames (CAN or candump) and a truth log.
+    Twin(twin::TwinArgs),
 }
 
 /// A failure that decides the exit code.
@@ -71,6 +74,7 @@ fn main() -> ExitCode {
         Command::Solve(a) => solve::run(a),
         Command::Statics(a) => statics_cmd::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Twin(a) => twin::run_cmd(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
