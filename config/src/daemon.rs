@@ -131,17 +131,11 @@ struct RawSupportSection {
     geometry: Option<PathBuf>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct RawFace {
     layout: Option<PathBuf>,
     supports: Option<RawSupports>,
-}
-
-impl Default for RawFace {
-    fn default() -> Self {
-        RawFace { layout: None, supports: None }
-    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -175,7 +169,13 @@ struct RawCycle {
 
 impl Default for RawCycle {
     fn default() -> Self {
-        RawCycle { period_ms: 10.0, deadline_us: 2000.0, stale_ms: 500.0, max_frames_per_cycle: 16384, stats_interval_ms: 1000.0 }
+        RawCycle {
+            period_ms: 10.0,
+            deadline_us: 2000.0,
+            stale_ms: 500.0,
+            max_frames_per_cycle: 16384,
+            stats_interval_ms: 1000.0,
+        }
     }
 }
 
@@ -243,7 +243,8 @@ fn parse_supports(raw: &RawSupports) -> Result<Vec<u8>, String> {
     }
     let mut out = Vec::with_capacity(ids.len());
     for id in ids {
-        let id = u8::try_from(id).ok().filter(|v| *v >= 1).ok_or_else(|| format!("support id {id} is not in 1..=255"))?;
+        let id =
+            u8::try_from(id).ok().filter(|v| *v >= 1).ok_or_else(|| format!("support id {id} is not in 1..=255"))?;
         out.push(id);
     }
     out.sort_unstable();
@@ -276,7 +277,8 @@ impl DaemonConfig {
     pub fn from_toml_str(text: &str, origin: &str, base_dir: Option<&Path>) -> Result<Self, ConfigError> {
         let raw: RawDaemon =
             toml::from_str(text).map_err(|e| ConfigError::Parse { origin: origin.into(), message: e.to_string() })?;
-        let invalid = |key: &str, reason: String| ConfigError::Invalid { origin: origin.into(), key: key.into(), reason };
+        let invalid =
+            |key: &str, reason: String| ConfigError::Invalid { origin: origin.into(), key: key.into(), reason };
         let resolve = |p: &Path| match base_dir {
             Some(dir) if p.is_relative() => dir.join(p),
             _ => p.to_path_buf(),
@@ -291,7 +293,9 @@ impl DaemonConfig {
         };
         let supports = match &raw.face.supports {
             Some(s) => parse_supports(s).map_err(|r| invalid("face.supports", r))?,
-            None => return Err(invalid("face.supports", "missing: list the support ids to solve, e.g. \"1-8\"".into())),
+            None => {
+                return Err(invalid("face.supports", "missing: list the support ids to solve, e.g. \"1-8\"".into()));
+            }
         };
         if supports.len() > 256 {
             return Err(invalid("face.supports", "at most 256 supports".into()));
@@ -303,9 +307,15 @@ impl DaemonConfig {
                     if s.path.is_some() || s.pace.is_some() || s.looping.is_some() {
                         return Err(invalid("source", "path, pace and loop belong to kind = \"candump\"".into()));
                     }
-                    let interface = s.interface.clone().ok_or_else(|| invalid("source.interface", "missing (e.g. \"can0\")".into()))?;
+                    let interface = s
+                        .interface
+                        .clone()
+                        .ok_or_else(|| invalid("source.interface", "missing (e.g. \"can0\")".into()))?;
                     if interface.is_empty() || interface.len() > 15 {
-                        return Err(invalid("source.interface", format!("`{interface}` is not an interface name (1..=15 characters)")));
+                        return Err(invalid(
+                            "source.interface",
+                            format!("`{interface}` is not an interface name (1..=15 characters)"),
+                        ));
                     }
                     SourceConfig::SocketCan { interface, fd: s.fd.unwrap_or(false) }
                 }
@@ -313,15 +323,20 @@ impl DaemonConfig {
                     if s.interface.is_some() || s.fd.is_some() {
                         return Err(invalid("source", "interface and fd belong to kind = \"socketcan\"".into()));
                     }
-                    let path = s.path.as_ref().ok_or_else(|| invalid("source.path", "missing: the candump -l log".into()))?;
+                    let path =
+                        s.path.as_ref().ok_or_else(|| invalid("source.path", "missing: the candump -l log".into()))?;
                     let recorded_pace = match s.pace.as_deref().unwrap_or("recorded") {
                         "recorded" => true,
                         "fast" => false,
-                        other => return Err(invalid("source.pace", format!("`{other}`: expected \"recorded\" or \"fast\""))),
+                        other => {
+                            return Err(invalid("source.pace", format!("`{other}`: expected \"recorded\" or \"fast\"")));
+                        }
                     };
                     SourceConfig::Candump { path: resolve(path), recorded_pace, looping: s.looping.unwrap_or(false) }
                 }
-                other => return Err(invalid("source.kind", format!("`{other}`: expected \"socketcan\" or \"candump\""))),
+                other => {
+                    return Err(invalid("source.kind", format!("`{other}`: expected \"socketcan\" or \"candump\"")));
+                }
             },
         };
         let c = &raw.cycle;
@@ -335,21 +350,34 @@ impl DaemonConfig {
         let period = ms("cycle.period_ms", c.period_ms, 0.1, 10_000.0)?;
         let deadline = ms("cycle.deadline_us", c.deadline_us / 1e3, 0.001, 10_000.0)?;
         if deadline > period {
-            return Err(invalid("cycle.deadline_us", format!("{} us is longer than the period {} ms", c.deadline_us, c.period_ms)));
+            return Err(invalid(
+                "cycle.deadline_us",
+                format!("{} us is longer than the period {} ms", c.deadline_us, c.period_ms),
+            ));
         }
         let stale = ms("cycle.stale_ms", c.stale_ms, 1.0, 3_600_000.0)?;
         let stats_interval = ms("cycle.stats_interval_ms", c.stats_interval_ms, 10.0, 60_000.0)?;
         if !(1..=1_000_000).contains(&c.max_frames_per_cycle) {
-            return Err(invalid("cycle.max_frames_per_cycle", format!("{} is outside 1..=1000000", c.max_frames_per_cycle)));
+            return Err(invalid(
+                "cycle.max_frames_per_cycle",
+                format!("{} is outside 1..=1000000", c.max_frames_per_cycle),
+            ));
         }
         let k = &raw.checks;
-        for (key, v) in [("checks.lr_mismatch_mm", k.lr_mismatch_mm), ("checks.column_spacing_mm", k.column_spacing_mm)] {
+        for (key, v) in [("checks.lr_mismatch_mm", k.lr_mismatch_mm), ("checks.column_spacing_mm", k.column_spacing_mm)]
+        {
             if !(v.is_finite() && v > 0.0) {
                 return Err(invalid(key, format!("must be positive (got {v})")));
             }
         }
-        if !(k.pressure_min_mpa.is_finite() && k.pressure_max_mpa.is_finite() && k.pressure_min_mpa < k.pressure_max_mpa) {
-            return Err(invalid("checks.pressure_max_mpa", "the range pressure_min_mpa..pressure_max_mpa is empty".into()));
+        if !(k.pressure_min_mpa.is_finite()
+            && k.pressure_max_mpa.is_finite()
+            && k.pressure_min_mpa < k.pressure_max_mpa)
+        {
+            return Err(invalid(
+                "checks.pressure_max_mpa",
+                "the range pressure_min_mpa..pressure_max_mpa is empty".into(),
+            ));
         }
         let r = &raw.realtime;
         if r.fifo_priority > 99 {
@@ -360,7 +388,10 @@ impl DaemonConfig {
             return Err(invalid("ipc.max_subscribers", format!("{} is outside 1..=64", i.max_subscribers)));
         }
         if !(1..=4096).contains(&i.subscriber_max_buffer) {
-            return Err(invalid("ipc.subscriber_max_buffer", format!("{} is outside 1..=4096", i.subscriber_max_buffer)));
+            return Err(invalid(
+                "ipc.subscriber_max_buffer",
+                format!("{} is outside 1..=4096", i.subscriber_max_buffer),
+            ));
         }
         if i.history > i.subscriber_max_buffer {
             return Err(invalid("ipc.history", "must not exceed subscriber_max_buffer".into()));
@@ -371,7 +402,13 @@ impl DaemonConfig {
             layout,
             supports,
             source,
-            cycle: CycleConfig { period, deadline, stale, max_frames_per_cycle: c.max_frames_per_cycle, stats_interval },
+            cycle: CycleConfig {
+                period,
+                deadline,
+                stale,
+                max_frames_per_cycle: c.max_frames_per_cycle,
+                stats_interval,
+            },
             checks: CheckConfig {
                 lr_mismatch_mm: k.lr_mismatch_mm,
                 pressure_min_mpa: k.pressure_min_mpa,

@@ -153,7 +153,8 @@ impl Engine {
     fn note_unknown(&mut self, id: CanId) {
         if id.is_extended() {
             let raw = id.number();
-            if !self.unknown_ext[..self.unknown_ext_len].contains(&raw) && self.unknown_ext_len < EXTENDED_UNKNOWN_SLOTS {
+            if !self.unknown_ext[..self.unknown_ext_len].contains(&raw) && self.unknown_ext_len < EXTENDED_UNKNOWN_SLOTS
+            {
                 self.unknown_ext[self.unknown_ext_len] = raw;
                 self.unknown_ext_len += 1;
                 self.counters.distinct_unknown_ids += 1;

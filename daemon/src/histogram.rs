@@ -84,7 +84,12 @@ impl Histogram {
 
     /// p50 / p99 / max of what was recorded.
     pub fn summary(&self) -> TimingSummary {
-        TimingSummary { samples: self.samples, p50_ns: self.quantile(0.5), p99_ns: self.quantile(0.99), max_ns: self.max_ns }
+        TimingSummary {
+            samples: self.samples,
+            p50_ns: self.quantile(0.5),
+            p99_ns: self.quantile(0.99),
+            max_ns: self.max_ns,
+        }
     }
 
     /// Forgets everything (start of a new interval).

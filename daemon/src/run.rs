@@ -9,14 +9,14 @@
 use crate::engine::{CycleSummary, Engine};
 use crate::histogram::Histogram;
 use crate::notify::Notifier as SdNotifier;
+use iceoryx2::node::NodeView;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
-use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
+use shieldpose_adapters::source::Clock;
 use shieldpose_adapters::{
     CandumpOptions, CandumpSource, Pace, ReceivedFrame, SocketCanOptions, SocketCanSource, Source, SystemClock,
 };
-use shieldpose_adapters::source::Clock;
 use shieldpose_config::DaemonConfig;
 use shieldpose_config::daemon::SourceConfig;
 use shieldpose_shm_types::{
@@ -332,6 +332,11 @@ impl Daemon {
         }
     }
 
+    /// Statistics samples published so far.
+    pub fn stats_samples(&self) -> u64 {
+        self.stats_seq
+    }
+
     /// Whether a finite source has delivered everything.
     pub fn source_finished(&self) -> bool {
         self.source.current.as_ref().is_some_and(|s| s.is_finished())
@@ -451,7 +456,8 @@ impl Daemon {
         let mut next = Instant::now();
         loop {
             self.cycle()?;
-            if limits.max_cycles.is_some_and(|m| self.cycle >= m) || limits.duration.is_some_and(|d| start.elapsed() >= d)
+            if limits.max_cycles.is_some_and(|m| self.cycle >= m)
+                || limits.duration.is_some_and(|d| start.elapsed() >= d)
             {
                 break;
             }

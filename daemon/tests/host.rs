@@ -56,7 +56,9 @@ fn published_attitudes_equal_the_solver() {
                 continue;
             }
             assert!(
-                sent.iter().any(|&(n, fr, re)| u16::from(n) == a.support_id && fr == a.front_column_mm && re == a.rear_column_mm),
+                sent.iter().any(|&(n, fr, re)| u16::from(n) == a.support_id
+                    && fr == a.front_column_mm
+                    && re == a.rear_column_mm),
                 "support {} published lengths ({}, {}) that no frame carried",
                 a.support_id,
                 a.front_column_mm,
@@ -67,7 +69,8 @@ fn published_attitudes_equal_the_solver() {
             assert!((pose.pitch_deg() - a.pitch_deg).abs() < 1e-9);
             assert!((pose.theta_rad[0].to_degrees() - a.rear_link_angle_deg).abs() < 1e-9);
             assert!((pose.theta_rad[7].to_degrees() - a.front_column_inclination_deg).abs() < 1e-9);
-            let st = g.statics(&pose, g.group_force_n(a.front_pressure_mpa), g.group_force_n(a.rear_pressure_mpa)).unwrap();
+            let st =
+                g.statics(&pose, g.group_force_n(a.front_pressure_mpa), g.group_force_n(a.rear_pressure_mpa)).unwrap();
             assert!((st.roof_load_n / 1e3 - a.roof_load_kn).abs() < 1e-6);
             checked += 1;
         }

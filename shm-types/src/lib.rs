@@ -86,7 +86,11 @@ impl ServiceNames {
     /// Names for `instance` (`None` or empty: the default [`ATTITUDE_SERVICE`] etc.).
     pub fn for_instance(instance: Option<&str>) -> Self {
         match instance.filter(|i| !i.is_empty()) {
-            None => ServiceNames { attitude: ATTITUDE_SERVICE.into(), stats: STATS_SERVICE.into(), event: EVENT_SERVICE.into() },
+            None => ServiceNames {
+                attitude: ATTITUDE_SERVICE.into(),
+                stats: STATS_SERVICE.into(),
+                event: EVENT_SERVICE.into(),
+            },
             Some(i) => ServiceNames {
                 attitude: format!("shieldpose/v{LAYOUT_VERSION}/{i}/attitude"),
                 stats: format!("shieldpose/v{LAYOUT_VERSION}/{i}/stats"),

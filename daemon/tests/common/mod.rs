@@ -114,10 +114,8 @@ impl Sub {
     /// Waits (bounded) until the daemon created its services, then subscribes.
     pub fn connect(instance: &str, timeout: Duration) -> Sub {
         let names = ServiceNames::for_instance(Some(instance));
-        let node = NodeBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .unwrap();
+        let node =
+            NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>().unwrap();
         let start = Instant::now();
         loop {
             let att: ServiceName = names.attitude.as_str().try_into().unwrap();
