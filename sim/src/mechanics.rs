@@ -18,7 +18,7 @@
 //!    the body that exerts it (it gives way in the direction of the force it transmits). On the
 //!    two-force links this shortens a compressed link by `(c_A + c_C)/2` (lengthens a link in
 //!    tension); at E it moves the canopy's hinge relative to the shield. The sign follows the
-//!    load; `|F|` is regularised as `sqrt(|F|^2 + F_0^2)` (`smoothing_n`, default 50 N, far below
+//!    load; `|F|` is regularised as `sqrt(|F|^2 + F_0^2)` (`smoothing_n`, default 2 kN, well below
 //!    any working force) so that the equilibrium stays differentiable through a load reversal.
 //! 3. **Elastic deformation** of links, shield and canopy (Sec. 3): links stretch axially,
 //!    `dL = -N L / (E A)`; the shield is a cantilever from its link lugs at C loaded by the
@@ -91,7 +91,7 @@ pub struct ClearanceParams {
 impl ClearanceParams {
     /// Table 4 of the paper: every hole 1 mm larger than its pin.
     pub fn paper() -> Self {
-        Self { a_mm: 1.0, b_mm: 1.0, c_mm: 1.0, d_mm: 1.0, e_mm: 1.0, smoothing_n: 50.0 }
+        Self { a_mm: 1.0, b_mm: 1.0, c_mm: 1.0, d_mm: 1.0, e_mm: 1.0, smoothing_n: 2000.0 }
     }
 }
 
@@ -621,7 +621,7 @@ fn canopy_deflection(
         if kw > 0.0 {
             let t = xi_tip - x;
             if (0.0..=reach).contains(&t) {
-                q += roof_n * kw * (top_tip_y + slope_y * t).max(0.0);
+                q += roof_n * kw * smooth_penetration(top_tip_y + slope_y * t);
             }
         }
         q
@@ -668,32 +668,40 @@ fn canopy_deflection(
     }
 }
 
+/// Penetration below which the contact pressure is smoothed (mm): `sp(d) = (d + sqrt(d^2 + e^2))/2`
+/// replaces `max(0, d)` so that the equilibrium stays differentiable at first contact. The
+/// pressure it leaves out of contact is `k_w e^2 / (4 |d|)`, under 2 N on the whole canopy at
+/// 100 mm clearance with the default stiffness.
+pub const CONTACT_SMOOTHING_MM: f64 = 0.02;
+
+/// Panels of the contact integration along the canopy top.
+const CONTACT_PANELS: usize = 512;
+
+fn smooth_penetration(d: f64) -> f64 {
+    0.5 * (d + d.hypot(CONTACT_SMOOTHING_MM))
+}
+
 /// Roof contact of the canopy's top line: resultant (N) and its distance from the tip along the
-/// canopy (mm). Winkler pressure `k_w max(0, y(t) - roof)`, `y(t) = tip_y - t u6_y`, integrated
-/// in closed form over `t` in `[0, contact_length]`.
+/// canopy (mm). Winkler pressure `k_w sp(y(t) - roof)`, `y(t) = tip_y - t u6_y`, integrated by
+/// the midpoint rule over `t` in `[0, contact_length]` (`sp` the smoothed `max(0, .)` of
+/// [`CONTACT_SMOOTHING_MM`]).
 pub fn contact(pose: &Pose, roof: &Roof) -> (f64, f64) {
     let u6 = unit(pose.theta_rad[5]);
     let kw = roof.stiffness_n_per_mm / roof.contact_length_mm;
     let d0 = pose.points.tip.y - roof.height_mm; // penetration at the tip
     let slope = -u6.y; // d(penetration)/dt toward the heel
-    let len = roof.contact_length_mm;
-    // Penetrating interval [t0, t1] of the linear profile d0 + slope t.
-    let (t0, t1) = if slope.abs() < 1e-15 {
-        if d0 > 0.0 { (0.0, len) } else { (0.0, 0.0) }
-    } else {
-        let root = -d0 / slope;
-        if slope > 0.0 { (root.clamp(0.0, len), len) } else { (0.0, root.clamp(0.0, len)) }
-    };
-    if t1 <= t0 {
-        return (0.0, 0.0);
+    let dt = roof.contact_length_mm / CONTACT_PANELS as f64;
+    let (mut i0, mut i1) = (0.0, 0.0);
+    for k in 0..CONTACT_PANELS {
+        let t = (k as f64 + 0.5) * dt;
+        let q = smooth_penetration(d0 + slope * t);
+        i0 += q;
+        i1 += q * t;
     }
-    // Integrals of (d0 + slope t) and t (d0 + slope t) over [t0, t1].
-    let i0 = d0 * (t1 - t0) + 0.5 * slope * (t1 * t1 - t0 * t0);
-    let i1 = 0.5 * d0 * (t1 * t1 - t0 * t0) + slope * (t1.powi(3) - t0.powi(3)) / 3.0;
     if i0 <= 0.0 {
         return (0.0, 0.0);
     }
-    (kw * i0, i1 / i0)
+    (kw * i0 * dt, i1 / i0)
 }
 
 const POS: &str = "must be positive and finite";

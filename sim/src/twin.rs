@@ -193,6 +193,8 @@ struct Sim {
     stuck_length: [Option<f64>; 4],
     stuck_pressure: [Option<f64>; 4],
     last: SensorReading,
+    /// Roof height of the last solved equilibrium (the start of a continuation).
+    last_roof_mm: Option<f64>,
     /// Inputs of the last solve, to skip solving an unchanged support.
     last_inputs: Option<([f64; 2], Option<f64>, ValveCommands)>,
 }
@@ -274,6 +276,7 @@ impl Twin {
                 stuck_length: [None; 4],
                 stuck_pressure: [None; 4],
                 last: SensorReading::default(),
+                last_roof_mm: roof_height,
                 last_inputs: Some((flow, roof_height, ValveCommands::default())),
             });
             // Start from the solved state (flow as given, pressures within limits).
@@ -506,7 +509,7 @@ impl Twin {
         // At most three passes: free, one group capped, both capped.
         for _ in 0..3 {
             self.stats.solves += 1;
-            match self.mech.solve(drives, roof.as_ref(), Some(&st.equilibrium)) {
+            match solve_continued(&self.mech, drives, roof.as_ref(), &st.equilibrium, sim.last_roof_mm) {
                 Ok(eq) => {
                     let mut again = false;
                     for k in 0..2 {
@@ -521,7 +524,10 @@ impl Twin {
                         break;
                     }
                 }
-                Err(_) => {
+                Err(e) => {
+                    if std::env::var_os("SHIELDPOSE_SIM_DEBUG").is_some() {
+                        eprintln!("solve failed: {e} drives {drives:?} roof {roof:?}");
+                    }
                     result = None;
                     break;
                 }
@@ -529,6 +535,7 @@ impl Twin {
         }
         match result {
             Some(eq) => {
+                sim.last_roof_mm = st.roof_height_mm;
                 st.flow_mm = eq.flow_length_mm;
                 st.equilibrium = eq;
                 st.limits = limits;
@@ -613,4 +620,51 @@ impl Twin {
             frames_sent,
         }
     }
+}
+
+/// Solves from `prev` toward `drives` and `roof`; when Newton fails on the whole step (a link
+/// force reversing across its pin clearance, first roof contact), walks there in 2, 4, then 8
+/// equal sub-steps of the oil drives and the roof height, each started from the last.
+fn solve_continued(
+    mech: &Mechanics,
+    drives: [ColumnDrive; 2],
+    roof: Option<&Roof>,
+    prev: &Equilibrium,
+    prev_roof_mm: Option<f64>,
+) -> Result<Equilibrium, SimError> {
+    let first = mech.solve(drives, roof, Some(prev));
+    if first.is_ok() {
+        return first;
+    }
+    let mut last_err = first;
+    for pieces in [2_u32, 4, 8] {
+        let mut eq = *prev;
+        let mut ok = true;
+        for k in 1..=pieces {
+            let w = f64::from(k) / f64::from(pieces);
+            let mut d = drives;
+            for (g, drive) in d.iter_mut().enumerate() {
+                if let ColumnDrive::Oil { flow_length_mm } = drive {
+                    let from = prev.flow_length_mm[g];
+                    *flow_length_mm = from + (*flow_length_mm - from) * w;
+                }
+            }
+            let r = roof.map(|r| {
+                let from = prev_roof_mm.unwrap_or(r.height_mm);
+                Roof { height_mm: from + (r.height_mm - from) * w, ..*r }
+            });
+            match mech.solve(d, r.as_ref(), Some(&eq)) {
+                Ok(next) => eq = next,
+                Err(e) => {
+                    last_err = Err(e);
+                    ok = false;
+                    break;
+                }
+            }
+        }
+        if ok {
+            return Ok(eq);
+        }
+    }
+    last_err
 }
