@@ -735,3 +735,128 @@ fn wrap_pi(a: f64) -> f64 {
     let r = a.rem_euclid(t);
     if r > core::f64::consts::PI { r - t } else { r }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at_height(h: f64) -> [ColumnDrive; 2] {
+        let pose = Geometry::paper().inverse(h, 0.0).pose.expect("inverse");
+        [ColumnDrive::Length { length_mm: pose.front_mm }, ColumnDrive::Length { length_mm: pose.rear_mm }]
+    }
+
+    fn solve(effects: Effects, drives: [ColumnDrive; 2], roof: Option<&Roof>) -> Equilibrium {
+        let m = Mechanics::new(&Geometry::paper(), effects, SolveOptions::default()).expect("valid");
+        m.solve(drives, roof, None).expect("equilibrium")
+    }
+
+    /// Without effects the twin is the rigid model: held at the inverse lengths of h = 2490 mm
+    /// it stands exactly at 2490 mm, pitch 0.
+    #[test]
+    fn rigid_support_is_the_kinematic_model() {
+        let e = solve(Effects::RIGID, at_height(2490.0), None);
+        assert!((e.pose.height_mm - 2490.0).abs() < 1e-8, "{}", e.pose.height_mm);
+        assert!(e.pose.pitch_rad.abs() < 1e-10);
+        let im = Geometry::paper().imbalance(&e.pose, &e.statics);
+        assert!(im.canopy_force_n.norm() < 1e-6 && im.shield_force_n.norm() < 1e-6);
+    }
+
+    /// Sec. 3.2 order of magnitude: self-weight, steel sections, lengths held: about -0.2 mm.
+    #[test]
+    fn elastic_self_weight_is_about_minus_0_2_mm() {
+        let elastic = Effects { compression: false, clearance: None, elastic: Some(ElasticParams::steel()) };
+        for h in [2490.0, 1700.0] {
+            let e = solve(elastic, at_height(h), None);
+            let dh = e.pose.height_mm - h;
+            assert!((-0.35..-0.12).contains(&dh), "h = {h}: dh = {dh}");
+            assert!(e.residual_mm < 1e-9);
+        }
+    }
+
+    /// Sec. 5.2 order of magnitude: Table 4 clearances, self-weight, h = 2490 mm: about +2 mm,
+    /// head-up (pitch > 0).
+    #[test]
+    fn clearance_self_weight_is_about_plus_2_mm_head_up() {
+        let clearance = Effects { compression: false, clearance: Some(ClearanceParams::paper()), elastic: None };
+        let e = solve(clearance, at_height(2490.0), None);
+        let dh = e.pose.height_mm - 2490.0;
+        assert!((1.3..2.8).contains(&dh), "dh = {dh}");
+        assert!(e.pose.pitch_rad > 0.0, "head-up");
+    }
+
+    /// The clearance offset follows the load: a link in compression is shorter, in tension longer,
+    /// by (c_1 + c_2)/2 up to the smoothing.
+    #[test]
+    fn clearance_sign_follows_link_force() {
+        let clearance = Effects { compression: false, clearance: Some(ClearanceParams::paper()), elastic: None };
+        let e = solve(clearance, at_height(2490.0), None);
+        let base = GeometryParams::paper();
+        let (rear, front) = (e.statics.rear_link_n, e.statics.front_link_n);
+        assert!(rear > 0.0 && front < 0.0, "self-weight: rear link pushes, front link pulls");
+        assert!((e.dimensions[0] - (base.rear_link_mm - 1.0)).abs() < 0.01, "{}", e.dimensions[0]);
+        assert!((e.dimensions[1] - (base.front_link_mm + 1.0)).abs() < 0.01, "{}", e.dimensions[1]);
+    }
+
+    /// Eq. (17) at the rated load: each column shortens by about 8 mm (REFERENCE.md), the length
+    /// the flow length overstates.
+    #[test]
+    fn compression_at_rated_load_is_about_8_mm() {
+        let compression = Effects { compression: true, clearance: None, elastic: None };
+        let roof = Roof { height_mm: 2480.0, stiffness_n_per_mm: 2.0e6, contact_length_mm: 3900.0 };
+        let columns = *Geometry::paper().columns();
+        let rated = columns.group_force_n(5_200_000.0 / (4.0 * columns.a1_mm2()));
+        let m = Mechanics::new(&Geometry::paper(), compression, SolveOptions::default()).expect("valid");
+        let free = m
+            .solve(
+                [ColumnDrive::Oil { flow_length_mm: 2090.0 }, ColumnDrive::Oil { flow_length_mm: 2084.0 }],
+                Some(&roof),
+                None,
+            )
+            .expect("free");
+        let e = m
+            .solve(
+                [ColumnDrive::Force { force_n: rated }, ColumnDrive::Force { force_n: rated }],
+                Some(&roof),
+                Some(&free),
+            )
+            .expect("loaded");
+        for k in 0..2 {
+            let ds = e.flow_length_mm[k] - e.length_mm[k];
+            assert!((7.0..9.0).contains(&ds), "group {k}: {ds}");
+            let k_eq = columns.stiffness_n_per_mm(e.length_mm[k]).expect("in stroke");
+            assert!((ds - rated / (2.0 * k_eq)).abs() < 1e-9);
+            assert!((e.pressure_mpa[k] - 31.29).abs() < 0.01);
+        }
+        // The rigid model fed the true lengths is exact for this effect.
+        let rigid = m.rigid_pose(e.length_mm[0], e.length_mm[1]).expect("rigid");
+        assert!((rigid.height_mm - e.pose.height_mm).abs() < 1e-8);
+        // Fed the flow lengths it is several mm too high.
+        let flow = m.rigid_pose(e.flow_length_mm[0], e.flow_length_mm[1]).expect("rigid");
+        assert!(flow.height_mm - e.pose.height_mm > 7.0);
+    }
+
+    #[test]
+    fn contact_integrates_a_level_canopy_exactly() {
+        let mut pose = Geometry::paper().inverse(2490.0, 0.0).pose.expect("inverse");
+        pose.points.tip.y = 2491.0;
+        let roof = Roof { height_mm: 2490.0, stiffness_n_per_mm: 1.0e6, contact_length_mm: 4000.0 };
+        let (r, at) = contact(&pose, &roof);
+        // 1 mm everywhere: R = K * 1 mm, plus the smoothing's k_w e^2/(4 d) per mm (100 N here).
+        assert!((r - 1.0e6).abs() < 150.0, "{r}");
+        assert!((at - 2000.0).abs() < 1e-6, "{at}");
+        pose.points.tip.y = 2400.0;
+        assert!(contact(&pose, &roof).0 < 5.0);
+    }
+
+    #[test]
+    fn bad_parameters_are_errors() {
+        let mut effects = Effects::all();
+        effects.clearance = Some(ClearanceParams { a_mm: f64::NAN, ..ClearanceParams::paper() });
+        assert!(Mechanics::new(&Geometry::paper(), effects, SolveOptions::default()).is_err());
+        let m = Mechanics::new(&Geometry::paper(), Effects::all(), SolveOptions::default()).expect("valid");
+        let nan = [ColumnDrive::Length { length_mm: f64::NAN }, ColumnDrive::Length { length_mm: 2000.0 }];
+        assert!(matches!(m.solve(nan, None, None), Err(SimError::InvalidParameter { .. })));
+        let far = [ColumnDrive::Length { length_mm: 5000.0 }, ColumnDrive::Length { length_mm: 2000.0 }];
+        assert!(m.solve(far, None, None).is_err());
+    }
+}

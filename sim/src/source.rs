@@ -230,3 +230,93 @@ pub fn run<E>(
 pub fn send_to_sink<S: Sink>(sink: &mut S, frame: &ReceivedFrame) -> Result<(), shieldpose_adapters::Error> {
     sink.send(&frame.frame)
 }
+
+#[cfg(test)]
+mod tests {
+    use std::cell::Cell;
+
+    use shieldpose_adapters::{CandumpOptions, CandumpSource, CandumpWriter, Pace, ReplayTimestamps, SignalBuffer};
+    use shieldpose_kinematics::Geometry;
+
+    use super::*;
+    use crate::scenario::Scenario;
+
+    fn twin() -> Twin {
+        let mut sc = Scenario::new([2000.0, 1995.0]);
+        sc.supports = 2;
+        sc.duration_s = 1.0;
+        sc.effects = crate::mechanics::Effects::RIGID;
+        Twin::new(sc, &Geometry::paper()).expect("twin")
+    }
+
+    #[test]
+    fn per_poll_source_delivers_each_period() {
+        let mut source = TwinSource::per_poll(twin()).with_truth();
+        let mut out = [ReceivedFrame::EMPTY; 4];
+        // 2 supports x 3 frames per period; a 4-slot buffer drains a period in two polls.
+        assert_eq!(source.poll(&mut out).expect("poll"), 4);
+        assert_eq!(source.poll(&mut out).expect("poll"), 2);
+        let mut total = 6;
+        while !source.is_finished() {
+            total += source.poll(&mut out).expect("poll");
+        }
+        assert_eq!(total, 11 * 6);
+        let mut rows = Vec::new();
+        source.drain_truth(&mut rows);
+        assert_eq!(rows.len(), 11 * 2);
+    }
+
+    struct Manual(Cell<u64>);
+    impl Clock for Manual {
+        fn now_ns(&self) -> u64 {
+            self.0.get()
+        }
+    }
+
+    #[test]
+    fn clock_paced_source_follows_the_clock() {
+        let t = twin();
+        let start = t.scenario().start_time_ns;
+        let clock = Manual(Cell::new(start - 1));
+        let mut source = TwinSource::new(t, TwinPace::Clock(&clock));
+        let mut out = [ReceivedFrame::EMPTY; 64];
+        assert_eq!(source.poll(&mut out).expect("poll"), 0);
+        clock.0.set(start + 250_000_000);
+        // Frames of t = 0, 0.1, 0.2 s are due.
+        assert_eq!(source.poll(&mut out).expect("poll"), 18);
+        assert!(out[..18].iter().all(|f| f.timestamp_ns <= start + 250_000_000));
+    }
+
+    /// Frames written as a candump log replay and decode with the default layout.
+    #[test]
+    fn candump_round_trip() {
+        let mut t = twin();
+        let mut writer = CandumpWriter::new(Vec::new(), "vcan0");
+        let summary =
+            run::<shieldpose_adapters::Error>(&mut t, None, |f| writer.write_received(f), |_| Ok(()), |_| Ok(()))
+                .expect("run");
+        let log = writer.into_inner();
+        let options = CandumpOptions {
+            pace: Pace::AsFastAsPossible,
+            timestamps: ReplayTimestamps::Recorded,
+            ..CandumpOptions::default()
+        };
+        let mut replay = CandumpSource::from_reader(std::io::Cursor::new(log), "log", options);
+        let map = shieldpose_adapters::layout::default_map();
+        let mut buf = SignalBuffer::new();
+        let mut out = [ReceivedFrame::EMPTY; 16];
+        let mut count = 0;
+        loop {
+            let n = replay.poll(&mut out).expect("poll");
+            if n == 0 {
+                break;
+            }
+            for f in &out[..n] {
+                map.decode(&f.frame, &mut buf).expect("default-layout frame");
+            }
+            count += n;
+        }
+        assert_eq!(count as u64, summary.frames);
+        assert_eq!(summary.frames, 11 * 6);
+    }
+}

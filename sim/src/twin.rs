@@ -19,6 +19,8 @@
 //! at constant pressure, while the roof converges). A limited group is re-solved with its force
 //! fixed, and its flow length becomes what the equilibrium then needs.
 
+#[cfg(test)]
+use shieldpose_adapters::CanId;
 use shieldpose_adapters::layout::{FRONT_LENGTHS_ID_BASE, PRESSURES_ID_BASE, REAR_LENGTHS_ID_BASE, node_frame_id};
 use shieldpose_adapters::{CanFrame, Column, FrameMap, Quantity, ReceivedFrame, SupportId};
 use shieldpose_kinematics::Geometry;
@@ -667,4 +669,156 @@ fn solve_continued(
         }
     }
     last_err
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::NODE_1;
+    use crate::valve::encode_valve_frame;
+
+    fn valves(t: f64, c: ValveCommand) -> Event {
+        Event { t_s: t, target: Target::All, action: Action::Valves { front: Some(c), rear: Some(c) } }
+    }
+
+    fn run_all(twin: &mut Twin) -> (Vec<ReceivedFrame>, Vec<TruthRow>) {
+        let (mut frames, mut rows) = (Vec::new(), Vec::new());
+        while !twin.is_finished() {
+            twin.step_frame(&mut frames, Some(&mut rows));
+        }
+        (frames, rows)
+    }
+
+    /// Raised against the roof, the columns stop at the setting pressure; the roof converging
+    /// drives them to the yield pressure, where they give way at constant pressure.
+    #[test]
+    fn setting_then_roof_weighting_to_yield() {
+        let mut sc = Scenario::new([2094.0, 2088.0]);
+        sc.roof.height_mm = Some(2480.0);
+        sc.duration_s = 12.0;
+        sc.frame_period_s = 0.5;
+        sc.max_step_s = 0.5;
+        sc.events = vec![
+            valves(0.0, ValveCommand::Raise),
+            valves(3.0, ValveCommand::Hold),
+            Event { t_s: 4.0, target: Target::All, action: Action::RoofRate { mm_per_s: 2.0 } },
+        ];
+        let mut twin = Twin::new(sc, &Geometry::paper()).expect("twin");
+        let (_, rows) = run_all(&mut twin);
+        let at = |t: f64| rows.iter().find(|r| (r.t_s - t).abs() < 1e-9).expect("row");
+        let set = at(3.0);
+        assert_eq!(set.limits, [Limit::Setting; 2]);
+        assert!((set.p_true_mpa[0] - 25.0).abs() < 1e-6 && (set.p_true_mpa[1] - 25.0).abs() < 1e-6);
+        assert!(set.roof_load_kn > 3500.0);
+        let held = at(3.5);
+        assert_eq!(held.limits, [Limit::None; 2]);
+        let end = rows.last().expect("rows");
+        assert_eq!(end.limits, [Limit::Yield; 2]);
+        assert!((end.p_true_mpa[0] - 31.29).abs() < 1e-6);
+        // Yielding: the columns shorten with the roof, the pressure does not rise.
+        let before = at(10.0);
+        assert!(end.s_true_mm[0] < before.s_true_mm[0] - 2.0);
+        assert_eq!(twin.stats().solve_failures, 0);
+    }
+
+    /// Lowering a set support: the pressure falls to the self-weight level and the canopy
+    /// leaves the roof.
+    #[test]
+    fn lowering_releases_the_roof() {
+        let mut sc = Scenario::new([2100.0, 2094.0]);
+        sc.roof.height_mm = Some(2480.0);
+        sc.duration_s = 6.0;
+        sc.frame_period_s = 0.5;
+        sc.max_step_s = 0.5;
+        sc.events = vec![valves(0.0, ValveCommand::Raise), valves(2.0, ValveCommand::Lower)];
+        let mut twin = Twin::new(sc, &Geometry::paper()).expect("twin");
+        let (_, rows) = run_all(&mut twin);
+        let set = rows.iter().find(|r| (r.t_s - 2.0).abs() < 1e-9).expect("row");
+        assert!(set.p_true_mpa[0] > 20.0);
+        let end = rows.last().expect("rows");
+        assert!(end.p_true_mpa[0] < 1.0 && end.roof_load_kn < 1.0, "{end:?}");
+        assert!(end.h_meas_mm < 2470.0);
+    }
+
+    /// Same seed, same frames; valve frames move the columns; dropped and stuck sensors behave.
+    #[test]
+    fn deterministic_with_faults_and_valve_frames() {
+        let mut sc = Scenario::new([2000.0, 1995.0]);
+        sc.supports = 2;
+        sc.duration_s = 2.0;
+        sc.effects = crate::mechanics::Effects::RIGID;
+        sc.sensors.length_noise_mm = 0.1;
+        sc.sensors.drop_probability = 0.2;
+        sc.sensors.left_right_mm = [2.0, 0.0];
+        let node2 = SupportId::new(2).expect("node");
+        sc.stuck.push(crate::scenario::StuckSensor {
+            support: node2,
+            column: Column::FrontLeft,
+            from_s: 0.5,
+            length_mm: Some(1999.0),
+            pressure: false,
+        });
+        let build = || Twin::new(sc.clone(), &Geometry::paper()).expect("twin");
+        let (mut a, mut b) = (build(), build());
+        let raise = ValveCommands { front: ValveCommand::Raise, rear: ValveCommand::Raise };
+        for t in [&mut a, &mut b] {
+            assert!(t.accept_frame(&encode_valve_frame(NODE_1, raise)));
+            assert!(!t.accept_frame(&CanFrame::classic(CanId::standard(0x181).expect("id"), &[0; 8]).expect("frame")));
+        }
+        let (fa, ra) = run_all(&mut a);
+        let (fb, rb) = run_all(&mut b);
+        assert_eq!(fa, fb);
+        // Rows hold NaN (no roof load position), so compare their CSV text.
+        let csv = |rows: &[TruthRow]| {
+            let mut out = Vec::new();
+            rows.iter().for_each(|r| r.write_csv(&mut out).expect("write"));
+            out
+        };
+        assert_eq!(csv(&ra), csv(&rb));
+        let stats = a.stats();
+        assert!(stats.frames_dropped > 0 && stats.frames_sent + stats.frames_dropped == 21 * 2 * 3);
+        assert_eq!(stats.valve_frames, 1);
+        // Support 1 rose at 20 mm/s for 2 s; support 2 held.
+        let last1 = ra.iter().rev().find(|r| r.support == 1).expect("row");
+        let last2 = ra.iter().rev().find(|r| r.support == 2).expect("row");
+        assert!((last1.s_true_mm[0] - 2040.0).abs() < 1e-6, "{}", last1.s_true_mm[0]);
+        assert!((last2.s_true_mm[0] - 2000.0).abs() < 1e-6);
+        // Left/right offset and the stuck sensor show in the frames' values.
+        let map = shieldpose_adapters::layout::default_map();
+        let mut buf = shieldpose_adapters::SignalBuffer::new();
+        let front2: Vec<f64> = fa
+            .iter()
+            .filter(|f| f.frame.id().number() == 0x182)
+            .map(|f| map.decode(&f.frame, &mut buf).expect("decodes").signals[0].value().expect("in range"))
+            .collect();
+        assert!(front2.iter().rev().take(5).all(|v| (*v - 1999.0).abs() < 1e-9));
+        assert!(ra.iter().all(|r| r.frames_sent <= 3));
+        // Frame timestamps are simulated time, strictly ordered.
+        assert!(fa.windows(2).all(|w| w[0].timestamp_ns < w[1].timestamp_ns));
+    }
+
+    #[test]
+    fn truth_csv_has_the_diagnosis_columns() {
+        let head: Vec<&str> = TruthRow::CSV_HEADER.split(',').collect();
+        assert_eq!(
+            &head[..8],
+            ["t_s", "support", "s_front_mm", "s_rear_mm", "p_front_mpa", "p_rear_mpa", "h_meas_mm", "pitch_meas_deg"]
+        );
+        let mut twin = Twin::new(Scenario::new([2000.0, 1995.0]), &Geometry::paper()).expect("twin");
+        let (mut frames, mut rows) = (Vec::new(), Vec::new());
+        twin.step_frame(&mut frames, Some(&mut rows));
+        let mut out = Vec::new();
+        rows[0].write_csv(&mut out).expect("write");
+        let line = String::from_utf8(out).expect("utf8");
+        assert_eq!(line.trim_end().split(',').count(), head.len());
+        assert!(line.starts_with("0.000,1,"));
+    }
+
+    #[test]
+    fn unknown_support_is_an_error() {
+        let mut twin = Twin::new(Scenario::new([2000.0, 1995.0]), &Geometry::paper()).expect("twin");
+        let node9 = SupportId::new(9).expect("node");
+        assert!(matches!(twin.set_valve(node9, Group::Front, ValveCommand::Raise), Err(SimError::UnknownSupport(9))));
+        assert!(!twin.accept_frame(&encode_valve_frame(node9, ValveCommands::default())));
+    }
 }
