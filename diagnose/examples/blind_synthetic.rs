@@ -13,6 +13,9 @@ fn main() {
         let t = std::time::Instant::now();
         let r = blind_check(&mut src, &g, &Options::default(), n, noise, 11);
         println!("{}", r.to_text());
+        for c in r.cases.iter().filter(|c| c.heldout_h_over_noise > 1.2) {
+            println!("  high: truth {} ratio {:.2} {:?}", c.truth_label, c.heldout_h_over_noise, c.truth);
+        }
         for c in r.cases.iter().filter(|c| !c.exact) {
             println!("  miss: truth {} verdict {} {:?}", c.truth_label, c.verdict_label, c.truth);
         }

@@ -110,6 +110,9 @@ pub struct RowModel {
     /// Rigid height (mm) and pitch (deg).
     pub rigid: [f64; 2],
     /// Measured minus rigid: height (mm), pitch (deg).
+    pub resid_rigid: [f64; 2],
+    /// What the fits explain: `resid_rigid` minus the second-order correction of the effects
+    /// (see [`exact_delta`]); equal to `resid_rigid` until [`second_order`] is applied.
     pub resid: [f64; 2],
     /// d(h mm, pitch deg)/d(S1, S2 mm).
     pub j_s: Matrix2,
@@ -234,6 +237,7 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
         index,
         s_mm: [r.s_front_mm, r.s_rear_mm],
         rigid: [pose.height_mm, pose.pitch_deg()],
+        resid_rigid: [r.h_meas_mm - pose.height_mm, r.pitch_meas_deg - pose.pitch_deg()],
         resid: [r.h_meas_mm - pose.height_mm, r.pitch_meas_deg - pose.pitch_deg()],
         j_s,
         j_g,
@@ -299,6 +303,41 @@ pub fn predict(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> [f64; 2] {
         }
     }
     out
+}
+
+/// The exact (nonlinear) change of (h mm, pitch deg) of a row under `th`: the geometry perturbed
+/// by this row's `dg`, the loop re-solved at the perturbed column lengths. `None` if the
+/// perturbed mechanism does not assemble.
+pub fn exact_delta(g: &Geometry, row: &RowModel, th: &Theta) -> Option<[f64; 2]> {
+    let (ds, dg) = perturbations(g.columns(), row, th);
+    let gp = if dg.iter().all(|v| *v == 0.0) { *g } else { Geometry::new(perturb(g.params(), dg)).ok()? };
+    let pose = gp.forward_cold(row.s_mm[0] + ds[0], row.s_mm[1] + ds[1]).pose?;
+    Some([pose.height_mm - row.rigid[0], pose.pitch_deg() - row.rigid[1]])
+}
+
+/// Second-order correction and self-consistent forces. For every row, under the effects of `th`:
+/// the geometry is perturbed and the loop re-solved (the exact model), the statics are
+/// re-evaluated at that perturbed pose with the row's column forces (so the pin forces, and the
+/// sign of a link force near zero, are those of the real pose, as on the machine), and the
+/// difference between the exact and the first-order change is taken out of the residual the
+/// fits explain (`resid = resid_rigid - (exact - linear)`). Called with the full model's fit,
+/// iterated; the correction of an effect a subset does not contain is of second order in a
+/// perturbation that subset misses by first order anyway.
+pub fn second_order(g: &Geometry, rows: &mut [RowModel], th: &Theta) {
+    let cols = g.columns();
+    for r in rows.iter_mut() {
+        let (ds, dg) = perturbations(cols, r, th);
+        let gp = if dg.iter().all(|v| *v == 0.0) { Some(*g) } else { Geometry::new(perturb(g.params(), dg)).ok() };
+        let Some(gp) = gp else { continue };
+        let Some(pose) = gp.forward_cold(r.s_mm[0] + ds[0], r.s_mm[1] + ds[1]).pose else { continue };
+        let exact = [pose.height_mm - r.rigid[0], pose.pitch_deg() - r.rigid[1]];
+        if let Some(st) = gp.statics(&pose, r.column_n[0], r.column_n[1]) {
+            r.link_n = [st.rear_link_n, st.front_link_n];
+            r.pin_e_local_n = to_canopy_frame(&pose, [st.pin_e.x, st.pin_e.y]);
+        }
+        let lin = predict(cols, r, th);
+        r.resid = [r.resid_rigid[0] - (exact[0] - lin[0]), r.resid_rigid[1] - (exact[1] - lin[1])];
+    }
 }
 
 #[cfg(test)]

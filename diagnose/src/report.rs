@@ -1,1 +1,235 @@
-//! Report (placeholder).
+//! Human-readable output: the terminal summary for a maintenance engineer and the Markdown
+//! report with its SVG plots. The library renders text; the binary writes the files.
+
+use crate::model::Effect;
+use crate::select::{Band, Diagnosis};
+use crate::svg::{Scatter, Series};
+use core::fmt::Write;
+
+fn effect_sentence(name: &str) -> &'static str {
+    match name {
+        "compression" => {
+            "the column oil compresses under load (the real columns are shorter than the set/flow lengths)"
+        }
+        "clearance" => {
+            "the pins sit loose in their holes; the support settles by the clearance in the direction of the pin forces"
+        }
+        "elastic" => "the links and the shield-canopy hinge deform elastically under the pin forces",
+        "sensor_offset" => "the column length sensors read with a constant offset",
+        _ => "",
+    }
+}
+
+fn fmt_params(d: &Diagnosis, name: &str) -> String {
+    let Some(e) = d.effects.iter().find(|e| e.name == name) else { return String::new() };
+    let mut s = String::new();
+    for (k, v) in &e.params {
+        if *k == "compliance_ratio" {
+            continue;
+        }
+        let ci = e.ci95.get(k).copied().unwrap_or([None, None]);
+        let b = |x: Option<f64>| x.map_or("open".to_string(), |x| format!("{x:.3}"));
+        let _ = write!(s, "{k} = {v:.3} (95 % CI {} .. {}); ", b(ci[0]), b(ci[1]));
+    }
+    s.trim_end_matches("; ").to_string()
+}
+
+/// The terminal summary.
+pub fn summary_text(d: &Diagnosis) -> String {
+    let mut s = String::new();
+    let b = &d.baseline;
+    let _ = writeln!(s, "shieldpose diagnose: {} rows used, {} skipped", d.rows_used, d.skipped.len());
+    for k in d.skipped.iter().take(10) {
+        let _ = writeln!(s, "  skipped line {}: {}", k.line, k.reason);
+    }
+    if d.skipped.len() > 10 {
+        let _ = writeln!(s, "  ... and {} more", d.skipped.len() - 10);
+    }
+    let _ = writeln!(
+        s,
+        "\nrigid model vs reference: height RMS {:.2} mm (mean {:+.2}), pitch RMS {:.3} deg (mean {:+.3})",
+        b.rms_h_mm, b.mean_h_mm, b.rms_pitch_deg, b.mean_pitch_deg
+    );
+    let _ = writeln!(
+        s,
+        "noise floor (from the data): height {:.2} mm, pitch {:.3} deg",
+        d.noise.sigma_h_mm, d.noise.sigma_pitch_deg
+    );
+    let _ = writeln!(s, "\nWHERE the rigid model misses (height residual RMS by band, before -> after):");
+    let band_line = |s: &mut String, what: &str, unit: &str, bands: &[Band]| {
+        let _ = write!(s, "  {what:<14}");
+        for x in bands {
+            let _ = write!(s, " [{:.0}-{:.0} {unit}] {:.2}->{:.2}", x.lo, x.hi, x.rms_h_mm, x.after_rms_h_mm);
+        }
+        let _ = writeln!(s);
+    };
+    band_line(&mut s, "height", "mm", &d.where_.height_mm);
+    band_line(&mut s, "roof load", "kN", &d.where_.roof_load_kn);
+    band_line(&mut s, "load from tip", "mm", &d.where_.load_from_tip_mm);
+
+    let _ = writeln!(s, "\nWHY:");
+    if d.verdict.is_empty() {
+        let _ = writeln!(s, "  the rigid model already fits within the noise: no effect is named.");
+    }
+    for v in &d.verdict {
+        let _ = writeln!(s, "  * {v}: {}", effect_sentence(v));
+        let _ = writeln!(s, "      {}", fmt_params(d, v));
+    }
+    for a in &d.ambiguities {
+        let _ = writeln!(s, "  ! cannot tell {} from {} with this data: {}", a.effects[0], a.effects[1], a.reason);
+        let _ = writeln!(s, "      to separate them: {}", a.separate_by);
+    }
+    let sh = &d.shrink;
+    let _ = writeln!(s, "\nHOW FAR it shrinks (withheld rows, {} contiguous blocks):", d.folds);
+    for st in &sh.steps {
+        let _ = writeln!(
+            s,
+            "  {:<40} height {:>7.2} mm   pitch {:>7.3} deg",
+            st.model, st.heldout_rms_h_mm, st.heldout_rms_pitch_deg
+        );
+    }
+    let _ = writeln!(s, "\ncandidates alone (withheld height / pitch RMS):");
+    for e in &d.effects {
+        let _ = writeln!(
+            s,
+            "  {:<14} {:>7.2} mm {:>7.3} deg  {}{}",
+            e.name,
+            e.heldout_rms_h_mm,
+            e.heldout_rms_pitch_deg,
+            if e.selected { "selected" } else { "not selected" },
+            if e.identifiable { "" } else { ", not identifiable apart from the others here" }
+        );
+    }
+    s
+}
+
+fn scatter(title: &str, x_label: &str, y_label: &str, series: Vec<Series>) -> Scatter {
+    Scatter { title: title.into(), x_label: x_label.into(), y_label: y_label.into(), series }
+}
+
+/// The report files: `report.md` and its SVG plots, as (file name, contents).
+pub fn report_files(d: &Diagnosis) -> Vec<(String, String)> {
+    let mut files = Vec::new();
+    let xs: [(&str, &str, fn(&crate::select::RowPoint) -> Option<f64>); 3] = [
+        ("height", "rigid height (mm)", |p| Some(p.height_mm)),
+        ("load", "roof load (kN)", |p| Some(p.roof_load_kn)),
+        ("position", "roof load from canopy tip (mm)", |p| p.load_from_tip_mm),
+    ];
+    let chans = [("h", "height residual (mm)"), ("pitch", "pitch residual (deg)")];
+    let verdict = if d.verdict.is_empty() { "rigid".to_string() } else { d.verdict.join("+") };
+    let mut plots = Vec::new();
+    for (ci, (cn, cl)) in chans.iter().enumerate() {
+        for (xn, xl, xf) in &xs {
+            let pts = |after: bool| {
+                d.points
+                    .iter()
+                    .filter_map(|p| xf(p).map(|x| (x, if after { p.after[ci] } else { p.before[ci] })))
+                    .collect()
+            };
+            let sc = scatter(
+                &format!("{cl} vs {xl}"),
+                xl,
+                cl,
+                vec![
+                    Series { label: "rigid model".into(), color: "#999999", points: pts(false) },
+                    Series { label: format!("with {verdict} (withheld)"), color: "#1f77b4", points: pts(true) },
+                ],
+            );
+            let name = format!("residual_{cn}_vs_{xn}.svg");
+            plots.push((name.clone(), format!("{cl} against {xl}, before and after")));
+            files.push((name, sc.to_svg()));
+        }
+    }
+    for (k, e) in Effect::ALL.into_iter().enumerate() {
+        let pts = |after: bool| {
+            d.points.iter().map(|p| (p.height_mm, if after { p.per_effect[k][0] } else { p.before[0] })).collect()
+        };
+        let sc = scatter(
+            &format!("height residual, rigid vs with {} alone (withheld)", e.name()),
+            "rigid height (mm)",
+            "height residual (mm)",
+            vec![
+                Series { label: "rigid model".into(), color: "#999999", points: pts(false) },
+                Series { label: format!("with {}", e.name()), color: "#d62728", points: pts(true) },
+            ],
+        );
+        let name = format!("effect_{}.svg", e.name());
+        plots.push((name.clone(), format!("effect {} alone", e.name())));
+        files.push((name, sc.to_svg()));
+    }
+
+    let mut md = String::new();
+    let _ = writeln!(md, "# Sim-to-real gap diagnosis\n");
+    let _ = writeln!(
+        md,
+        "Verdict: **{}**\n",
+        if d.verdict.is_empty() { "rigid model fits within noise".into() } else { d.verdict.join(", ") }
+    );
+    let _ = writeln!(md, "```text\n{}```\n", summary_text(d));
+    let _ = writeln!(md, "## Models on withheld rows\n");
+    let _ = writeln!(
+        md,
+        "| model | params | withheld chi^2 | excess | tolerance | h RMS (mm) | pitch RMS (deg) | eligible | cond |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    let mut models: Vec<_> = d.models.iter().collect();
+    models.sort_by(|a, b| a.heldout_chi2.total_cmp(&b.heldout_chi2));
+    for m in models {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.1} | {:.1} | {:.1} | {:.3} | {:.4} | {} | {:.1e} |",
+            m.model,
+            m.n_params,
+            m.heldout_chi2,
+            m.excess_chi2,
+            m.tolerance_chi2,
+            m.heldout_rms_h_mm,
+            m.heldout_rms_pitch_deg,
+            m.eligible,
+            m.condition
+        );
+    }
+    let _ = writeln!(md, "\n## Candidate effects\n");
+    for e in &d.effects {
+        let _ = writeln!(
+            md,
+            "- **{}** ({}; {}): {}",
+            e.name,
+            if e.selected { "selected" } else { "not selected" },
+            if e.identifiable { "identifiable" } else { "not identifiable apart from the others" },
+            fmt_params(d, e.name)
+        );
+    }
+    let _ = writeln!(md, "\n## Where\n");
+    for (what, bands) in [
+        ("height (mm)", &d.where_.height_mm),
+        ("roof load (kN)", &d.where_.roof_load_kn),
+        ("load from tip (mm)", &d.where_.load_from_tip_mm),
+    ] {
+        let _ =
+            writeln!(md, "| {what} | n | mean h | RMS h | mean pitch | RMS pitch | after RMS h | after RMS pitch |");
+        let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+        for b in bands {
+            let _ = writeln!(
+                md,
+                "| {:.0}-{:.0} | {} | {:+.3} | {:.3} | {:+.4} | {:.4} | {:.3} | {:.4} |",
+                b.lo,
+                b.hi,
+                b.n,
+                b.mean_h_mm,
+                b.rms_h_mm,
+                b.mean_pitch_deg,
+                b.rms_pitch_deg,
+                b.after_rms_h_mm,
+                b.after_rms_pitch_deg
+            );
+        }
+        let _ = writeln!(md);
+    }
+    let _ = writeln!(md, "## Plots\n");
+    for (name, caption) in &plots {
+        let _ = writeln!(md, "![{caption}]({name})\n");
+    }
+    files.insert(0, ("report.md".into(), md));
+    files
+}

@@ -10,7 +10,7 @@
 //! is the standard error of that paired sum (`sqrt(n) sd(chi2_i(S) - chi2_i(B))`, z = 2) and
 //! `f` (2 %) a materiality margin: an effect is not named for shaving a sliver off the error
 //! that model mismatch could also explain. Among the subsets as good as the best the verdict is
-//! the one with the fewest effects, then the fewest parameters, then the lowest score. So an
+//! the one with the fewest effects, then the lowest withheld error. So an
 //! effect is named only when leaving it out costs more than noise on rows the fit never saw.
 //!
 //! Eligible subsets have physical signs in their fit on all rows: compliance ratio (1/beta_e) and
@@ -26,10 +26,16 @@
 use crate::DiagnoseError;
 use crate::fit::{FitResult, Weights, fit};
 use crate::input::{Dataset, SkippedRow};
-use crate::model::{Effect, RowModel, Sensitivity, predict, prepare};
+use crate::model::{Effect, RowModel, Sensitivity, predict, prepare, second_order};
 use serde::Serialize;
 use shieldpose_kinematics::{ColumnSpec, Geometry};
 use std::collections::BTreeMap;
+
+/// Smallest height noise floor (mm): no reference resolves better, and a floor of zero would
+/// turn round-off into "effects".
+pub const MIN_SIGMA_H_MM: f64 = 0.02;
+/// Smallest pitch noise floor (deg).
+pub const MIN_SIGMA_PITCH_DEG: f64 = 0.002;
 
 /// Thresholds of the selection.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -285,7 +291,7 @@ pub struct Diagnosis {
 /// [`DiagnoseError::Sensitivity`] when the geometry cannot be perturbed.
 pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosis, DiagnoseError> {
     let sens = Sensitivity::new(g)?;
-    let (rows, bad) = prepare(g, &sens, &data.rows);
+    let (mut rows, bad) = prepare(g, &sens, &data.rows);
     let mut skipped = data.skipped.clone();
     for (i, why) in bad {
         skipped.push(SkippedRow { line: data.rows[i].line, reason: why });
@@ -297,28 +303,36 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
     }
     let cols = *g.columns();
     let n = rows.len();
-    let all: Vec<&RowModel> = rows.iter().collect();
 
     // Baseline.
     let rms = |f: &dyn Fn(&RowModel) -> f64| (rows.iter().map(|r| f(r).powi(2)).sum::<f64>() / n as f64).sqrt();
     let mean = |f: &dyn Fn(&RowModel) -> f64| rows.iter().map(f).sum::<f64>() / n as f64;
     let baseline = Baseline {
-        rms_h_mm: rms(&|r| r.resid[0]),
-        rms_pitch_deg: rms(&|r| r.resid[1]),
-        mean_h_mm: mean(&|r| r.resid[0]),
-        mean_pitch_deg: mean(&|r| r.resid[1]),
-        max_abs_h_mm: rows.iter().map(|r| r.resid[0].abs()).fold(0.0, f64::max),
-        max_abs_pitch_deg: rows.iter().map(|r| r.resid[1].abs()).fold(0.0, f64::max),
+        rms_h_mm: rms(&|r| r.resid_rigid[0]),
+        rms_pitch_deg: rms(&|r| r.resid_rigid[1]),
+        mean_h_mm: mean(&|r| r.resid_rigid[0]),
+        mean_pitch_deg: mean(&|r| r.resid_rigid[1]),
+        max_abs_h_mm: rows.iter().map(|r| r.resid_rigid[0].abs()).fold(0.0, f64::max),
+        max_abs_pitch_deg: rows.iter().map(|r| r.resid_rigid[1].abs()).fold(0.0, f64::max),
     };
 
     // Noise floor: scatter of the full model on all rows, weights iterated.
     let mut w = Weights { sigma_h_mm: baseline.rms_h_mm.max(1e-4), sigma_pitch_deg: baseline.rms_pitch_deg.max(1e-5) };
     const FULL: u8 = 0b1111;
-    for _ in 0..3 {
+    for pass in 0..4 {
+        let all: Vec<&RowModel> = rows.iter().collect();
         let f = fit(&cols, &all, FULL, w);
         let (sh, sp) = channel_sse(&cols, &f, &all);
         let dof = (n as f64 - 3.0).max(1.0);
-        w = Weights { sigma_h_mm: (sh / dof).sqrt().max(1e-4), sigma_pitch_deg: (sp / dof).sqrt().max(1e-5) };
+        w = Weights {
+            sigma_h_mm: (sh / dof).sqrt().max(MIN_SIGMA_H_MM),
+            sigma_pitch_deg: (sp / dof).sqrt().max(MIN_SIGMA_PITCH_DEG),
+        };
+        if pass < 3 {
+            // Second-order correction from the full model's parameters, then refit.
+            let th = f.theta;
+            second_order(g, &mut rows, &th);
+        }
     }
     let noise = NoiseFloor {
         sigma_h_mm: w.sigma_h_mm,
@@ -326,6 +340,7 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
         method: "residual scatter of all four effects fitted to all rows",
     };
 
+    let all: Vec<&RowModel> = rows.iter().collect();
     // Fits of every subset on all rows (eligibility, parameters, correlations).
     let full_fits: Vec<FitResult> = (0..16u8).map(|m| fit(&cols, &all, m, w)).collect();
 
@@ -338,8 +353,13 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
         for (m, out) in heldout.iter_mut().enumerate() {
             let f = fit(&cols, &train, m as u8, w);
             for i in *lo..*hi {
-                let d = predict(&cols, &rows[i], &f.theta);
-                out[i] = [rows[i].resid[0] - d[0], rows[i].resid[1] - d[1]];
+                // The rigid model's residual is the raw one; the others carry the correction.
+                out[i] = if m == 0 {
+                    rows[i].resid_rigid
+                } else {
+                    let d = predict(&cols, &rows[i], &f.theta);
+                    [rows[i].resid[0] - d[0], rows[i].resid[1] - d[1]]
+                };
             }
         }
     }
@@ -374,11 +394,12 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
             condition: full_fits[m].condition,
         });
     }
-    let key = |m: &u8| (m.count_ones(), crate::fit::active_indices(*m).len());
+    // Fewest effects first; among those the lowest withheld error (not the fewest parameters,
+    // which would favour the one-parameter effects over the two-parameter ones).
     let chosen = as_good
         .iter()
         .copied()
-        .min_by(|a, b| key(a).cmp(&key(b)).then(total[*a as usize].total_cmp(&total[*b as usize])))
+        .min_by(|a, b| a.count_ones().cmp(&b.count_ones()).then(total[*a as usize].total_cmp(&total[*b as usize])))
         .unwrap_or(0);
 
     // Ambiguities: equally good alternatives of the same size, and correlated pairs.
@@ -404,6 +425,11 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
             }
         }
     }
+    // A pair is confounded when its parameters correlate above the limit in the pair's joint fit
+    // of all rows, unless the data still pins both down: each effect's parameters lie more than
+    // `SIGNIFICANT` standard deviations from zero in that joint fit (then the unique part of its
+    // signature is above the noise even though the two look alike).
+    const SIGNIFICANT: f64 = 4.0;
     let mut confounded: BTreeMap<Effect, Vec<&'static str>> = BTreeMap::new();
     for (ia, a) in Effect::ALL.into_iter().enumerate() {
         for b in Effect::ALL.into_iter().skip(ia + 1) {
@@ -414,16 +440,19 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
                     worst = worst.max(f.correlation(i, j).map_or(1.0, f64::abs));
                 }
             }
-            if worst > opts.rule.correlation_limit {
+            let pinned =
+                |e: Effect| e.theta_range().any(|i| f.sigma(i).is_some_and(|s| f.theta[i].abs() > SIGNIFICANT * s));
+            if worst > opts.rule.correlation_limit && !(pinned(a) && pinned(b)) {
                 confounded.entry(a).or_default().push(b.name());
                 confounded.entry(b).or_default().push(a.name());
                 let involved = chosen & (a.bit() | b.bit()) != 0;
-                if involved
-                    && !ambiguities.iter().any(|x| x.effects.contains(&a.name()) && x.effects.contains(&b.name()))
-                {
+                let known = ambiguities.iter().any(|x| x.effects.contains(&a.name()) && x.effects.contains(&b.name()));
+                if involved && !known {
                     ambiguities.push(Ambiguity {
                         effects: [a.name(), b.name()],
-                        reason: format!("their parameters correlate at {worst:.3} in a joint fit of all rows"),
+                        reason: format!(
+                            "their parameters correlate at {worst:.3} in a joint fit of all rows and the data does not pin both down"
+                        ),
                         separate_by: separate_by(a, b),
                     });
                 }
@@ -484,7 +513,7 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
             height_mm: r.rigid[0],
             roof_load_kn: r.roof_load_n / 1e3,
             load_from_tip_mm: r.load_from_tip_mm,
-            before: r.resid,
+            before: r.resid_rigid,
             after: heldout[chosen as usize][i],
             per_effect: Effect::ALL.map(|e| heldout[e.bit() as usize][i]),
         })

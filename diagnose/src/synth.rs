@@ -110,7 +110,9 @@ impl Default for RowDesign {
             height_mm: (1750.0, 2450.0),
             pitch_deg: (-3.0, 3.0),
             roof_load_kn: (300.0, 5200.0),
-            load_from_tip_mm: (900.0, 2300.0),
+            // Between the front (2207 mm from the tip) and rear (3287 mm) column sockets: where both
+            // column groups push (a load ahead of the front column would need a pulling rear one).
+            load_from_tip_mm: (2250.0, 3250.0),
             masses: None,
             sorted_by_height: false,
         }

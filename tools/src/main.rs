@@ -7,6 +7,7 @@
 //! not converged, or a batch with bad rows); 2 usage or configuration error.
 
 mod bench;
+mod diagnose_cmd;
 mod output;
 mod solve;
 mod statics_cmd;
@@ -43,6 +44,8 @@ enum Command {
     Statics(statics_cmd::StaticsArgs),
     /// Time the solvers on an input file (used by bench/peer_fsolve.py).
     Bench(bench::BenchArgs),
+    /// Which unmodelled effect explains the rigid model's residuals against a reference (CSV).
+    Diagnose(diagnose_cmd::DiagnoseArgs),
     /// Digital twin: simulated supports sending sensor frames (CAN or candump) and a truth log.
     Twin(twin::TwinArgs),
 }
@@ -75,6 +78,7 @@ fn main() -> ExitCode {
         Command::Statics(a) => statics_cmd::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Twin(a) => twin::run_cmd(a),
+        Command::Diagnose(a) => diagnose_cmd::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

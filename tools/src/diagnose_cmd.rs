@@ -1,0 +1,120 @@
+//! `shieldpose diagnose`: which unmodelled effect explains the rigid model's residuals against an
+//! independent reference (see `shieldpose-diagnose`), or a blind check of the diagnosis itself.
+//!
+//! Exit codes: 0 the diagnosis ran (whatever it found); 1 a blind check missed its targets;
+//! 2 usage, input or configuration error (too few usable rows included).
+
+use crate::{Common, Failure};
+use anyhow::{Context, anyhow};
+use shieldpose_config::SupportConfig;
+use shieldpose_diagnose::blind::{SyntheticSource, blind_check};
+use shieldpose_diagnose::synth::{Noise, RowDesign};
+use shieldpose_diagnose::{Options, diagnose, parse_csv, report};
+use std::path::PathBuf;
+
+/// Where blind-check datasets come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BlindSource {
+    /// The diagnosis's own synthetic generator (exact effect models, own masses): NOT an
+    /// independent check. The digital twin hooks in here later.
+    Synthetic,
+}
+
+/// Reference noise of the blind-check datasets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BlindNoise {
+    /// 0.3 mm / 0.03 deg.
+    Precise,
+    /// 2 mm / 0.1 deg.
+    Field,
+    /// Both, one run each.
+    Both,
+}
+
+/// Arguments of `shieldpose diagnose`.
+#[derive(Debug, clap::Args)]
+pub struct DiagnoseArgs {
+    /// Observations (CSV: s_front_mm, s_rear_mm, p_front_mpa, p_rear_mpa, h_meas_mm,
+    /// pitch_meas_deg; any order, extra columns ignored).
+    #[arg(long, value_name = "FILE.csv", required_unless_present = "blind_check")]
+    input: Option<PathBuf>,
+    /// Write a Markdown report with SVG plots into this directory.
+    #[arg(long, value_name = "DIR")]
+    report: Option<PathBuf>,
+    /// Run N blind datasets instead of diagnosing an input.
+    #[arg(long, value_name = "N")]
+    blind_check: Option<usize>,
+    /// Source of the blind datasets (required with --blind-check until the twin is hooked up).
+    #[arg(long, value_enum, requires = "blind_check")]
+    blind_check_source: Option<BlindSource>,
+    /// Reference noise of the blind datasets.
+    #[arg(long, value_enum, default_value = "both", requires = "blind_check")]
+    blind_noise: BlindNoise,
+    /// Rows per blind dataset.
+    #[arg(long, default_value_t = 400, requires = "blind_check")]
+    blind_rows: usize,
+    /// Seed of the blind check.
+    #[arg(long, default_value_t = 1, requires = "blind_check")]
+    seed: u64,
+    #[command(flatten)]
+    common: Common,
+}
+
+/// Runs the command.
+pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
+    let cfg = SupportConfig::load_or_default(a.common.geometry.as_deref())?;
+    let g = cfg.geometry;
+    let opts = Options::default();
+    if let Some(n) = a.blind_check {
+        let Some(BlindSource::Synthetic) = a.blind_check_source else {
+            return Err(anyhow!(
+                "--blind-check needs a dataset source: the digital twin is not hooked up yet; use \
+                 --blind-check-source synthetic (the diagnosis's own generator, not an independent check)"
+            )
+            .into());
+        };
+        if n == 0 {
+            return Err(anyhow!("--blind-check needs at least one dataset").into());
+        }
+        let noises: &[Noise] = match a.blind_noise {
+            BlindNoise::Precise => &[Noise::PRECISE],
+            BlindNoise::Field => &[Noise::FIELD],
+            BlindNoise::Both => &[Noise::PRECISE, Noise::FIELD],
+        };
+        let mut reports = Vec::new();
+        let mut met = true;
+        for &noise in noises {
+            let mut src = SyntheticSource { geometry: g, design: RowDesign::default(), rows: a.blind_rows };
+            let r = blind_check(&mut src, &g, &opts, n, noise, a.seed);
+            met &= r.exact_share >= 0.9 && r.null_false_share == 0.0 && r.failures.is_empty();
+            if !a.common.json {
+                println!("{}", r.to_text());
+            }
+            reports.push(r);
+        }
+        if a.common.json {
+            println!("{}", serde_json::to_string_pretty(&reports).map_err(anyhow::Error::from)?);
+        }
+        return if met { Ok(()) } else { Err(Failure::Reported) };
+    }
+    let path = a.input.as_deref().ok_or_else(|| anyhow!("--input FILE.csv is required"))?;
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let data = parse_csv(&text).with_context(|| format!("reading {}", path.display()))?;
+    let d = diagnose(&g, &data, &opts).with_context(|| format!("diagnosing {}", path.display()))?;
+    if let Some(dir) = &a.report {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        for (name, body) in report::report_files(&d) {
+            let p = dir.join(name);
+            std::fs::write(&p, body).with_context(|| format!("writing {}", p.display()))?;
+        }
+    }
+    if a.common.json {
+        println!("{}", serde_json::to_string_pretty(&d).map_err(anyhow::Error::from)?);
+    } else {
+        print!("{}", report::summary_text(&d));
+        if let Some(dir) = &a.report {
+            println!("\nreport written to {}", dir.join("report.md").display());
+        }
+    }
+    Ok(())
+}
