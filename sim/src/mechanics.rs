@@ -637,11 +637,11 @@ fn canopy_deflection(
         shear += q;
         moment[k] = acc;
     }
-    for k in 0..BEAM_NODES {
+    for (k, m) in moment.iter_mut().enumerate() {
         let x = xi(k);
         for (xp, pp) in points {
             if xp > x {
-                moment[k] += pp * (xp - x);
+                *m += pp * (xp - x);
             }
         }
     }
