@@ -15,8 +15,10 @@
 //! - [`FaceAttitude`]: one sample per daemon cycle, the attitude of every
 //!   support on the face ([`SupportAttitude`], up to [`MAX_SUPPORTS`]).
 //! - [`DaemonStats`]: one sample a second, the daemon's health counters.
+//! - [`AlarmRecord`]: one raise or clear of `shieldpose alarm` (not the daemon).
 //! - Service names ([`ATTITUDE_SERVICE`], [`STATS_SERVICE`],
-//!   [`EVENT_SERVICE`]) all carry [`LAYOUT_VERSION`]: any layout change bumps
+//!   [`EVENT_SERVICE`], [`ALARM_SERVICE`]) all carry
+//!   [`LAYOUT_VERSION`]: any layout change bumps
 //!   the version, so an old subscriber finds no service instead of
 //!   misreading bytes.
 //!
@@ -80,6 +82,9 @@ pub struct ServiceNames {
     pub stats: String,
     /// Event service ([`PublishEvent`]).
     pub event: String,
+    /// Publish-subscribe service of [`AlarmRecord`] (published by `shieldpose alarm`, which
+    /// notifies [`PublishEvent::Alarm`] on [`Self::event`]).
+    pub alarm: String,
 }
 
 impl ServiceNames {
@@ -90,11 +95,13 @@ impl ServiceNames {
                 attitude: ATTITUDE_SERVICE.into(),
                 stats: STATS_SERVICE.into(),
                 event: EVENT_SERVICE.into(),
+                alarm: ALARM_SERVICE.into(),
             },
             Some(i) => ServiceNames {
                 attitude: format!("shieldpose/v{LAYOUT_VERSION}/{i}/attitude"),
                 stats: format!("shieldpose/v{LAYOUT_VERSION}/{i}/stats"),
                 event: format!("shieldpose/v{LAYOUT_VERSION}/{i}/event"),
+                alarm: format!("shieldpose/v{LAYOUT_VERSION}/{i}/alarm"),
             },
         }
     }
@@ -110,6 +117,11 @@ pub const STATS_SERVICE: &str = service_name!("stats");
 /// subscribers can sleep in a `WaitSet` instead of polling. The event id is a
 /// [`PublishEvent`] code.
 pub const EVENT_SERVICE: &str = service_name!("event");
+
+/// iceoryx2 publish-subscribe service carrying [`AlarmRecord`]s: one per raise or clear, published
+/// by `shieldpose alarm` (not by the daemon), which then notifies [`PublishEvent::Alarm`] on
+/// [`EVENT_SERVICE`].
+pub const ALARM_SERVICE: &str = service_name!("alarm");
 
 /// Capacity of [`FaceAttitude::supports`]: one slot per possible support id
 /// (support controllers are CAN nodes 1..=255, so 256 slots always suffice).
@@ -133,6 +145,8 @@ pub enum PublishEvent {
     Attitude = 1,
     /// A new [`DaemonStats`] sample was sent on [`STATS_SERVICE`].
     Stats = 2,
+    /// A new [`AlarmRecord`] was sent on [`ALARM_SERVICE`] (by `shieldpose alarm`).
+    Alarm = 3,
 }
 
 impl PublishEvent {
@@ -147,6 +161,7 @@ impl PublishEvent {
         match id {
             1 => Some(Self::Attitude),
             2 => Some(Self::Stats),
+            3 => Some(Self::Alarm),
             _ => None,
         }
     }
@@ -608,6 +623,164 @@ impl Default for FaceAttitude {
     }
 }
 
+/// What an [`AlarmRecord`] is about: one code per rule of `shieldpose alarm`. Crosses as
+/// [`AlarmRecord::rule`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[repr(u16)]
+pub enum AlarmRule {
+    /// Support height below the low limit.
+    HeightLow = 1,
+    /// Support height above the high limit.
+    HeightHigh = 2,
+    /// Canopy pitch beyond the head-up limit (positive pitch).
+    PitchHeadUp = 3,
+    /// Canopy pitch beyond the low-head limit (negative pitch).
+    PitchLowHead = 4,
+    /// Left-right column length difference (front or rear) too large: a twisted canopy.
+    Twist = 5,
+    /// A column group pressure below the setting pressure: the support is not set.
+    NotSet = 6,
+    /// A column group pressure above the rated pressure: the support is yielding.
+    Yield = 7,
+    /// Roof-load resultant too close to the canopy tip.
+    TipLoading = 8,
+    /// Roof-load resultant behind the rear column.
+    HeelLoading = 9,
+    /// A sensor of the support is stale or missing.
+    StaleSensor = 10,
+    /// The attitude solver failed (cannot close, not converged, toggle, pitch limit).
+    SolverFailure = 11,
+    /// The daemon missed cycle deadlines (from [`DaemonStats`]).
+    DeadlineMiss = 12,
+    /// No attitude sample for too long, or the daemon's notifier died.
+    DaemonGone = 13,
+}
+
+impl AlarmRule {
+    /// Every rule, in code order.
+    pub const ALL: [Self; 13] = [
+        Self::HeightLow,
+        Self::HeightHigh,
+        Self::PitchHeadUp,
+        Self::PitchLowHead,
+        Self::Twist,
+        Self::NotSet,
+        Self::Yield,
+        Self::TipLoading,
+        Self::HeelLoading,
+        Self::StaleSensor,
+        Self::SolverFailure,
+        Self::DeadlineMiss,
+        Self::DaemonGone,
+    ];
+
+    /// The code stored in shared memory.
+    pub const fn code(self) -> u16 {
+        self as u16
+    }
+
+    /// The rule for a stored code, `None` for codes this version does not know.
+    pub const fn from_code(code: u16) -> Option<Self> {
+        if code >= 1 && code as usize <= Self::ALL.len() { Some(Self::ALL[code as usize - 1]) } else { None }
+    }
+
+    /// A short stable name (log fields, CSV, TOML section names).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::HeightLow => "height_low",
+            Self::HeightHigh => "height_high",
+            Self::PitchHeadUp => "pitch_head_up",
+            Self::PitchLowHead => "pitch_low_head",
+            Self::Twist => "twist",
+            Self::NotSet => "not_set",
+            Self::Yield => "yield",
+            Self::TipLoading => "tip_loading",
+            Self::HeelLoading => "heel_loading",
+            Self::StaleSensor => "stale_sensor",
+            Self::SolverFailure => "solver_failure",
+            Self::DeadlineMiss => "deadline_miss",
+            Self::DaemonGone => "daemon_gone",
+        }
+    }
+}
+
+/// Whether an [`AlarmRecord`] raises or clears its alarm ([`AlarmRecord::transition`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum AlarmTransition {
+    /// The condition held for the rule's raise time: the alarm is now active.
+    Raise = 1,
+    /// The clear condition held for the rule's clear time: the alarm is no longer active.
+    Clear = 2,
+}
+
+impl AlarmTransition {
+    /// The code stored in shared memory.
+    pub const fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// The transition for a stored code, `None` for unknown codes.
+    pub const fn from_code(code: u8) -> Option<Self> {
+        match code {
+            1 => Some(Self::Raise),
+            2 => Some(Self::Clear),
+            _ => None,
+        }
+    }
+}
+
+/// Value of [`AlarmRecord::cycle`] for an alarm not tied to an attitude sample (daemon gone
+/// detected by a timeout, deadline misses from [`DaemonStats`]).
+pub const NO_CYCLE: u64 = u64::MAX;
+
+/// One alarm raise or clear, published by `shieldpose alarm` on [`ALARM_SERVICE`].
+///
+/// An alarm is identified by ([`Self::rule`], [`Self::support_id`]); a face-wide alarm
+/// (deadline misses, daemon gone) has support id 0. Units of [`Self::value`] and
+/// [`Self::limit`] are the rule's (mm, deg, MPa, ms, count).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("shieldpose::v1::AlarmRecord")]
+#[repr(C)]
+pub struct AlarmRecord {
+    /// Record number since the alarm tool started, counting from 0.
+    pub sequence: u64,
+    /// `CLOCK_REALTIME` of the transition, nanoseconds since the unix epoch.
+    pub wall_clock_ns: u64,
+    /// Attitude cycle whose evaluation made the transition, or [`NO_CYCLE`].
+    pub cycle: u64,
+    /// The measured value at the transition (NaN when there is none, e.g. daemon gone).
+    pub value: f64,
+    /// The threshold it was compared with (raise limit on raise, clear limit on clear).
+    pub limit: f64,
+    /// [`AlarmRule`] code.
+    pub rule: u16,
+    /// Support id, 0 for a face-wide alarm.
+    pub support_id: u16,
+    /// [`AlarmTransition`] code.
+    pub transition: u8,
+    /// Reserved, zero. Keeps the layout free of implicit padding.
+    pub reserved0: u8,
+    /// Reserved, zero.
+    pub reserved1: u16,
+    /// Alarms active after this transition (all rules, all supports).
+    pub active_alarms: u32,
+    /// [`LAYOUT_VERSION`] of the tool that wrote the record.
+    pub layout_version: u32,
+}
+
+impl AlarmRecord {
+    /// The decoded rule; `None` for an unknown code.
+    pub const fn rule(&self) -> Option<AlarmRule> {
+        AlarmRule::from_code(self.rule)
+    }
+
+    /// The decoded transition; `None` for an unknown code.
+    pub const fn transition(&self) -> Option<AlarmTransition> {
+        AlarmTransition::from_code(self.transition)
+    }
+}
+
 /// Kinds of rejected CAN frame, as integer codes indexing
 /// [`DaemonStats::decode_errors_total`].
 ///
@@ -854,6 +1027,34 @@ mod tests {
     }
 
     #[test]
+    fn alarm_record_layout_is_pinned() {
+        assert_eq!(size_of::<AlarmRecord>(), 56);
+        assert_eq!(align_of::<AlarmRecord>(), 8);
+        assert_eq!(offset_of!(AlarmRecord, sequence), 0);
+        assert_eq!(offset_of!(AlarmRecord, wall_clock_ns), 8);
+        assert_eq!(offset_of!(AlarmRecord, cycle), 16);
+        assert_eq!(offset_of!(AlarmRecord, value), 24);
+        assert_eq!(offset_of!(AlarmRecord, limit), 32);
+        assert_eq!(offset_of!(AlarmRecord, rule), 40);
+        assert_eq!(offset_of!(AlarmRecord, support_id), 42);
+        assert_eq!(offset_of!(AlarmRecord, transition), 44);
+        assert_eq!(offset_of!(AlarmRecord, active_alarms), 48);
+        assert_eq!(offset_of!(AlarmRecord, layout_version), 52);
+        // SAFETY: calling `type_name` is harmless (see `type_names_are_explicit_and_versioned`).
+        assert_eq!(unsafe { <AlarmRecord as ZeroCopySend>::type_name() }, "shieldpose::v1::AlarmRecord");
+        assert_eq!(ALARM_SERVICE, "shieldpose/v1/alarm");
+        assert_eq!(ServiceNames::for_instance(Some("x")).alarm, "shieldpose/v1/x/alarm");
+        for rule in AlarmRule::ALL {
+            assert_eq!(AlarmRule::from_code(rule.code()), Some(rule));
+        }
+        assert_eq!(AlarmRule::from_code(0), None);
+        assert_eq!(AlarmRule::from_code(14), None);
+        for t in [AlarmTransition::Raise, AlarmTransition::Clear] {
+            assert_eq!(AlarmTransition::from_code(t.code()), Some(t));
+        }
+    }
+
+    #[test]
     fn support_status_layout_is_a_plain_u32() {
         assert_eq!(size_of::<SupportStatus>(), 4);
         assert_eq!(align_of::<SupportStatus>(), 4);
@@ -862,7 +1063,7 @@ mod tests {
     #[test]
     fn service_names_carry_the_layout_version() {
         let version = format!("/v{LAYOUT_VERSION}/");
-        for name in [ATTITUDE_SERVICE, STATS_SERVICE, EVENT_SERVICE] {
+        for name in [ATTITUDE_SERVICE, STATS_SERVICE, EVENT_SERVICE, ALARM_SERVICE] {
             assert!(name.starts_with("shieldpose"), "{name}");
             assert!(name.contains(&version), "{name} lacks {version}");
         }
@@ -955,7 +1156,7 @@ mod tests {
             assert_eq!(DecodeErrorCode::from_code(kind.code()), Some(kind));
         }
         assert!(DecodeErrorCode::ALL.len() <= DECODE_ERROR_SLOTS);
-        for event in [PublishEvent::Attitude, PublishEvent::Stats] {
+        for event in [PublishEvent::Attitude, PublishEvent::Stats, PublishEvent::Alarm] {
             assert_eq!(PublishEvent::from_event_id(event.event_id()), Some(event));
         }
         assert_eq!(PublishEvent::from_event_id(0), None);
