@@ -6,8 +6,10 @@
 //! [`shieldpose_kinematics::Geometry`]; sensor settings ride along.
 #![deny(missing_docs)]
 
+pub mod alarm;
 pub mod daemon;
 pub mod face;
+pub mod log;
 pub mod support;
 pub mod twin;
 
