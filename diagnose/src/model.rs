@@ -179,9 +179,9 @@ impl Sensitivity {
     /// `J_g` at (S1, S2); `None` when a perturbed geometry does not close there.
     pub fn j_g(&self, s1: f64, s2: f64) -> Option<[[f64; 4]; 2]> {
         let mut out = [[0.0; 4]; 2];
-        for k in 0..4 {
-            let p = self.plus_minus[2 * k].forward_cold(s1, s2).pose?;
-            let m = self.plus_minus[2 * k + 1].forward_cold(s1, s2).pose?;
+        for (k, pair) in self.plus_minus.chunks_exact(2).enumerate() {
+            let p = pair[0].forward_cold(s1, s2).pose?;
+            let m = pair[1].forward_cold(s1, s2).pose?;
             out[0][k] = (p.height_mm - m.height_mm) / (2.0 * FD_STEP_MM);
             out[1][k] = (p.pitch_deg() - m.pitch_deg()) / (2.0 * FD_STEP_MM);
         }

@@ -107,10 +107,13 @@ fn scatter(title: &str, x_label: &str, y_label: &str, series: Vec<Series>) -> Sc
     Scatter { title: title.into(), x_label: x_label.into(), y_label: y_label.into(), series }
 }
 
+/// Picks a plot's x value from a row (`None`: not plotted).
+type XKey = fn(&crate::select::RowPoint) -> Option<f64>;
+
 /// The report files: `report.md` and its SVG plots, as (file name, contents).
 pub fn report_files(d: &Diagnosis) -> Vec<(String, String)> {
     let mut files = Vec::new();
-    let xs: [(&str, &str, fn(&crate::select::RowPoint) -> Option<f64>); 3] = [
+    let xs: [(&str, &str, XKey); 3] = [
         ("height", "rigid height (mm)", |p| Some(p.height_mm)),
         ("load", "roof load (kN)", |p| Some(p.roof_load_kn)),
         ("position", "roof load from canopy tip (mm)", |p| p.load_from_tip_mm),

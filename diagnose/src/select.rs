@@ -20,7 +20,9 @@
 //!
 //! The full model (all four effects) is fitted to all rows and the per-channel residual scatter
 //! (`SSE / (n - 3)`, 3 = half the parameters per channel) is the noise floor; the weights are
-//! iterated three times from the rigid residual's scatter. Model mismatch the full model cannot
+//! iterated three times from the rigid residual's scatter. Between the passes the second-order
+//! correction and the pin forces at the perturbed pose ([`crate::model::second_order`]) are
+//! updated from the subset with the smallest BIC on all rows. Model mismatch the full model cannot
 //! absorb shows up here as a higher floor, which makes the selection more conservative.
 
 use crate::DiagnoseError;
@@ -319,19 +321,27 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
     // Noise floor: scatter of the full model on all rows, weights iterated.
     let mut w = Weights { sigma_h_mm: baseline.rms_h_mm.max(1e-4), sigma_pitch_deg: baseline.rms_pitch_deg.max(1e-5) };
     const FULL: u8 = 0b1111;
-    for pass in 0..4 {
+    for pass in 0..3 {
         let all: Vec<&RowModel> = rows.iter().collect();
-        let f = fit(&cols, &all, FULL, w);
-        let (sh, sp) = channel_sse(&cols, &f, &all);
+        let fits: Vec<FitResult> = (0..16u8).map(|m| fit(&cols, &all, m, w)).collect();
+        let (sh, sp) = channel_sse(&cols, &fits[FULL as usize], &all);
         let dof = (n as f64 - 3.0).max(1.0);
         w = Weights {
             sigma_h_mm: (sh / dof).sqrt().max(MIN_SIGMA_H_MM),
             sigma_pitch_deg: (sp / dof).sqrt().max(MIN_SIGMA_PITCH_DEG),
         };
-        if pass < 3 {
-            // Second-order correction from the full model's parameters, then refit.
-            let th = f.theta;
-            second_order(g, &mut rows, &th);
+        if pass < 2 {
+            // Second-order correction and self-consistent forces from a well-determined model:
+            // the eligible, well-conditioned subset with the smallest BIC on all rows (the full
+            // model may be degenerate on this data, with huge cancelling parameters).
+            let m = (2 * n) as f64;
+            let bic = |f: &FitResult| f.sse + f.active.len() as f64 * m.ln();
+            let base = fits
+                .iter()
+                .filter(|f| physical(f) && f.condition < 1e8)
+                .min_by(|a, b| bic(a).total_cmp(&bic(b)))
+                .map_or([0.0; crate::model::N_THETA], |f| f.theta);
+            second_order(g, &mut rows, &base);
         }
     }
     let noise = NoiseFloor {
@@ -677,4 +687,145 @@ fn bands(points: &[RowPoint], key: impl Fn(&RowPoint) -> Option<f64>) -> Vec<Ban
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    //! End-to-end checks on data from the diagnosis's own generator ([`crate::synth`]), kept
+    //! apart from the fitting code: exact nonlinear effects, noise, and deliberate mismatch
+    //! (other masses and load positions, two clearance classes, unequal link compliances, rows
+    //! sorted by height so the withheld blocks extrapolate).
+    use super::*;
+    use crate::synth::{Noise, Rng, RowDesign, Truth, generate};
+    use shieldpose_kinematics::MassParams;
+
+    fn run(truth: &Truth, design: &RowDesign, noise: Noise, rows: usize, seed: u64) -> Diagnosis {
+        let g = Geometry::paper();
+        let mut rng = Rng::new(seed);
+        let obs = generate(&g, design, truth, noise, rows, &mut rng).unwrap();
+        diagnose(&g, &Dataset { rows: obs, skipped: Vec::new() }, &Options::default()).unwrap()
+    }
+
+    fn param(d: &Diagnosis, effect: &str, name: &str) -> f64 {
+        d.effects.iter().find(|e| e.name == effect).and_then(|e| e.params.get(name).copied()).unwrap_or(f64::NAN)
+    }
+
+    /// Other masses and centres of gravity than the diagnosis assumes (canopy +30 %, its centre
+    /// of gravity 250 mm further forward; shield -25 %), loads placed over a narrower band.
+    fn mismatched_design() -> RowDesign {
+        let m = MassParams::paper_defaults();
+        RowDesign {
+            masses: Some(MassParams {
+                canopy_kg: 1.3 * m.canopy_kg,
+                canopy_cg_mm: [m.canopy_cg_mm[0] + 250.0, 40.0],
+                shield_kg: 0.75 * m.shield_kg,
+                ..m
+            }),
+            load_from_tip_mm: (2300.0, 3100.0),
+            ..RowDesign::default()
+        }
+    }
+
+    #[test]
+    fn null_datasets_name_nothing() {
+        for (seed, noise) in [(1, Noise::PRECISE), (2, Noise::FIELD)] {
+            let d = run(&Truth::NONE, &RowDesign::default(), noise, 200, seed);
+            assert!(d.verdict.is_empty(), "seed {seed}: {:?}", d.verdict);
+            assert!((d.noise.sigma_h_mm / noise.sigma_h_mm - 1.0).abs() < 0.2, "{:?}", d.noise);
+        }
+        // Other masses than assumed do not make a rigid support look deformed.
+        let d = run(&Truth::NONE, &mismatched_design(), Noise::PRECISE, 200, 3);
+        assert!(d.verdict.is_empty(), "{:?}", d.verdict);
+    }
+
+    #[test]
+    fn compression_with_offsets_is_found_and_recovered() {
+        let truth = Truth { beta_e_mpa: Some(1500.0), offsets_mm: Some([2.0, -3.0]), ..Truth::NONE };
+        let d = run(&truth, &RowDesign::default(), Noise::PRECISE, 200, 4);
+        assert_eq!(d.verdict, vec!["compression", "sensor_offset"]);
+        let beta = param(&d, "compression", "beta_e_mpa");
+        assert!((beta / 1500.0 - 1.0).abs() < 0.03, "beta {beta}");
+        assert!((param(&d, "sensor_offset", "front_offset_mm") - 2.0).abs() < 0.2);
+        assert!((param(&d, "sensor_offset", "rear_offset_mm") + 3.0).abs() < 0.2);
+        assert!(d.shrink.heldout_rms_h_mm_after < 1.3 * 0.3, "{:?}", d.shrink);
+        assert!(d.shrink.heldout_rms_h_mm_before > 5.0);
+    }
+
+    /// Clearance of two different classes and elasticity with unequal links, generated with
+    /// other masses than the diagnosis assumes: still named, clearance close to the mean.
+    #[test]
+    fn mismatched_clearance_and_elastic() {
+        let truth = Truth { clearance_mm: Some([0.8, 1.2]), elastic_mm_per_mn: Some([1.5, 0.9, 1.2]), ..Truth::NONE };
+        let d = run(&truth, &mismatched_design(), Noise::PRECISE, 300, 5);
+        assert_eq!(d.verdict, vec!["clearance", "elastic"], "{}", crate::report::summary_text(&d));
+        let c = param(&d, "clearance", "clearance_mm");
+        assert!((c / 1.0 - 1.0).abs() < 0.35, "clearance {c}");
+        assert!(d.shrink.heldout_rms_h_mm_after < 1.5 * 0.3, "{:?}", d.shrink);
+    }
+
+    /// Rows sorted by height: each withheld block is a height band the fit never saw.
+    #[test]
+    fn extrapolating_blocks_with_field_noise() {
+        let truth = Truth { beta_e_mpa: Some(2000.0), ..Truth::NONE };
+        let design = RowDesign { sorted_by_height: true, ..mismatched_design() };
+        let d = run(&truth, &design, Noise::FIELD, 300, 6);
+        assert_eq!(d.verdict, vec!["compression"], "{}", crate::report::summary_text(&d));
+        let beta = param(&d, "compression", "beta_e_mpa");
+        assert!((beta / 2000.0 - 1.0).abs() < 0.1, "beta {beta}");
+    }
+
+    /// One load for every row: compression looks like a sensor offset (the column stiffness
+    /// still varies a little with height); the diagnosis must say so or tell them apart, never
+    /// silently name both.
+    #[test]
+    fn constant_load_confounds_compression_and_offset() {
+        let truth = Truth { beta_e_mpa: Some(1820.0), ..Truth::NONE };
+        let design =
+            RowDesign { roof_load_kn: (3000.0, 3001.0), load_from_tip_mm: (2700.0, 2701.0), ..RowDesign::default() };
+        let d = run(&truth, &design, Noise::FIELD, 200, 7);
+        let flagged =
+            d.ambiguities.iter().any(|a| a.effects.contains(&"compression") && a.effects.contains(&"sensor_offset"));
+        assert!(d.verdict.len() == 1, "{}", crate::report::summary_text(&d));
+        assert!(flagged || d.verdict == vec!["compression"], "{}", crate::report::summary_text(&d));
+        if flagged {
+            let a = d.ambiguities.iter().find(|a| a.effects.contains(&"compression")).unwrap();
+            assert!(a.separate_by.contains("vary the load"));
+        }
+    }
+
+    #[test]
+    fn too_few_rows_is_a_clear_error() {
+        let g = Geometry::paper();
+        let mut rng = Rng::new(8);
+        let obs = generate(&g, &RowDesign::default(), &Truth::NONE, Noise::PRECISE, 12, &mut rng).unwrap();
+        let e = diagnose(&g, &Dataset { rows: obs, skipped: Vec::new() }, &Options::default()).unwrap_err();
+        assert!(matches!(e, DiagnoseError::TooFewRows { usable: 12, .. }), "{e}");
+        assert!(e.to_string().contains("at least"));
+    }
+
+    #[test]
+    fn json_has_the_issue_keys() {
+        let d =
+            run(&Truth { offsets_mm: Some([1.5, 1.0]), ..Truth::NONE }, &RowDesign::default(), Noise::PRECISE, 100, 9);
+        let v = serde_json::to_value(&d).unwrap();
+        for k in ["verdict", "baseline", "shrink", "effects", "where"] {
+            assert!(v.get(k).is_some(), "missing {k}");
+        }
+        for k in ["rms_h_mm", "rms_pitch_deg"] {
+            assert!(v["baseline"][k].is_number());
+        }
+        for k in [
+            "heldout_rms_h_mm_before",
+            "heldout_rms_h_mm_after",
+            "heldout_rms_pitch_deg_before",
+            "heldout_rms_pitch_deg_after",
+        ] {
+            assert!(v["shrink"][k].is_number(), "{k}");
+        }
+        let e = &v["effects"][0];
+        for k in ["name", "selected", "params", "identifiable", "heldout_rms_h_mm"] {
+            assert!(e.get(k).is_some(), "effects[0].{k}");
+        }
+        assert_eq!(v["verdict"], serde_json::json!(["sensor_offset"]));
+    }
 }
