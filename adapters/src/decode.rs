@@ -329,10 +329,18 @@ impl SignalLayout {
             return 0;
         };
         let bytes = &data[span.first_byte..=span.last_byte];
-        // At most 9 bytes (64 bits starting mid-byte), so a u128 holds them.
+        // At most 9 bytes (64 bits starting mid-byte), so a u128 holds them: copy them into a
+        // zeroed 16-byte word, low-aligned for Intel and high-aligned for Motorola order.
+        let mut word = [0_u8; 16];
         let window = match self.byte_order {
-            ByteOrder::LittleEndian => bytes.iter().rev().fold(0_u128, |acc, byte| (acc << 8) | u128::from(*byte)),
-            ByteOrder::BigEndian => bytes.iter().fold(0_u128, |acc, byte| (acc << 8) | u128::from(*byte)),
+            ByteOrder::LittleEndian => {
+                word[..bytes.len()].copy_from_slice(bytes);
+                u128::from_le_bytes(word)
+            }
+            ByteOrder::BigEndian => {
+                word[16 - bytes.len()..].copy_from_slice(bytes);
+                u128::from_be_bytes(word)
+            }
         };
         // The mask keeps at most 64 bits, so the cast is lossless.
         ((window >> span.shift) & self.mask()) as u64
@@ -512,7 +520,14 @@ impl FrameMapBuilder {
             ids.push(id);
             entries.push(FrameEntry { spec, first_signal, signal_count: signals.len() });
         }
-        Ok(FrameMap { ids, entries, signals: compiled })
+        let mut standard = vec![0_u16; 2048].into_boxed_slice();
+        for (index, id) in ids.iter().enumerate() {
+            if !id.is_extended() {
+                // At most 2048 standard ids exist, so the index fits a u16.
+                standard[id.number() as usize] = (index + 1) as u16;
+            }
+        }
+        Ok(FrameMap { ids, entries, signals: compiled, standard })
     }
 }
 
@@ -524,6 +539,9 @@ pub struct FrameMap {
     ids: Vec<CanId>,
     entries: Vec<FrameEntry>,
     signals: Vec<CompiledSignal>,
+    /// Direct index (entry + 1, 0 = unmapped) of every 11-bit id: standard frames, the common
+    /// case on a face, are found without a search.
+    standard: Box<[u16]>,
 }
 
 impl FrameMap {
@@ -582,6 +600,10 @@ impl FrameMap {
     }
 
     fn entry(&self, id: CanId) -> Option<&FrameEntry> {
+        if !id.is_extended() {
+            let slot = self.standard.get(id.number() as usize).copied().unwrap_or(0);
+            return (slot != 0).then(|| &self.entries[usize::from(slot - 1)]);
+        }
         self.ids.binary_search(&id).ok().and_then(|index| self.entries.get(index))
     }
 

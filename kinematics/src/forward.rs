@@ -124,6 +124,9 @@ pub struct Pose {
     /// past the top of E's coupler curve, where the attitude folds over). 1 is best; 0 or less is
     /// a toggle position.
     pub min_transmission: f64,
+    /// d(height_mm, pitch_rad) / d(front_mm, rear_mm) at this pose (see
+    /// [`Geometry::attitude_jacobian`]); NaN at a singular pose.
+    pub jacobian: Matrix2,
 }
 
 impl Pose {
@@ -653,6 +656,7 @@ impl Geometry {
         // E's direction of motion: the attitude map (S1, S2) -> (h, pitch) is singular where E
         // moves horizontally (the top of the coupler curve) and folds over beyond it.
         let rise_t = s.st.de.y / norm(s.st.de);
+        let jacobian = self.attitude_jacobian_at(s, &j);
         let mut min_t = s.st.transmission.min(canopy_t).min(jdet).min(rise_t);
         if !min_t.is_finite() {
             min_t = 0.0;
@@ -676,6 +680,7 @@ impl Geometry {
                 tip,
             },
             min_transmission: min_t,
+            jacobian,
         };
         (pose, j, out)
     }

@@ -6,6 +6,7 @@
 
 use crate::Matrix2;
 use crate::fmath::{perp, sqrt};
+use crate::forward::LoopState;
 use crate::forward::Pose;
 use crate::geometry::Geometry;
 
@@ -22,18 +23,23 @@ pub struct AttitudeSigma {
 
 impl Geometry {
     /// `d(height_mm, pitch_rad) / d(front_mm, rear_mm)` at `pose`: rows height, pitch; columns
-    /// S1, S2. `None` at a singular pose (the loop Jacobian cannot be inverted).
+    /// S1, S2. `None` at a singular pose (the loop Jacobian cannot be inverted). Computed with the
+    /// pose by the solver, so this is free.
     pub fn attitude_jacobian(&self, pose: &Pose) -> Option<Matrix2> {
-        let q = [pose.theta_rad[0], pose.theta_rad[5]];
-        let s = self.loop_state(q[0], q[1])?;
-        let j = self.loop_jacobian(&s);
-        let inv = j.try_inverse()?;
+        pose.jacobian.iter().all(|v| v.is_finite()).then_some(pose.jacobian)
+    }
+
+    /// The attitude Jacobian from a loop state and its loop Jacobian `j` (NaN when singular).
+    pub(crate) fn attitude_jacobian_at(&self, s: &LoopState, j: &Matrix2) -> Matrix2 {
+        let det = j.m11 * j.m22 - j.m12 * j.m21;
+        if det == 0.0 || !det.is_finite() {
+            return Matrix2::from_element(f64::NAN);
+        }
+        let inv = Matrix2::new(j.m22, -j.m12, -j.m21, j.m11) / det;
         let p = &self.p;
         // tip = E + L_EG u5 + along u6 - up perp(u6);  d/dtheta6 of perp(u) is -u.
         let dtip_dt6 = perp(s.u5) * p.canopy_eg_mm + perp(s.u6) * p.tip_along_mm + s.u6 * p.tip_up_mm;
-        let out = Matrix2::new(s.st.de.y, dtip_dt6.y, 0.0, -1.0);
-        let m = out * inv;
-        m.iter().all(|v| v.is_finite()).then_some(m)
+        Matrix2::new(s.st.de.y, dtip_dt6.y, 0.0, -1.0) * inv
     }
 }
 

@@ -85,8 +85,9 @@ impl Geometry {
     fn frame(&self, pose: &Pose) -> Frame {
         let pt = &pose.points;
         let m = &self.p.masses;
-        let u6 = crate::fmath::unit(pose.theta_rad[5]);
-        let u4 = crate::fmath::unit(pose.theta_rad[3]);
+        // u(theta6) and u(theta4) from the pins (F = G - L_FG u6, E = C + L_CE u4): no trigonometry.
+        let u6 = (pt.g - pt.f) / self.p.canopy_fg_mm;
+        let u4 = (pt.e - pt.c) / self.p.shield_ce_mm;
         Frame {
             e1: (pt.g - pt.i) / pose.front_mm,
             e2: (pt.f - pt.h) / pose.rear_mm,
@@ -110,60 +111,37 @@ impl Geometry {
         let fr = self.frame(pose);
         let pt = &pose.points;
         let (e, c) = (pt.e, pt.c);
-        // Unknowns x = (Ex, Ey, N_AC, N_BD, R, M) with M = R (x_R - E_x).
+        // Unknowns (Ex, Ey, N_AC, N_BD, R, M) with M = R (x_R - E_x); the six equations are
         // Canopy: F1 e1 + F2 e2 + (Ex,Ey) + (0,-Wc) + (0,-R) = 0;
         //         (G-E)x F1 e1 + (F-E)x F2 e2 + (Gc-E)x(0,-Wc) - M = 0.
         // Shield: -(Ex,Ey) + N_AC uac + N_BD ubd + (0,-Ws) = 0;
         //         (E-C)x(-(Ex,Ey)) + (D-C)x N_BD ubd + (Gs-C)x(0,-Ws) = 0 (C-moment; N_AC through C).
+        // They are block-triangular: the canopy's x-force and moment give Ex and M at once, the
+        // shield's three equations then give (Ey, N_AC, N_BD), and the canopy's y-force gives R.
         let col = fr.e1 * front_column_n + fr.e2 * rear_column_n;
         let m_col = cross(pt.g - e, fr.e1 * front_column_n) + cross(pt.f - e, fr.e2 * rear_column_n);
         let m_wc = -(fr.gc.x - e.x) * fr.wc;
-        let ec = e - c;
-        let dc = pt.d - c;
-        let a = Matrix6::from_row_slice(&[
-            1.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0, //
-            0.0,
-            1.0,
-            0.0,
-            0.0,
-            -1.0,
-            0.0, //
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            -1.0, //
-            -1.0,
-            0.0,
-            fr.uac.x,
-            fr.ubd.x,
-            0.0,
-            0.0, //
-            0.0,
-            -1.0,
-            fr.uac.y,
-            fr.ubd.y,
-            0.0,
-            0.0, //
-            ec.y,
-            -ec.x,
-            0.0,
-            cross(dc, fr.ubd),
-            0.0,
-            0.0,
-        ]);
         let m_ws = -(fr.gs.x - c.x) * fr.ws;
-        let rhs = Vector6::new(-col.x, fr.wc - col.y, -(m_col + m_wc), 0.0, fr.ws, -m_ws);
-        let x = a.lu().solve(&rhs)?;
-        let roof = x[4];
-        let load_x = (roof >= MIN_ROOF_LOAD_N).then(|| e.x + x[5] / roof);
-        Some(self.assemble(pose, [front_column_n, rear_column_n], roof, -x[5], load_x, [x[0], x[1], x[2], x[3]]))
+        let ex = -col.x;
+        let m = m_col + m_wc;
+        // Shield moment about C gives N_BD in terms of Ey: ec.y Ex - ec.x Ey + k_bd N_BD = -m_ws.
+        let ec = e - c;
+        let k_bd = cross(pt.d - c, fr.ubd);
+        // Shield forces: N_AC uac + N_BD ubd = (Ex, Ey + Ws). Three equations in (Ey, N_AC, N_BD):
+        //   [ 0      uac.x  ubd.x ] [Ey  ]   [ Ex       ]
+        //   [ -1     uac.y  ubd.y ] [N_AC] = [ Ws       ]
+        //   [ -ec.x  0      k_bd  ] [N_BD]   [ -m_ws - ec.y Ex ]
+        let a = crate::Matrix3::new(0.0, fr.uac.x, fr.ubd.x, -1.0, fr.uac.y, fr.ubd.y, -ec.x, 0.0, k_bd);
+        let rhs = crate::Vector3::new(ex, fr.ws, -m_ws - ec.y * ex);
+        let x = a.try_inverse()? * rhs;
+        let (ey, n_ac, n_bd) = (x[0], x[1], x[2]);
+        // Canopy y-force: col.y + Ey - Wc - R = 0.
+        let roof = col.y + ey - fr.wc;
+        if !(roof.is_finite() && n_ac.is_finite() && n_bd.is_finite()) {
+            return None;
+        }
+        let load_x = (roof >= MIN_ROOF_LOAD_N).then(|| e.x + m / roof);
+        Some(self.assemble(pose, [front_column_n, rear_column_n], roof, -m, load_x, [ex, ey, n_ac, n_bd]))
     }
 
     /// The other direction: column group forces (and link and pin forces) that carry a roof load
@@ -240,7 +218,7 @@ impl Geometry {
         let [f1, f2] = columns;
         let [ex, ey, n_ac, n_bd] = inner;
         let fr = self.frame(pose);
-        let u6 = crate::fmath::unit(pose.theta_rad[5]);
+        let u6 = (pose.points.g - pose.points.f) / self.p.canopy_fg_mm;
         let tip_x = pose.points.tip.x;
         Statics {
             front_column_n: f1,

@@ -1,1 +1,278 @@
-fn main() {}
+//! `shieldposed-bench`: the daemon's benchmark figures, printed (not a test: timings vary with
+//! the machine; the tests check behaviour).
+//!
+//! 1. Cycle work time (drain, decode, solve, statics, publish, notify) for 1, 64 and 256 supports
+//!    with every support's inputs changing every cycle (the worst case), p50/p99/max.
+//! 2. Frame-to-subscriber latency with replay as fast as possible, measured in a subscriber
+//!    process woken by the event service, side by side in the same run with a bare iceoryx2
+//!    publish-to-subscribe of the same 64 KiB payload: the ratio is the daemon's overhead.
+//! 3. A paced run at 100 Hz with 256 supports changing every cycle: deadline misses, CPU use of
+//!    the process, and the frame rate that fits in 5 % of one core; peak RSS.
+//!
+//! `cargo run --release -p shieldposed --bin shieldposed-bench -- [--paced-cycles N]`
+
+use iceoryx2::prelude::*;
+use shieldpose_adapters::{CandumpOptions, CandumpSource, Pace, Source};
+use shieldpose_config::DaemonConfig;
+use shieldpose_shm_types::{FaceAttitude, PublishEvent, ServiceNames};
+use shieldposed::histogram::Histogram;
+use shieldposed::run::{Daemon, SourceOpener};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn wall_ns() -> u64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// A looping in-memory log in which every support's lengths and pressures change every 10 ms.
+fn log_for(supports: u32, steps: u32) -> &'static str {
+    let mut s = String::new();
+    let hex = |b: &[u8]| b.iter().map(|x| format!("{x:02X}")).collect::<String>();
+    for k in 0..steps {
+        let t = 1_700_000_000.0 + f64::from(k) * 0.01;
+        for n in 1..=supports {
+            let len = 1700.0 + 0.5 * f64::from(k) + f64::from(n % 50);
+            let um = |v: f64| ((v * 1000.0) as u32).to_le_bytes();
+            let front: Vec<u8> = um(len).iter().chain(um(len - 1.0).iter()).copied().collect();
+            let rear: Vec<u8> = um(len - 4.0).iter().chain(um(len - 5.0).iter()).copied().collect();
+            let p = (2000 + k % 500) as u16;
+            let pres: Vec<u8> = [p, p + 3, p - 20, p - 17].iter().flat_map(|v| v.to_le_bytes()).collect();
+            s.push_str(&format!("({t:.6}) can0 {:03X}#{}\n", 0x180 + n, hex(&front)));
+            s.push_str(&format!("({t:.6}) can0 {:03X}#{}\n", 0x280 + n, hex(&rear)));
+            s.push_str(&format!("({t:.6}) can0 {:03X}#{}\n", 0x380 + n, hex(&pres)));
+        }
+    }
+    Box::leak(s.into_boxed_str())
+}
+
+fn daemon(supports: u32, period_ms: f64, instance: &str) -> Daemon {
+    let text = format!(
+        "[face]\nsupports = \"1-{supports}\"\n[source]\nkind = \"socketcan\"\ninterface = \"unused0\"\n\
+         [cycle]\nperiod_ms = {period_ms}\ndeadline_us = {}\nmax_frames_per_cycle = {}\n",
+        (period_ms * 1000.0 * 0.2).min(2000.0),
+        3 * supports
+    );
+    let cfg = DaemonConfig::from_toml_str(&text, "bench", None).expect("bench config");
+    let log = log_for(supports, 200);
+    let opener: SourceOpener = Box::new(move || {
+        let opts = CandumpOptions { pace: Pace::AsFastAsPossible, looping: true, ..CandumpOptions::default() };
+        Ok(Box::new(CandumpSource::from_reader(std::io::Cursor::new(log.as_bytes()), "bench", opts)) as Box<dyn Source>)
+    });
+    Daemon::new(&cfg, opener, Some(instance)).expect("daemon")
+}
+
+fn us(ns: u64) -> f64 {
+    ns as f64 / 1e3
+}
+
+fn cycle_work(supports: u32) {
+    let mut d = daemon(supports, 10.0, &format!("bw{}x{supports}", std::process::id()));
+    let mut h = Histogram::new();
+    for _ in 0..300 {
+        d.cycle().unwrap();
+    }
+    for _ in 0..10_000 {
+        let t = Instant::now();
+        let s = d.cycle().unwrap();
+        h.record(t.elapsed().as_nanos() as u64);
+        assert_eq!(s.solved, supports, "every support changes every cycle");
+    }
+    let s = h.summary();
+    println!(
+        "cycle work, {supports:>3} supports (all changing, 10 000 cycles): p50 {:7.1} us  p99 {:7.1} us  max {:7.1} us  ({:.2} us per support at p50)",
+        us(s.p50_ns),
+        us(s.p99_ns),
+        us(s.max_ns),
+        us(s.p50_ns) / f64::from(supports)
+    );
+}
+
+/// The subscriber side (a child process): waits on the event service, receives, records
+/// `receive time - stamp`, where the stamp is the newest frame's receive time (daemon) or the
+/// publisher's timestamp (bare), and prints p50/p99 in ns.
+fn subscriber(instance: &str, count: usize, bare: bool) {
+    let names = ServiceNames::for_instance(Some(instance));
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let start = Instant::now();
+    let (svc, event) = loop {
+        let a = node
+            .service_builder(&names.attitude.as_str().try_into().unwrap())
+            .publish_subscribe::<FaceAttitude>()
+            .open();
+        let e = node.service_builder(&names.event.as_str().try_into().unwrap()).event().open();
+        if let (Ok(a), Ok(e)) = (a, e) {
+            break (a, e);
+        }
+        assert!(start.elapsed() < Duration::from_secs(10), "no publisher");
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    let sub = svc.subscriber_builder().buffer_size(16).create().unwrap();
+    let listener = event.listener_builder().create().unwrap();
+    println!("ready");
+    let mut h = Histogram::new();
+    while (h.samples() as usize) < count {
+        let _ = listener.timed_wait(|_| {}, Duration::from_secs(5)).unwrap();
+        while let Ok(Some(s)) = sub.receive() {
+            let now = wall_ns();
+            let stamp = if bare { s.wall_clock_ns } else { s.newest_frame_ns };
+            if stamp > 0 && now >= stamp {
+                h.record(now - stamp);
+            }
+        }
+    }
+    let s = h.summary();
+    println!("{} {}", s.p50_ns, s.p99_ns);
+}
+
+fn spawn_subscriber(instance: &str, count: usize, bare: bool) -> std::process::Child {
+    let mut c = Command::new(std::env::current_exe().unwrap());
+    c.arg("--subscribe").arg(instance).arg(count.to_string());
+    if bare {
+        c.arg("--bare");
+    }
+    c.stdout(Stdio::piped()).spawn().unwrap()
+}
+
+fn read_result(child: std::process::Child) -> (u64, u64) {
+    let out = child.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().last().unwrap_or("0 0");
+    let mut it = line.split_whitespace().map(|v| v.parse::<u64>().unwrap_or(0));
+    (it.next().unwrap_or(0), it.next().unwrap_or(0))
+}
+
+fn latency(supports: u32) {
+    let count = 3000;
+    // The daemon: 1 ms cycles, replay as fast as possible (frames stamped at poll time).
+    let inst = format!("bl{}", std::process::id());
+    let mut d = daemon(supports, 1.0, &inst);
+    let child = spawn_subscriber(&inst, count, false);
+    std::thread::sleep(Duration::from_millis(300));
+    let mut next = Instant::now();
+    for _ in 0..count + 500 {
+        d.cycle().unwrap();
+        next += Duration::from_millis(1);
+        if let Some(w) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(w);
+        }
+    }
+    let ours = read_result(child);
+    drop(d);
+    // Bare iceoryx2: the same payload, stamped, sent and notified at the same rate.
+    let inst = format!("bb{}", std::process::id());
+    let names = ServiceNames::for_instance(Some(&inst));
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let svc = node
+        .service_builder(&names.attitude.as_str().try_into().unwrap())
+        .publish_subscribe::<FaceAttitude>()
+        .subscriber_max_buffer_size(16)
+        .open_or_create()
+        .unwrap();
+    let event = node.service_builder(&names.event.as_str().try_into().unwrap()).event().open_or_create().unwrap();
+    let publisher = svc.publisher_builder().create().unwrap();
+    let notifier = event.notifier_builder().create().unwrap();
+    let child = spawn_subscriber(&inst, count, true);
+    std::thread::sleep(Duration::from_millis(300));
+    let mut next = Instant::now();
+    for k in 0..count + 500 {
+        let mut sample = publisher.loan_uninit().unwrap();
+        let face = FaceAttitude::init_in_place(sample.payload_mut());
+        face.cycle = k as u64;
+        face.supports_in_use = supports;
+        face.wall_clock_ns = wall_ns();
+        // SAFETY: initialised by init_in_place.
+        unsafe { sample.assume_init() }.send().unwrap();
+        notifier.notify_with_custom_event_id(EventId::new(PublishEvent::Attitude.event_id())).unwrap();
+        next += Duration::from_millis(1);
+        if let Some(w) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(w);
+        }
+    }
+    let bare = read_result(child);
+    println!(
+        "frame-to-subscriber latency, {supports} supports, 1 kHz: shieldposed p50 {:.1} us p99 {:.1} us | bare iceoryx2 \
+         publish-to-subscribe p50 {:.1} us p99 {:.1} us | ratio p50 {:.2} p99 {:.2}",
+        us(ours.0),
+        us(ours.1),
+        us(bare.0),
+        us(bare.1),
+        ours.0 as f64 / bare.0.max(1) as f64,
+        ours.1 as f64 / bare.1.max(1) as f64
+    );
+}
+
+fn cpu_ns() -> u64 {
+    // SAFETY: getrusage writes into the struct it is given.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) };
+    let t = |tv: libc::timeval| tv.tv_sec as u64 * 1_000_000_000 + tv.tv_usec as u64 * 1000;
+    t(ru.ru_utime) + t(ru.ru_stime)
+}
+
+fn peak_rss_kib() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).map(|l| l.to_string()))
+        .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
+}
+
+fn paced(supports: u32, cycles: u64) {
+    let mut d = daemon(supports, 10.0, &format!("bp{}", std::process::id()));
+    d.cycle().unwrap();
+    let cpu0 = cpu_ns();
+    let t0 = Instant::now();
+    let frames0 = d.engine().counters().frames;
+    let mut next = Instant::now();
+    let mut misses = 0;
+    let mut h = Histogram::new();
+    for _ in 0..cycles {
+        let t = Instant::now();
+        d.cycle().unwrap();
+        let w = t.elapsed();
+        h.record(w.as_nanos() as u64);
+        if w > Duration::from_millis(2) {
+            misses += 1;
+        }
+        next += Duration::from_millis(10);
+        if let Some(w) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(w);
+        }
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let cpu = (cpu_ns() - cpu0) as f64 / 1e9;
+    let frames = (d.engine().counters().frames - frames0) as f64;
+    let share = cpu / wall;
+    let s = h.summary();
+    println!(
+        "paced 100 Hz, {supports} supports all changing, {cycles} cycles ({wall:.1} s): {misses} deadline misses (2 ms), \
+         work p99 {:.1} us max {:.1} us; {:.0} frames/s at {:.1} % of one core -> {:.0} frames/s fit in 5 %; peak RSS {} KiB",
+        us(s.p99_ns),
+        us(s.max_ns),
+        frames / wall,
+        100.0 * share,
+        frames / wall * 0.05 / share.max(1e-9),
+        peak_rss_kib()
+    );
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if args.get(1).map(String::as_str) == Some("--subscribe") {
+        subscriber(&args[2], args[3].parse().unwrap(), args.iter().any(|a| a == "--bare"));
+        return;
+    }
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    let paced_cycles = args
+        .iter()
+        .position(|a| a == "--paced-cycles")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1000);
+    // Node ids are 1..=255 in the CAN layout, so 255 is the largest face one bus carries.
+    for n in [1, 64, 255] {
+        cycle_work(n);
+    }
+    latency(64);
+    paced(255, paced_cycles);
+}
