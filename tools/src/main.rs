@@ -11,6 +11,7 @@ mod diagnose_cmd;
 mod output;
 mod solve;
 mod statics_cmd;
+mod subscribe_cmd;
 mod twin;
 
 use clap::{Parser, Subcommand};
@@ -48,6 +49,12 @@ enum Command {
     Diagnose(diagnose_cmd::DiagnoseArgs),
     /// Digital twin: simulated supports sending sensor frames (CAN or candump) and a truth log.
     Twin(twin::TwinArgs),
+    /// Log the published attitudes (and alarms) to rotated CSV or JSON Lines files.
+    Log(subscribe_cmd::LogArgs),
+    /// Evaluate the alarm rules on the published attitudes; publish and log raise/clear records.
+    Alarm(subscribe_cmd::AlarmArgs),
+    /// Live view of all supports, the daemon's statistics and the active alarms.
+    Status(subscribe_cmd::StatusArgs),
 }
 
 /// A failure that decides the exit code.
@@ -79,6 +86,9 @@ fn main() -> ExitCode {
         Command::Bench(a) => bench::run(a),
         Command::Twin(a) => twin::run_cmd(a),
         Command::Diagnose(a) => diagnose_cmd::run(a),
+        Command::Log(a) => subscribe_cmd::run_log(a),
+        Command::Alarm(a) => subscribe_cmd::run_alarm(a),
+        Command::Status(a) => subscribe_cmd::run_status(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
