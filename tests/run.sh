@@ -1,14 +1,32 @@
 #!/usr/bin/env bash
-# The project's test command (README, .ci/run): formatting, lints, and every test of the workspace,
-# in the release profile so that later steps (the vcan VM tests) reuse the same build.
+# The project's test command (README, .ci/run): formatting, lints, every test of the workspace in
+# the release profile, the offline checks of the systemd units, then the end-to-end tests on vcan0
+# in a qemu VM, which reuse the release binaries built by the tests.
+#
+#   bash tests/run.sh            everything
+#   SKIP_VCAN=1 bash tests/run.sh   without the VM (e.g. on a laptop without qemu)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+t0=$(date +%s)
+step() { echo; echo "== $1 ($(( $(date +%s) - t0 )) s)"; }
 
-echo "== cargo fmt --check"
+step "cargo fmt --check"
 cargo fmt --all --check
 
-echo "== cargo clippy (deny warnings)"
+step "cargo clippy (deny warnings)"
 cargo clippy --workspace --all-targets --release -- -D warnings
 
-echo "== cargo test --workspace --release"
+step "cargo test --workspace --release"
 cargo test --workspace --release
+
+step "systemd units: systemd-analyze verify and security (offline)"
+bash systemd/check.sh
+
+if [ "${SKIP_VCAN:-0}" = "1" ]; then
+    step "vcan VM tests skipped (SKIP_VCAN=1)"
+else
+    step "vcan end-to-end tests in qemu"
+    cargo build --release --workspace --bins
+    bash tests/vcan/run.sh --no-build
+fi
+step "all tests passed"

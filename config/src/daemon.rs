@@ -329,7 +329,10 @@ impl DaemonConfig {
                         "recorded" => true,
                         "fast" => false,
                         other => {
-                            return Err(invalid("source.pace", format!("`{other}`: expected \"recorded\" or \"fast\"")));
+                            return Err(invalid(
+                                "source.pace",
+                                format!("`{other}`: expected \"recorded\" or \"fast\""),
+                            ));
                         }
                     };
                     SourceConfig::Candump { path: resolve(path), recorded_pace, looping: s.looping.unwrap_or(false) }
