@@ -114,10 +114,7 @@ impl Default for AlarmConfig {
     fn default() -> Self {
         // The built-in defaults are tested to load (`defaults_load`); an error here would be a
         // build defect, and the fallback keeps `Default` panic-free anyway.
-        match Self::from_toml_str("", "default", None) {
-            Ok(cfg) => cfg,
-            Err(_) => Self::fallback(),
-        }
+        Self::from_toml_str("", "default", None).unwrap_or_else(|_| Self::fallback())
     }
 }
 

@@ -83,11 +83,25 @@ impl Outlet {
         match e.transition {
             AlarmTransition::Raise => {
                 self.summary.raised += 1;
-                warn!(rule = e.rule.name(), support = e.support_id, value = e.value, limit = e.limit, active, "ALARM raised");
+                warn!(
+                    rule = e.rule.name(),
+                    support = e.support_id,
+                    value = e.value,
+                    limit = e.limit,
+                    active,
+                    "ALARM raised"
+                );
             }
             AlarmTransition::Clear => {
                 self.summary.cleared += 1;
-                info!(rule = e.rule.name(), support = e.support_id, value = e.value, limit = e.limit, active, "alarm cleared");
+                info!(
+                    rule = e.rule.name(),
+                    support = e.support_id,
+                    value = e.value,
+                    limit = e.limit,
+                    active,
+                    "alarm cleared"
+                );
             }
         }
         let sample = self.publisher.loan_uninit().map_err(conn::ipc("loaning an alarm record"))?;
@@ -180,6 +194,12 @@ pub fn run(cfg: &AlarmConfig) -> Result<AlarmSummary, SubscriberError> {
         }
     }
     let summary = AlarmSummary { active: engine.active(), ..outlet.summary };
-    info!(samples = summary.samples, raised = summary.raised, cleared = summary.cleared, active = summary.active, "alarm tool stopped");
+    info!(
+        samples = summary.samples,
+        raised = summary.raised,
+        cleared = summary.cleared,
+        active = summary.active,
+        "alarm tool stopped"
+    );
     Ok(summary)
 }

@@ -133,7 +133,14 @@ pub struct RotatingFile {
 
 impl RotatingFile {
     /// A rotating file `<dir>/<stem>-<UTC>.<ext>`; nothing is created before the first write.
-    pub fn new(dir: &Path, stem: &str, ext: &'static str, header: Vec<u8>, max_bytes: u64, max_age: Option<Duration>) -> Self {
+    pub fn new(
+        dir: &Path,
+        stem: &str,
+        ext: &'static str,
+        header: Vec<u8>,
+        max_bytes: u64,
+        max_age: Option<Duration>,
+    ) -> Self {
         RotatingFile {
             dir: dir.to_path_buf(),
             stem: stem.to_string(),
@@ -300,7 +307,7 @@ impl Logger {
                 info!(expected, received = face.cycle, "cycle number went back: the daemon restarted")
             }
         }
-        if face.cycle % self.every != 0 {
+        if !face.cycle.is_multiple_of(self.every) {
             return Ok(());
         }
         self.row.clear();
@@ -363,10 +370,7 @@ impl Logger {
     }
 }
 
-fn open_alarms(
-    node: &Node<ipc::Service>,
-    names: &ServiceNames,
-) -> Option<Subscriber<ipc::Service, AlarmRecord, ()>> {
+fn open_alarms(node: &Node<ipc::Service>, names: &ServiceNames) -> Option<Subscriber<ipc::Service, AlarmRecord, ()>> {
     let name = conn::service_name(&names.alarm).ok()?;
     let svc = node.service_builder(&name).publish_subscribe::<AlarmRecord>().open().ok()?;
     let max = svc.static_config().subscriber_max_buffer_size();
@@ -403,7 +407,7 @@ pub fn run(cfg: &LogConfig) -> Result<LogSummary, SubscriberError> {
     let tick = cfg.flush_interval.min(Duration::from_secs(1));
     let mut last_tick = Instant::now();
     let drain = |logger: &mut Logger,
-                     alarms: &Option<Subscriber<ipc::Service, AlarmRecord, ()>>|
+                 alarms: &Option<Subscriber<ipc::Service, AlarmRecord, ()>>|
      -> Result<(), SubscriberError> {
         // Event ids only wake us; the samples are the truth, drain them all.
         let _ = listener.try_wait(|_| {});
@@ -495,7 +499,8 @@ mod tests {
     #[test]
     fn rotates_by_size_with_a_header_in_every_file_and_decimates() {
         let dir = scratch("rotate");
-        let cfg = LogConfig { dir: dir.clone(), every: 2, rotate_bytes: 4000, rotate_age: None, ..LogConfig::default() };
+        let cfg =
+            LogConfig { dir: dir.clone(), every: 2, rotate_bytes: 4000, rotate_age: None, ..LogConfig::default() };
         let mut logger = Logger::new(&cfg);
         for cycle in 0..40 {
             logger.face(&face(cycle, 4)).unwrap();

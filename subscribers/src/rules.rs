@@ -313,7 +313,14 @@ impl RuleEngine {
         if let Some(transition) = self.deadline.step(now_ns, threshold_condition(&rule, value), rule.debounce) {
             self.count(transition);
             let limit = if transition == AlarmTransition::Raise { rule.raise } else { rule.clear };
-            out.push(AlarmEvent { rule: AlarmRule::DeadlineMiss, support_id: 0, transition, value, limit, cycle: NO_CYCLE });
+            out.push(AlarmEvent {
+                rule: AlarmRule::DeadlineMiss,
+                support_id: 0,
+                transition,
+                value,
+                limit,
+                cycle: NO_CYCLE,
+            });
         }
     }
 
@@ -427,7 +434,7 @@ mod tests {
         only(&run.cycles(1, &|a, _| set(a, bad)), rule, AlarmTransition::Raise);
         assert!(run.engine.is_active(rule, 5));
         assert_eq!(run.engine.active(), 1);
-        let noisy = move |a: &mut SupportAttitude, k: usize| set(a, if k % 3 == 0 { noise } else { bad });
+        let noisy = move |a: &mut SupportAttitude, k: usize| set(a, if k.is_multiple_of(3) { noise } else { bad });
         assert!(run.cycles(3 * clear_cycles, &noisy).is_empty(), "{rule:?} cleared in noise");
         let interrupted = move |a: &mut SupportAttitude, k: usize| {
             set(a, if k == clear_cycles / 2 { interrupt } else { good });
@@ -454,7 +461,9 @@ mod tests {
             AlarmRule::StaleSensor => c.stale_sensor.debounce,
             AlarmRule::SolverFailure => c.solver_failure.debounce,
             AlarmRule::DeadlineMiss => c.deadline_miss.debounce,
-            AlarmRule::DaemonGone => Debounce { raise_after: c.daemon_gone.timeout, clear_after: c.daemon_gone.clear_after },
+            AlarmRule::DaemonGone => {
+                Debounce { raise_after: c.daemon_gone.timeout, clear_after: c.daemon_gone.clear_after }
+            }
         }
     }
 
@@ -584,7 +593,10 @@ mod tests {
         stats.interval_deadline_misses = 3;
         engine.on_stats(2 * s, &stats, &mut out);
         assert_eq!(out.len(), 1);
-        assert_eq!((out[0].rule, out[0].transition, out[0].value), (AlarmRule::DeadlineMiss, AlarmTransition::Raise, 3.0));
+        assert_eq!(
+            (out[0].rule, out[0].transition, out[0].value),
+            (AlarmRule::DeadlineMiss, AlarmTransition::Raise, 3.0)
+        );
         // Alternating clean and bad seconds never clear (clear needs 10 clean seconds in a row).
         for k in 3..30 {
             stats.interval_deadline_misses = u64::from(k % 4 == 0);

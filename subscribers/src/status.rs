@@ -73,7 +73,10 @@ impl ActiveAlarms {
     }
 }
 
-fn alarm_subscriber(node: &Node<ipc::Service>, names: &ServiceNames) -> Option<Subscriber<ipc::Service, AlarmRecord, ()>> {
+fn alarm_subscriber(
+    node: &Node<ipc::Service>,
+    names: &ServiceNames,
+) -> Option<Subscriber<ipc::Service, AlarmRecord, ()>> {
     let name = conn::service_name(&names.alarm).ok()?;
     let svc = node.service_builder(&name).publish_subscribe::<AlarmRecord>().open().ok()?;
     let max = svc.static_config().subscriber_max_buffer_size();

@@ -58,7 +58,11 @@ fn daemon_config(dir: &Path, supports: &str, log: &Path, looping: bool, extra: &
 
 /// Runs the daemon in a thread: creates it (services exist when `ready` fires), waits for
 /// `go`, runs `cycles` cycles, returns the cycles run.
-fn daemon_thread(cfg: DaemonConfig, instance: String, cycles: u64) -> (mpsc::Receiver<()>, mpsc::Sender<()>, std::thread::JoinHandle<u64>) {
+fn daemon_thread(
+    cfg: DaemonConfig,
+    instance: String,
+    cycles: u64,
+) -> (mpsc::Receiver<()>, mpsc::Sender<()>, std::thread::JoinHandle<u64>) {
     let (ready_tx, ready_rx) = mpsc::channel();
     let (go_tx, go_rx) = mpsc::channel::<()>();
     let handle = std::thread::spawn(move || {
@@ -287,7 +291,18 @@ fn alarm_end_to_end_pressure_drop_silenced_node_daemon_gone() {
     std::fs::write(&log_path, log).unwrap();
     let cfg = daemon_config(&dir.0, "1-3", &log_path, false, "[cycle]\nstale_ms = 100.0\n");
     let mut rules = String::from("[debounce]\nraise_after_ms = 200\nclear_after_ms = 300\n");
-    for off in ["height_low", "height_high", "pitch_head_up", "pitch_low_head", "twist", "yield", "tip_loading", "heel_loading", "solver_failure", "deadline_miss"] {
+    for off in [
+        "height_low",
+        "height_high",
+        "pitch_head_up",
+        "pitch_low_head",
+        "twist",
+        "yield",
+        "tip_loading",
+        "heel_loading",
+        "solver_failure",
+        "deadline_miss",
+    ] {
         let _ = writeln!(rules, "[rules.{off}]\nenabled = false");
     }
     rules.push_str("[rules.stale_sensor]\nraise_after_ms = 200\nclear_after_ms = 300\n");
