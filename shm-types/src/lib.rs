@@ -16,6 +16,8 @@
 //!   support on the face ([`SupportAttitude`], up to [`MAX_SUPPORTS`]).
 //! - [`DaemonStats`]: one sample a second, the daemon's health counters.
 //! - [`AlarmRecord`]: one raise or clear of `shieldpose alarm` (not the daemon).
+//! - [`TargetCommand`]: a run-time target (height, pitch) for `shieldpose control`.
+//! - [`ValveCommands`]: one control cycle's valve commands ([`SupportValve`] per support).
 //! - Service names ([`ATTITUDE_SERVICE`], [`STATS_SERVICE`],
 //!   [`EVENT_SERVICE`], [`ALARM_SERVICE`]) all carry
 //!   [`LAYOUT_VERSION`]: any layout change bumps
@@ -85,6 +87,12 @@ pub struct ServiceNames {
     /// Publish-subscribe service of [`AlarmRecord`] (published by `shieldpose alarm`, which
     /// notifies [`PublishEvent::Alarm`] on [`Self::event`]).
     pub alarm: String,
+    /// Publish-subscribe service of [`TargetCommand`] (published by `shieldpose target`, read by
+    /// `shieldpose control`).
+    pub target: String,
+    /// Publish-subscribe service of [`ValveCommands`] (published by `shieldpose control`, which
+    /// notifies [`PublishEvent::Valve`] on [`Self::event`]).
+    pub valve: String,
 }
 
 impl ServiceNames {
@@ -96,12 +104,16 @@ impl ServiceNames {
                 stats: STATS_SERVICE.into(),
                 event: EVENT_SERVICE.into(),
                 alarm: ALARM_SERVICE.into(),
+                target: TARGET_SERVICE.into(),
+                valve: VALVE_SERVICE.into(),
             },
             Some(i) => ServiceNames {
                 attitude: format!("shieldpose/v{LAYOUT_VERSION}/{i}/attitude"),
                 stats: format!("shieldpose/v{LAYOUT_VERSION}/{i}/stats"),
                 event: format!("shieldpose/v{LAYOUT_VERSION}/{i}/event"),
                 alarm: format!("shieldpose/v{LAYOUT_VERSION}/{i}/alarm"),
+                target: format!("shieldpose/v{LAYOUT_VERSION}/{i}/target"),
+                valve: format!("shieldpose/v{LAYOUT_VERSION}/{i}/valve"),
             },
         }
     }
@@ -122,6 +134,14 @@ pub const EVENT_SERVICE: &str = service_name!("event");
 /// by `shieldpose alarm` (not by the daemon), which then notifies [`PublishEvent::Alarm`] on
 /// [`EVENT_SERVICE`].
 pub const ALARM_SERVICE: &str = service_name!("alarm");
+
+/// iceoryx2 publish-subscribe service carrying [`TargetCommand`]s: run-time targets for
+/// `shieldpose control` (published by `shieldpose target` or a face planner).
+pub const TARGET_SERVICE: &str = service_name!("target");
+
+/// iceoryx2 publish-subscribe service carrying one [`ValveCommands`] per control cycle, published
+/// by `shieldpose control`, which then notifies [`PublishEvent::Valve`] on [`EVENT_SERVICE`].
+pub const VALVE_SERVICE: &str = service_name!("valve");
 
 /// Capacity of [`FaceAttitude::supports`]: one slot per possible support id
 /// (support controllers are CAN nodes 1..=255, so 256 slots always suffice).
@@ -147,6 +167,8 @@ pub enum PublishEvent {
     Stats = 2,
     /// A new [`AlarmRecord`] was sent on [`ALARM_SERVICE`] (by `shieldpose alarm`).
     Alarm = 3,
+    /// A new [`ValveCommands`] sample was sent on [`VALVE_SERVICE`] (by `shieldpose control`).
+    Valve = 4,
 }
 
 impl PublishEvent {
@@ -162,6 +184,7 @@ impl PublishEvent {
             1 => Some(Self::Attitude),
             2 => Some(Self::Stats),
             3 => Some(Self::Alarm),
+            4 => Some(Self::Valve),
             _ => None,
         }
     }
@@ -781,6 +804,255 @@ impl AlarmRecord {
     }
 }
 
+/// Who set a [`TargetCommand`] ([`TargetCommand::source`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum TargetSource {
+    /// The control configuration file (reported in [`SupportValve`], never sent).
+    Config = 1,
+    /// An operator through `shieldpose target`.
+    Operator = 2,
+    /// An automatic face planner (roof following, horizon control).
+    Planner = 3,
+}
+
+impl TargetSource {
+    /// The code stored in shared memory.
+    pub const fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// The source for a stored code, `None` for codes this version does not know.
+    pub const fn from_code(code: u8) -> Option<Self> {
+        match code {
+            1 => Some(Self::Config),
+            2 => Some(Self::Operator),
+            3 => Some(Self::Planner),
+            _ => None,
+        }
+    }
+}
+
+/// A run-time target for one support, published on [`TARGET_SERVICE`].
+///
+/// `shieldpose control` takes, per support, the record with the highest [`Self::sequence`] it
+/// has seen from each publisher (a repeated record changes nothing). A record with
+/// [`Self::CLEAR`] in [`Self::flags`] removes the support's target: its valves hold.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("shieldpose::v1::TargetCommand")]
+#[repr(C)]
+pub struct TargetCommand {
+    /// Record number of the publisher, counting from 0.
+    pub sequence: u64,
+    /// `CLOCK_REALTIME` when the target was set, nanoseconds since the unix epoch.
+    pub wall_clock_ns: u64,
+    /// Wanted support height (canopy tip above the floor, as [`SupportAttitude::height_mm`]).
+    pub height_mm: f64,
+    /// Wanted canopy pitch, positive head-up (as [`SupportAttitude::pitch_deg`]).
+    pub pitch_deg: f64,
+    /// Support id (1..=255).
+    pub support_id: u16,
+    /// [`TargetSource`] code.
+    pub source: u8,
+    /// Bit set: [`Self::CLEAR`].
+    pub flags: u8,
+    /// [`LAYOUT_VERSION`] of the writer.
+    pub layout_version: u32,
+}
+
+impl TargetCommand {
+    /// Flag: remove the support's target instead of setting one (height and pitch are ignored).
+    pub const CLEAR: u8 = 1 << 0;
+
+    /// The decoded source; `None` for an unknown code.
+    pub const fn source(&self) -> Option<TargetSource> {
+        TargetSource::from_code(self.source)
+    }
+}
+
+/// Valve command codes of [`SupportValve::front`] / [`SupportValve::rear`], the same codes as
+/// the valve CAN frame 0x480 + n.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[repr(u8)]
+pub enum ValveCode {
+    /// Valves closed.
+    #[default]
+    Hold = 0,
+    /// Raise the column group.
+    Raise = 1,
+    /// Lower the column group.
+    Lower = 2,
+}
+
+impl ValveCode {
+    /// The code stored in shared memory and in the valve frame.
+    pub const fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// The command for a stored code, `None` for codes this version does not know.
+    pub const fn from_code(code: u8) -> Option<Self> {
+        match code {
+            0 => Some(Self::Hold),
+            1 => Some(Self::Raise),
+            2 => Some(Self::Lower),
+            _ => None,
+        }
+    }
+}
+
+/// Why the control loop holds a support's valves ([`SupportValve::inhibit`]); a plain `u32` bit
+/// set. Empty: the loop is free to move the columns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, ZeroCopySend)]
+#[type_name("shieldpose::v1::Inhibit")]
+#[repr(C)]
+pub struct Inhibit {
+    /// The raw bit set.
+    pub bits: u32,
+}
+
+impl Inhibit {
+    /// Nothing inhibits.
+    pub const EMPTY: Self = Self { bits: 0 };
+    /// No target for this support.
+    pub const NO_TARGET: Self = Self { bits: 1 << 0 };
+    /// The target is outside the workspace or needs a length outside the stroke margins.
+    pub const TARGET_UNREACHABLE: Self = Self { bits: 1 << 1 };
+    /// The support's attitude carries a stale/missing/invalid-data flag.
+    pub const DATA: Self = Self { bits: 1 << 2 };
+    /// An alarm is active for this support or face-wide.
+    pub const ALARM: Self = Self { bits: 1 << 3 };
+    /// No attitude sample for the configured number of control cycles: the daemon is gone.
+    pub const DAEMON_GONE: Self = Self { bits: 1 << 4 };
+    /// Front group at its stroke limit in the direction it should move.
+    pub const FRONT_STROKE: Self = Self { bits: 1 << 5 };
+    /// Rear group at its stroke limit in the direction it should move.
+    pub const REAR_STROKE: Self = Self { bits: 1 << 6 };
+    /// A command ran for the maximum duration without reaching the target (a valve, pump or
+    /// sensor fault): the group holds until a new target is set.
+    pub const TIMEOUT: Self = Self { bits: 1 << 7 };
+    /// The support is not in the daemon's face.
+    pub const NOT_IN_FACE: Self = Self { bits: 1 << 8 };
+
+    /// Every flag with its name, in bit order.
+    pub const ALL: [(Self, &'static str); 9] = [
+        (Self::NO_TARGET, "NO_TARGET"),
+        (Self::TARGET_UNREACHABLE, "TARGET_UNREACHABLE"),
+        (Self::DATA, "DATA"),
+        (Self::ALARM, "ALARM"),
+        (Self::DAEMON_GONE, "DAEMON_GONE"),
+        (Self::FRONT_STROKE, "FRONT_STROKE"),
+        (Self::REAR_STROKE, "REAR_STROKE"),
+        (Self::TIMEOUT, "TIMEOUT"),
+        (Self::NOT_IN_FACE, "NOT_IN_FACE"),
+    ];
+
+    /// `true` when no bit is set.
+    pub const fn is_empty(self) -> bool {
+        self.bits == 0
+    }
+
+    /// `true` when any bit of `other` is set.
+    pub const fn intersects(self, other: Self) -> bool {
+        self.bits & other.bits != 0
+    }
+
+    /// Sets the bits of `other`.
+    pub fn insert(&mut self, other: Self) {
+        self.bits |= other.bits;
+    }
+
+    /// Names of the defined flags that are set, in bit order.
+    pub fn names(self) -> impl Iterator<Item = &'static str> {
+        Self::ALL.into_iter().filter(move |(flag, _)| self.bits & flag.bits == flag.bits).map(|(_, name)| name)
+    }
+}
+
+/// The control loop's output for one support in one control cycle.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("shieldpose::v1::SupportValve")]
+#[repr(C)]
+pub struct SupportValve {
+    /// Support id; 0 marks an unused slot.
+    pub support_id: u16,
+    /// Front group [`ValveCode`].
+    pub front: u8,
+    /// Rear group [`ValveCode`].
+    pub rear: u8,
+    /// Why the valves hold ([`Inhibit`]).
+    pub inhibit: Inhibit,
+    /// Target height (NaN without a target).
+    pub target_height_mm: f64,
+    /// Target pitch (NaN without a target).
+    pub target_pitch_deg: f64,
+    /// Set length of the front group: the target's inverse-kinematics length plus the
+    /// compression compensation (NaN without a target).
+    pub set_front_mm: f64,
+    /// Set length of the rear group.
+    pub set_rear_mm: f64,
+    /// Front group length error, set minus fed-back length (mm; NaN without data).
+    pub error_front_mm: f64,
+    /// Rear group length error.
+    pub error_rear_mm: f64,
+}
+
+impl SupportValve {
+    /// An unused slot (all zero).
+    pub const ZEROED: Self = Self {
+        support_id: 0,
+        front: 0,
+        rear: 0,
+        inhibit: Inhibit::EMPTY,
+        target_height_mm: 0.0,
+        target_pitch_deg: 0.0,
+        set_front_mm: 0.0,
+        set_rear_mm: 0.0,
+        error_front_mm: 0.0,
+        error_rear_mm: 0.0,
+    };
+}
+
+/// One control cycle's valve commands for the whole face, published on [`VALVE_SERVICE`].
+///
+/// The first [`Self::supports_in_use`] entries of [`Self::supports`] are valid, in ascending
+/// support id order.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("shieldpose::v1::ValveCommands")]
+#[repr(C)]
+pub struct ValveCommands {
+    /// Control cycle number, counting from 0.
+    pub cycle: u64,
+    /// `CLOCK_REALTIME` at publish time (unix ns).
+    pub wall_clock_ns: u64,
+    /// [`FaceAttitude::cycle`] of the attitude sample the commands were computed from
+    /// ([`NO_CYCLE`] when there was none).
+    pub attitude_cycle: u64,
+    /// Number of valid entries at the start of [`Self::supports`].
+    pub supports_in_use: u32,
+    /// [`LAYOUT_VERSION`] of the writer.
+    pub layout_version: u32,
+    /// Per-support commands.
+    pub supports: [SupportValve; MAX_SUPPORTS],
+}
+
+impl ValveCommands {
+    /// No support in use.
+    pub const ZEROED: Self = Self {
+        cycle: 0,
+        wall_clock_ns: 0,
+        attitude_cycle: NO_CYCLE,
+        supports_in_use: 0,
+        layout_version: LAYOUT_VERSION,
+        supports: [SupportValve::ZEROED; MAX_SUPPORTS],
+    };
+
+    /// The valid part of [`Self::supports`] (clamped to [`MAX_SUPPORTS`]).
+    pub fn in_use(&self) -> &[SupportValve] {
+        let count = (self.supports_in_use as usize).min(MAX_SUPPORTS);
+        &self.supports[..count]
+    }
+}
+
 /// Kinds of rejected CAN frame, as integer codes indexing
 /// [`DaemonStats::decode_errors_total`].
 ///
@@ -1055,6 +1327,58 @@ mod tests {
     }
 
     #[test]
+    fn control_layouts_are_pinned() {
+        assert_eq!(size_of::<TargetCommand>(), 40);
+        assert_eq!(align_of::<TargetCommand>(), 8);
+        assert_eq!(offset_of!(TargetCommand, sequence), 0);
+        assert_eq!(offset_of!(TargetCommand, wall_clock_ns), 8);
+        assert_eq!(offset_of!(TargetCommand, height_mm), 16);
+        assert_eq!(offset_of!(TargetCommand, pitch_deg), 24);
+        assert_eq!(offset_of!(TargetCommand, support_id), 32);
+        assert_eq!(offset_of!(TargetCommand, source), 34);
+        assert_eq!(offset_of!(TargetCommand, flags), 35);
+        assert_eq!(offset_of!(TargetCommand, layout_version), 36);
+        assert_eq!(size_of::<SupportValve>(), 56);
+        assert_eq!(align_of::<SupportValve>(), 8);
+        assert_eq!(offset_of!(SupportValve, front), 2);
+        assert_eq!(offset_of!(SupportValve, rear), 3);
+        assert_eq!(offset_of!(SupportValve, inhibit), 4);
+        assert_eq!(offset_of!(SupportValve, target_height_mm), 8);
+        assert_eq!(offset_of!(SupportValve, error_rear_mm), 48);
+        assert_eq!(size_of::<ValveCommands>(), 32 + 56 * MAX_SUPPORTS);
+        assert_eq!(offset_of!(ValveCommands, attitude_cycle), 16);
+        assert_eq!(offset_of!(ValveCommands, supports_in_use), 24);
+        assert_eq!(offset_of!(ValveCommands, supports), 32);
+        assert_eq!(size_of::<Inhibit>(), 4);
+        // SAFETY: calling `type_name` is harmless (see `type_names_are_explicit_and_versioned`).
+        let names = unsafe {
+            [
+                <TargetCommand as ZeroCopySend>::type_name(),
+                <ValveCommands as ZeroCopySend>::type_name(),
+                <SupportValve as ZeroCopySend>::type_name(),
+                <Inhibit as ZeroCopySend>::type_name(),
+            ]
+        };
+        assert_eq!(names[0], "shieldpose::v1::TargetCommand");
+        assert_eq!(names[1], "shieldpose::v1::ValveCommands");
+        assert_eq!(TARGET_SERVICE, "shieldpose/v1/target");
+        assert_eq!(VALVE_SERVICE, "shieldpose/v1/valve");
+        let named = ServiceNames::for_instance(Some("x"));
+        assert_eq!((named.target.as_str(), named.valve.as_str()), ("shieldpose/v1/x/target", "shieldpose/v1/x/valve"));
+        for code in 0..=3 {
+            assert_eq!(ValveCode::from_code(code).map(ValveCode::code), (code < 3).then_some(code));
+            assert_eq!(TargetSource::from_code(code).map(TargetSource::code), (code >= 1).then_some(code));
+        }
+        let mut seen = 0;
+        for (flag, name) in Inhibit::ALL {
+            assert_eq!(flag.bits.count_ones(), 1, "{name}");
+            assert_eq!(seen & flag.bits, 0, "{name}");
+            seen |= flag.bits;
+        }
+        assert_eq!(ValveCommands::ZEROED.in_use().len(), 0);
+    }
+
+    #[test]
     fn support_status_layout_is_a_plain_u32() {
         assert_eq!(size_of::<SupportStatus>(), 4);
         assert_eq!(align_of::<SupportStatus>(), 4);
@@ -1063,7 +1387,7 @@ mod tests {
     #[test]
     fn service_names_carry_the_layout_version() {
         let version = format!("/v{LAYOUT_VERSION}/");
-        for name in [ATTITUDE_SERVICE, STATS_SERVICE, EVENT_SERVICE, ALARM_SERVICE] {
+        for name in [ATTITUDE_SERVICE, STATS_SERVICE, EVENT_SERVICE, ALARM_SERVICE, TARGET_SERVICE, VALVE_SERVICE] {
             assert!(name.starts_with("shieldpose"), "{name}");
             assert!(name.contains(&version), "{name} lacks {version}");
         }
@@ -1156,7 +1480,7 @@ mod tests {
             assert_eq!(DecodeErrorCode::from_code(kind.code()), Some(kind));
         }
         assert!(DecodeErrorCode::ALL.len() <= DECODE_ERROR_SLOTS);
-        for event in [PublishEvent::Attitude, PublishEvent::Stats, PublishEvent::Alarm] {
+        for event in [PublishEvent::Attitude, PublishEvent::Stats, PublishEvent::Alarm, PublishEvent::Valve] {
             assert_eq!(PublishEvent::from_event_id(event.event_id()), Some(event));
         }
         assert_eq!(PublishEvent::from_event_id(0), None);
