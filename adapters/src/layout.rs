@@ -7,6 +7,10 @@
 //! | 0x280 + n   | RL length (u32 LE, um) || RR length (u32 LE, um) ||
 //! | 0x380 + n   | FL pressure | FR pressure | RL pressure | RR pressure |
 //!
+//! Outgoing, toward node n: `0x480 + n`, DLC 2, the valve command of the front
+//! (byte 0) and rear (byte 1) column groups: 0 hold, 1 raise, 2 lower
+//! ([`VALVE_COMMAND_ID_BASE`]); sent by `shieldpose control`, decoded by the twin.
+//!
 //! Pressures are u16 little-endian in 0.01 MPa. `n` is the node number,
 //! 1..=255, and also the support id. The same layout ships as
 //! `config/examples/face.toml` and `config/examples/shieldpose.dbc`
@@ -34,6 +38,19 @@ pub const REAR_LENGTHS_ID_BASE: u16 = 0x280;
 /// DBC `BO_ 0x380+n SCnnn_Pressures: 8 SCnnn`: the four column pressures
 /// of node n.
 pub const PRESSURES_ID_BASE: u16 = 0x380;
+/// Valve command frame `0x480+n` (DBC-style name `SCnnn_ValveCommand: 2 Control`), sent *to*
+/// support controller n by `shieldpose control`: byte 0 the front group's command, byte 1 the
+/// rear group's ([`VALVE_HOLD`], [`VALVE_RAISE`], [`VALVE_LOWER`]). Not part of the decoded
+/// input map: the daemon never receives it as a measurement.
+pub const VALVE_COMMAND_ID_BASE: u16 = 0x480;
+/// Data length of a valve command frame.
+pub const VALVE_COMMAND_LENGTH: u8 = 2;
+/// Valve command code: valves closed.
+pub const VALVE_HOLD: u8 = 0;
+/// Valve command code: raise the column group.
+pub const VALVE_RAISE: u8 = 1;
+/// Valve command code: lower the column group.
+pub const VALVE_LOWER: u8 = 2;
 /// Data length of every default-layout frame.
 pub const FRAME_LENGTH: u8 = 8;
 
