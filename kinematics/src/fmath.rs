@@ -109,8 +109,8 @@ pub fn rotate(v: crate::Vec2, c: f64, s: f64) -> crate::Vec2 {
 ///
 /// `branch` (+1 or -1) picks the solution `x` with `sign(cross(q - p, x - p)) == branch`, i.e. the
 /// point left (+1) or right (-1) of the directed line p -> q. Returns `None` when the circles do not
-/// meet (the closed-form loop cannot close). The second value is `h / rp`, the sine of the angle at
-/// `p` between `q - p` and `x - p`: it goes to zero at a tangency (a toggle position).
+/// meet (the closed-form loop cannot close). The second value is the half-chord `h`: `h / rp` is the
+/// sine of the angle at `p` between `q - p` and `x - p`, zero at a tangency (a toggle position).
 #[inline(always)]
 pub fn circle_intersection(
     p: crate::Vec2,
@@ -124,16 +124,15 @@ pub fn circle_intersection(
     if dist2 <= 0.0 || !dist2.is_finite() {
         return None;
     }
-    let dist = sqrt(dist2);
-    let a = (rp * rp - rq * rq + dist2) / (2.0 * dist);
+    let inv = 1.0 / sqrt(dist2);
+    let a = 0.5 * (rp * rp - rq * rq + dist2) * inv;
     let h2 = rp * rp - a * a;
     if h2.is_nan() || h2 < 0.0 {
         return None;
     }
     let h = sqrt(h2);
-    let inv = 1.0 / dist;
     let x = p + d * (a * inv) + perp(d) * (branch * h * inv);
-    Some((x, h / rp))
+    Some((x, h))
 }
 
 /// Steps below this (rad) are taken by rotation with truncated Taylor series (error below 1e-25).
