@@ -7,6 +7,7 @@
 #![deny(missing_docs)]
 
 pub mod alarm;
+pub mod control;
 pub mod daemon;
 pub mod face;
 pub mod log;
