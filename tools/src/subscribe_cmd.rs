@@ -6,6 +6,7 @@ use crate::Failure;
 use shieldpose_config::alarm::AlarmConfig;
 use shieldpose_config::log::{LogConfig, LogFormat};
 use shieldpose_subscribers::status::StatusOptions;
+use std::io::IsTerminal as _;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -70,6 +71,8 @@ fn init_tracing(filter: &str) {
     let _ = tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_new(filter).unwrap_or_else(|_| "info".into()))
         .with_writer(std::io::stderr)
+        // No colour codes in journald (stderr is a pipe under systemd).
+        .with_ansi(std::io::stderr().is_terminal())
         .try_init();
 }
 
