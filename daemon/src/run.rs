@@ -111,6 +111,57 @@ struct SourceSlot {
     last_error_log: Option<Instant>,
 }
 
+/// Watches a network interface's operational state (`/sys/class/net/IF/operstate`) from its own
+/// thread, so the cycle learns of a link going down or up without doing I/O itself. The thread
+/// ends with the process.
+pub struct LinkWatch {
+    interface: String,
+    /// 0 unknown, 1 up, 2 down (or absent).
+    state: std::sync::Arc<std::sync::atomic::AtomicU8>,
+    reported: u8,
+    changes: u64,
+}
+
+impl LinkWatch {
+    /// Starts watching `interface` every 200 ms.
+    pub fn start(interface: &str) -> Self {
+        let state = std::sync::Arc::new(std::sync::atomic::AtomicU8::new(0));
+        let path = format!("/sys/class/net/{interface}/operstate");
+        let shared = state.clone();
+        let _ = std::thread::Builder::new().name("link-watch".into()).spawn(move || {
+            loop {
+                let s = match std::fs::read_to_string(&path) {
+                    // vcan reports "unknown" when up (it has no carrier); "down" when down.
+                    Ok(text) if text.trim() == "down" => 2,
+                    Ok(_) => 1,
+                    Err(_) => 2,
+                };
+                shared.store(s, std::sync::atomic::Ordering::Relaxed);
+                std::thread::sleep(Duration::from_millis(200));
+            }
+        });
+        LinkWatch { interface: interface.to_string(), state, reported: 0, changes: 0 }
+    }
+
+    /// Logs a change of state since the last call (an atomic load: no I/O in the cycle);
+    /// `true` when the link is down.
+    fn poll(&mut self) -> bool {
+        let s = self.state.load(std::sync::atomic::Ordering::Relaxed);
+        if s != 0 && s != self.reported {
+            if s == 2 {
+                warn!(interface = %self.interface, "CAN link is down (or gone): supports will go STALE until it returns");
+            } else if self.reported == 2 {
+                info!(interface = %self.interface, "CAN link is up again");
+            }
+            if self.reported != 0 {
+                self.changes += 1;
+            }
+            self.reported = s;
+        }
+        s == 2
+    }
+}
+
 /// A running daemon: its engine, source and iceoryx2 ports.
 pub struct Daemon {
     engine: Engine,
@@ -142,6 +193,7 @@ pub struct Daemon {
     last_summary: CycleSummary,
     last_ping: Instant,
     source_finished_cycles: u32,
+    link: Option<LinkWatch>,
 }
 
 fn wall_ns() -> u64 {
@@ -270,6 +322,10 @@ impl Daemon {
             last_summary: CycleSummary::default(),
             last_ping: now,
             source_finished_cycles: 0,
+            link: match &cfg.source {
+                SourceConfig::SocketCan { interface, .. } => Some(LinkWatch::start(interface)),
+                SourceConfig::Candump { .. } => None,
+            },
         })
     }
 
@@ -342,9 +398,18 @@ impl Daemon {
         self.source.current.as_ref().is_some_and(|s| s.is_finished())
     }
 
+    /// Link changes seen (down or up) since start.
+    pub fn link_changes(&self) -> u64 {
+        self.link.as_ref().map_or(0, |l| l.changes)
+    }
+
     /// One cycle: drain, solve, publish, notify, measure.
     pub fn cycle(&mut self) -> Result<CycleSummary, DaemonError> {
         let t0 = Instant::now();
+        if let Some(link) = &mut self.link {
+            // Logs a transition; the supports' STALE flags carry the outage in the samples.
+            let _down = link.poll();
+        }
         self.poll_source();
         let now_ns = wall_ns();
         let newest = self.engine.take_newest_frame_ns();
