@@ -84,14 +84,20 @@ le32() { awk -v v="$1" 'BEGIN { for (i = 0; i < 4; i++) { printf "%02X", v % 256
 # le16 N
 le16() { awk -v v="$1" 'BEGIN { for (i = 0; i < 2; i++) { printf "%02X", v % 256; v = int(v / 256) } }'; }
 
-# sp_stats_line: the daemon line of shieldpose status (waits for a stats
-# sample: status --once prints as soon as an attitude arrives, which may be
-# before the first DaemonStats of a run).
+# sp_stats_line: the newest "daemon ..." line of shieldpose status (the
+# DaemonStats summary). `status --once` prints as soon as an attitude sample
+# arrives, before any statistics sample (they come once a second and the
+# viewer gets no history of them), so it never shows that line: run the live
+# view for 2.5 s instead and keep its last daemon line (also in status.last).
 sp_stats_line() {
-    wait_for 10 "a status snapshot with daemon statistics" _sp_has_stats
-    grep '^daemon ' status.last
+    wait_for 15 "a status view with daemon statistics" _sp_has_stats
+    cat status.last
 }
-_sp_has_stats() { sp_publishing && grep -q '^daemon ' status.last; }
+_sp_has_stats() {
+    timeout 3 shieldpose status --refresh-ms 250 >status.live 2>&1
+    tr -d '\033' <status.live | sed 's/\[[0-9;]*[A-Za-z]//g' | grep '^daemon ' | tail -n 1 >status.last
+    [ -s status.last ]
+}
 
 # sp_stat NAME: a number after "NAME " in the daemon line (e.g. "deadline
 # misses", "rejected frames").

@@ -1,0 +1,117 @@
+#!/bin/sh
+# vcan-timeout: 120
+# Hostile bus: for 10 s, three cangen floods at full rate (-g 0) fill vcan0
+# with random standard ids, random extended ids and random RTR frames, random
+# lengths and payloads, beside valid periodic traffic of supports 1 and 2
+# (cangen, fixed frames every 20 ms, default face layout). shieldposed runs
+# as it would on a support PC ([realtime] SCHED_FIFO 50 + mlockall) and must:
+# not crash; publish every cycle (the logger sees no gap); keep supports 1 and
+# 2 fresh (no STALE/MISSING row) with attitudes equal to shieldpose solve on
+# the lengths it published; count the garbage as rejected frames; miss no
+# deadline. Afterwards exactly 21 hand-made bad frames (7 unknown standard
+# id, 2 unknown extended id, 5 wrong length, 4 out of range, 3 RTR) must add
+# exactly 21 to the rejected count.
+#
+# Rows whose lengths differ from the valid traffic are possible and allowed:
+# a random standard frame can hit 0x181/0x182/0x281/0x282 with length 8 and
+# in-range values (~1e-6 per random frame); the daemon rightly uses it, the
+# attitude is still checked against solve, and the count is printed.
+#
+# The deadline is the VM's, not the target's: under TCG emulation the
+# daemon's cycle work is 10-50x slower than native, so the 2 ms default
+# becomes DEADLINE_US below (see the printed work percentiles).
+# shellcheck source-path=SCRIPTDIR
+. "$(dirname "$0")/lib.sh"
+. "$(dirname "$0")/_sp.sh"
+
+DEADLINE_US=${DEADLINE_US:-10000.0}
+FLOOD_S=10
+P25=$(le16 2500)$(le16 2500)$(le16 2500)$(le16 2500)
+sender() { bg_start "$1" cangen vcan0 -g 20 -I "$2" -L 8 -D "$3"; }
+sender f1 181 "$(le32 1600000)$(le32 1601000)"
+sender r1 281 "$(le32 1590000)$(le32 1589000)"
+sender p1 381 "$P25"
+sender f2 182 "$(le32 1650000)$(le32 1651500)"
+sender r2 282 "$(le32 1620000)$(le32 1619000)"
+sender p2 382 "$P25"
+# valid tuples (support fl fr rl rr, um)
+printf '1 1600000 1601000 1590000 1589000\n2 1650000 1651500 1620000 1619000\n' >valid.txt
+
+sp_config daemon.toml vcan0 1-2 false "" "$DEADLINE_US"
+# mlockall pins the iceoryx2 segments: the attitude service's is ~17 MB per
+# allowed subscriber (271 MB at the default max_subscribers = 16, more than
+# the VM's /dev/shm: SIGBUS at start). Four subscribers are plenty here.
+printf '[realtime]\nmlockall = true\nfifo_priority = 50\n[ipc]\nmax_subscribers = 4\n' >>daemon.toml
+sp_start_daemon daemon daemon.toml
+grep -q 'fifo_priority: Some(50)' daemon.err || { bg_show daemon; fail "the daemon did not get SCHED_FIFO 50"; }
+sp_start_log log log
+csv=$(sp_csv log)
+misses0=$(sp_stat "deadline misses")
+log "before the flood: $(sp_stats_line)"
+
+rx0=$(iface_stat vcan0 rx_packets)
+t0=$(now_s)
+bg_start flood_std cangen vcan0 -g 0 -i -I r -L r -D r
+bg_start flood_ext cangen vcan0 -g 0 -i -e -I r -L r -D r
+bg_start flood_rtr cangen vcan0 -g 0 -i -R -I r -L r
+# The flood's duration (a deliberate fixed time, not a settle wait); the
+# daemon's health is sampled half-way.
+sleep $((FLOOD_S / 2))
+bg_alive daemon || { bg_show daemon; fail "shieldposed died during the flood"; }
+mid=$(sp_stats_line)
+log "mid-flood: $mid"
+rest=$(awk -v a="$t0" -v b="$(now_s)" -v d="$FLOOD_S" 'BEGIN { r = a + d - b; printf "%.2f", r > 0 ? r : 0 }')
+sleep "$rest"
+for f in flood_std flood_ext flood_rtr; do bg_alive "$f" || { bg_show "$f"; fail "$f stopped early"; }; bg_stop "$f"; done
+t1=$(now_s)
+rx=$(($(iface_stat vcan0 rx_packets) - rx0))
+log "flood: $rx frames on vcan0 in $(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.1f", b - a }') s ($(awk -v n="$rx" -v a="$t0" -v b="$t1" 'BEGIN { printf "%.0f", n / (b - a) }') frames/s, valid traffic ~300 frames/s of it)"
+bg_alive daemon || { bg_show daemon; fail "shieldposed died during the flood"; }
+
+# A statistics interval entirely after the flood: every flood frame was
+# ingested before it.
+quiet() { _sp_has_stats && awk '{ exit !($2 + 0 < 1000) }' status.last; }
+wait_for 10 "a statistics interval without the flood (frames/s < 1000)" quiet
+after=$(cat status.last)
+log "after the flood: $after"
+rej1=$(echo "$after" | awk '{ i = index($0, "rejected frames "); split(substr($0, i + 16), w, " "); print w[1] + 0 }')
+[ "$rej1" -gt 1000 ] || fail "only $rej1 frames counted as rejected after $rx flood frames"
+
+# Exactly 21 bad frames by hand.
+i=0; while [ $i -lt 7 ]; do cansend vcan0 7F0#0102030405060708 || fail cansend; i=$((i + 1)); done
+i=0; while [ $i -lt 2 ]; do cansend vcan0 1ABCDE01#01 || fail cansend; i=$((i + 1)); done
+i=0; while [ $i -lt 5 ]; do cansend vcan0 181#010203 || fail cansend; i=$((i + 1)); done
+i=0; while [ $i -lt 4 ]; do cansend vcan0 182#FFFFFFFFFFFFFFFF || fail cansend; i=$((i + 1)); done
+i=0; while [ $i -lt 3 ]; do cansend vcan0 181#R || fail cansend; i=$((i + 1)); done
+want=$((rej1 + 21))
+counted() { _sp_has_stats && grep -q "rejected frames $want " status.last; }
+wait_for 10 "rejected frames to reach $want ($rej1 + 21)" counted
+
+bg_stop log
+bg_stop daemon 10
+grep -q 'logger stopped' log.err || { bg_show log; fail "the logger did not stop cleanly"; }
+summary=$(grep 'cycles,.*frames' daemon.err) || { bg_show daemon; fail "no summary from shieldposed (crashed?)"; }
+log "daemon: ${summary#*shieldposed: }"
+tr -d '\033' <log.err | sed 's/\[[0-9;]*m//g' | grep 'logger stopped' | sed 's/^.*logger stopped/# logger stopped:/'
+final_rej=$(echo "$summary" | sed -n 's/.*frames (\([0-9]*\) rejected).*/\1/p')
+assert_eq "$want" "$final_rej" "rejected frames at exit"
+misses=$(echo "$summary" | sed -n 's/.* \([0-9]*\) deadline misses.*/\1/p')
+[ "$misses" = 0 ] || fail "$misses deadline misses (deadline $DEADLINE_US us; $misses0 before the flood)"
+tr -d '\033' <log.err | sed 's/\[[0-9;]*m//g' | grep -q 'logger stopped.*lost=0 gaps=0' ||
+    fail "the logger saw lost samples or cycle gaps"
+
+# Supports 1 and 2: fresh throughout, attitudes equal solve.
+sp_select "$csv" support s_fl_mm s_fr_mm s_rl_mm s_rr_mm height_mm pitch_deg flags >rows.csv
+awk -F, '$8 ~ /STALE|MISSING/ { n++; if (n < 5) print "  " $0 } END { exit n > 0 }' rows.csv ||
+    fail "rows of supports 1/2 flagged STALE or MISSING (above)"
+awk -F, 'function um(x) { return int(x * 1000 + 0.5) }
+    { k = $1 " " um($2) " " um($3) " " um($4) " " um($5) " " $6 " " $7; if (!(k in s)) { s[k] = 1; print k } }' rows.csv >published.txt
+{ echo "front_mm,rear_mm"; awk '{ printf "%.4f,%.4f\n", ($2 + $3) / 2000, ($4 + $5) / 2000 }' published.txt; } >batch-in.csv
+shieldpose solve --batch batch-in.csv >batch-out.csv 2>batch.err || true
+tail -n +2 batch-out.csv | paste -d' ' published.txt - | awk '
+    function abs(x) { return x < 0 ? -x : x }
+    { split($8, b, ","); if (b[1] != "converged" && $6 == "") next
+      if (abs($6 - b[4]) > 1e-6 || abs($7 - b[5]) > 1e-6) { print "  daemon " $0; bad = 1 } }
+    END { exit bad }' || fail "attitudes differ from shieldpose solve (above)"
+others=$(cut -d' ' -f1-5 published.txt | sort -u | grep -v -x -F -f valid.txt | wc -l)
+log "$(line_count rows.csv) rows of supports 1/2, none stale; $(line_count published.txt) distinct attitudes, all equal to solve; $others length set(s) from random frames that hit a valid id with in-range values"
