@@ -3,8 +3,8 @@
 //! the verdicts and the parameter recovery.
 //!
 //! The datasets come from a [`DatasetSource`]; [`SyntheticSource`] is the diagnosis's own
-//! generator ([`crate::synth`], *not* independent). The project's digital twin plugs in here
-//! later by implementing the trait.
+//! generator ([`crate::synth`], *not* independent); [`crate::twin_source::TwinSource`] is the
+//! project's digital twin (independent, the default of `shieldpose diagnose --blind-check`).
 
 use crate::DiagnoseError;
 use crate::input::Dataset;
@@ -21,6 +21,12 @@ pub trait DatasetSource {
     fn name(&self) -> &str;
     /// Whether the source is independent of the diagnosis's own effect models.
     fn independent(&self) -> bool;
+    /// Draws the hidden parameters of `effects` (in the diagnosis's meanings, see [`Truth`]). The
+    /// default is [`Truth::draw`]; a source whose parameters have other meanings or ranges (the
+    /// twin's) draws its own.
+    fn draw_truth(&mut self, effects: &[Effect], rng: &mut Rng) -> Truth {
+        Truth::draw(effects, rng)
+    }
     /// One dataset with the effects of `truth`, reference noise `noise`, from `seed`.
     ///
     /// # Errors
@@ -90,6 +96,9 @@ pub struct BlindCase {
     pub clearance_rel_error: Option<f64>,
     /// Largest sensor offset error (mm) when true and named.
     pub offset_abs_error_mm: Option<f64>,
+    /// Fitted link compliance over the true mean link compliance, when elastic is true and named
+    /// (information only: for the twin the elastic models do not map 1:1).
+    pub link_compliance_ratio: Option<f64>,
 }
 
 /// Summary of a blind check.
@@ -123,6 +132,20 @@ pub struct BlindReport {
     pub failures: Vec<String>,
 }
 
+/// The issue's targets for a blind check.
+pub mod targets {
+    /// Smallest share of exact verdicts.
+    pub const EXACT_SHARE: f64 = 0.9;
+    /// Largest withheld height RMS after correction over the noise.
+    pub const HELDOUT_H_OVER_NOISE: f64 = 1.3;
+    /// Largest relative error of the effective bulk modulus.
+    pub const BETA_REL: f64 = 0.10;
+    /// Largest relative error of the clearance.
+    pub const CLEARANCE_REL: f64 = 0.25;
+    /// Largest sensor offset error (mm).
+    pub const OFFSET_MM: f64 = 0.5;
+}
+
 /// Runs `n` blind datasets from `source`, diagnosed against `g`.
 pub fn blind_check(
     source: &mut dyn DatasetSource,
@@ -137,7 +160,7 @@ pub fn blind_check(
     let mut failures = Vec::new();
     for k in 0..n {
         let scenario = SCENARIOS[rng.index(SCENARIOS.len())];
-        let truth = Truth::draw(scenario, &mut rng);
+        let truth = source.draw_truth(scenario, &mut rng);
         let ds_seed = rng.next_u64();
         let result = source.dataset(&truth, noise, ds_seed).and_then(|d| diagnose(g, &d, opts));
         match result {
@@ -171,7 +194,11 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64, g: &Geometry) ->
         let r = param("sensor_offset", "rear_offset_mm")?;
         Some((f - o[0]).abs().max((r - o[1]).abs()))
     });
+    let link_compliance_ratio = truth
+        .elastic_mm_per_mn
+        .and_then(|l| param("elastic", "link_compliance_mm_per_mn").map(|v| v / (0.5 * (l[0] + l[1]))));
     BlindCase {
+        link_compliance_ratio,
         seed,
         truth: truth.clone(),
         exact: truth_label == verdict_label,
@@ -216,6 +243,25 @@ fn summarize(source: &dyn DatasetSource, noise: Noise, cases: Vec<BlindCase>, fa
 }
 
 impl BlindReport {
+    /// Each target of the issue with whether it is met: (name, met).
+    pub fn target_checks(&self) -> Vec<(&'static str, bool)> {
+        let within = |v: Option<f64>, t: f64| v.is_none_or(|v| v <= t);
+        vec![
+            ("exact verdicts >= 90 %", self.exact_share >= targets::EXACT_SHARE),
+            ("no false effect on null datasets", self.null_false_share == 0.0),
+            ("withheld h RMS after <= 1.3 x noise", self.max_heldout_h_over_noise <= targets::HELDOUT_H_OVER_NOISE),
+            ("bulk modulus within 10 %", within(self.max_beta_rel_error, targets::BETA_REL)),
+            ("clearance within 25 %", within(self.max_clearance_rel_error, targets::CLEARANCE_REL)),
+            ("sensor offsets within 0.5 mm", within(self.max_offset_abs_error_mm, targets::OFFSET_MM)),
+            ("every dataset made and diagnosed", self.failures.is_empty()),
+        ]
+    }
+
+    /// Whether every target of [`BlindReport::target_checks`] is met.
+    pub fn meets_targets(&self) -> bool {
+        self.target_checks().iter().all(|(_, ok)| *ok)
+    }
+
     /// A plain-text summary: confusion matrix, shares, parameter recovery.
     pub fn to_text(&self) -> String {
         use core::fmt::Write;
@@ -262,6 +308,40 @@ impl BlindReport {
             "sensor offset error, worst         {}",
             self.max_offset_abs_error_mm.map_or("n/a".to_string(), |v| format!("{v:.3} mm"))
         );
+        let ratios: Vec<f64> = self.cases.iter().filter_map(|c| c.link_compliance_ratio).collect();
+        if !ratios.is_empty() {
+            let lo = ratios.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = ratios.iter().copied().fold(0.0, f64::max);
+            let _ = writeln!(s, "link compliance fitted / true      {lo:.2} .. {hi:.2} (information, no 1:1 map)");
+        }
+        let _ = writeln!(s, "\nper case (truth -> verdict, withheld h RMS / noise, parameter errors)");
+        for c in &self.cases {
+            let mut e = String::new();
+            if let Some(v) = c.beta_rel_error {
+                let _ = write!(e, " beta {:.1} %", 100.0 * v);
+            }
+            if let Some(v) = c.clearance_rel_error {
+                let _ = write!(e, " clearance {:.1} %", 100.0 * v);
+            }
+            if let Some(v) = c.offset_abs_error_mm {
+                let _ = write!(e, " offset {v:.3} mm");
+            }
+            if let Some(v) = c.link_compliance_ratio {
+                let _ = write!(e, " lambda ratio {v:.2}");
+            }
+            let _ = writeln!(
+                s,
+                "  {} {:<26} -> {:<26} {:5.2}{e}",
+                if c.exact { " " } else { "x" },
+                c.truth_label,
+                c.verdict_label,
+                c.heldout_h_over_noise
+            );
+        }
+        let _ = writeln!(s, "\ntargets");
+        for (name, ok) in self.target_checks() {
+            let _ = writeln!(s, "  [{}] {name}", if ok { "met" } else { "MISSED" });
+        }
         for f in &self.failures {
             let _ = writeln!(s, "failed: {f}");
         }

@@ -70,6 +70,8 @@
 //! - [`synth`]: the diagnosis's own synthetic data generator (tests and `--blind-check-source
 //!   synthetic`; *not* an independent model).
 //! - [`blind`]: the blind-check driver, generic over a [`blind::DatasetSource`].
+//! - [`twin_source`]: the digital twin (`shieldpose-sim`) as the independent blind-check source,
+//!   and the mapping of the twin's parameters to the diagnosis's.
 #![deny(missing_docs)]
 
 pub mod blind;
@@ -80,6 +82,7 @@ pub mod report;
 pub mod select;
 pub mod svg;
 pub mod synth;
+pub mod twin_source;
 
 pub use input::{Dataset, Observation, SkippedRow, parse_csv};
 pub use model::Effect;

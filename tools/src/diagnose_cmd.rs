@@ -9,14 +9,18 @@ use anyhow::{Context, anyhow};
 use shieldpose_config::SupportConfig;
 use shieldpose_diagnose::blind::{SyntheticSource, blind_check};
 use shieldpose_diagnose::synth::{Noise, RowDesign};
+use shieldpose_diagnose::twin_source::TwinSource;
 use shieldpose_diagnose::{Options, diagnose, parse_csv, report};
 use std::path::PathBuf;
 
 /// Where blind-check datasets come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum BlindSource {
+    /// The digital twin (`shieldpose-sim`, an independent model; see
+    /// `shieldpose_diagnose::twin_source` for how its parameters map to the diagnosis's).
+    Twin,
     /// The diagnosis's own synthetic generator (exact effect models, own masses): NOT an
-    /// independent check. The digital twin hooks in here later.
+    /// independent check.
     Synthetic,
 }
 
@@ -44,9 +48,9 @@ pub struct DiagnoseArgs {
     /// Run N blind datasets instead of diagnosing an input.
     #[arg(long, value_name = "N")]
     blind_check: Option<usize>,
-    /// Source of the blind datasets (required with --blind-check until the twin is hooked up).
-    #[arg(long, value_enum, requires = "blind_check")]
-    blind_check_source: Option<BlindSource>,
+    /// Source of the blind datasets.
+    #[arg(long, value_enum, default_value = "twin", requires = "blind_check")]
+    blind_check_source: BlindSource,
     /// Reference noise of the blind datasets.
     #[arg(long, value_enum, default_value = "both", requires = "blind_check")]
     blind_noise: BlindNoise,
@@ -66,13 +70,6 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
     let g = cfg.geometry;
     let opts = Options::default();
     if let Some(n) = a.blind_check {
-        let Some(BlindSource::Synthetic) = a.blind_check_source else {
-            return Err(anyhow!(
-                "--blind-check needs a dataset source: the digital twin is not hooked up yet; use \
-                 --blind-check-source synthetic (the diagnosis's own generator, not an independent check)"
-            )
-            .into());
-        };
         if n == 0 {
             return Err(anyhow!("--blind-check needs at least one dataset").into());
         }
@@ -84,11 +81,21 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
         let mut reports = Vec::new();
         let mut met = true;
         for &noise in noises {
-            let mut src = SyntheticSource { geometry: g, design: RowDesign::default(), rows: a.blind_rows };
-            let r = blind_check(&mut src, &g, &opts, n, noise, a.seed);
-            met &= r.exact_share >= 0.9 && r.null_false_share == 0.0 && r.failures.is_empty();
+            let t0 = std::time::Instant::now();
+            let r = match a.blind_check_source {
+                BlindSource::Twin => {
+                    let mut src = TwinSource::new(g, a.blind_rows);
+                    blind_check(&mut src, &g, &opts, n, noise, a.seed)
+                }
+                BlindSource::Synthetic => {
+                    let mut src = SyntheticSource { geometry: g, design: RowDesign::default(), rows: a.blind_rows };
+                    blind_check(&mut src, &g, &opts, n, noise, a.seed)
+                }
+            };
+            met &= r.meets_targets();
             if !a.common.json {
                 println!("{}", r.to_text());
+                println!("run time {:.1} s\n", t0.elapsed().as_secs_f64());
             }
             reports.push(r);
         }

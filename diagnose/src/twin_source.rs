@@ -1,0 +1,365 @@
+//! The project's digital twin ([`shieldpose_sim`]) as a blind-check [`DatasetSource`]: the
+//! independent model the issue asks the blind check to use (`shieldpose diagnose --blind-check N`,
+//! the default source).
+//!
+//! The twin is a separate physical model (its own crate and code, a nonlinear quasi-static
+//! equilibrium of the support with its effects, see `shieldpose_sim::mechanics`); the diagnosis
+//! is not told which effects it has. This adapter only drives it and maps parameter meanings; no
+//! effect model of the diagnosis is used here.
+//!
+//! # One dataset
+//!
+//! Each row is one direct [`Mechanics::solve`] of the twin at a random point of the workspace:
+//! - a pose: height uniform in [`TwinDesign::height_mm`], pitch in [`TwinDesign::pitch_deg`]; the
+//!   rigid inverse gives the true column lengths the twin holds (`ColumnDrive::Length`, the
+//!   paper's ADAMS drive);
+//! - a roof against it: a horizontal Winkler roof of random stiffness
+//!   ([`TwinDesign::roof_stiffness_n_per_mm`], log-uniform) and contact length
+//!   ([`TwinDesign::contact_length_mm`]), placed so that the *rigid* support would carry a roof
+//!   load drawn from [`TwinDesign::roof_load_kn`]. The twin then finds its own equilibrium with
+//!   its effects, so the real load (and its position along the canopy, which follows from the pitch
+//!   and the contact) comes out of the twin, not from the draw;
+//! - a share [`TwinDesign::free_share`] of the rows is taken with the support lowered from the
+//!   roof (self-weight only, pressures of a fraction of a MPa), as a survey that sets, loads and
+//!   lowers the support at several heights would log;
+//! - roof-loaded rows whose column pressures leave 0.5..45 MPa (a column that would have to pull, or beyond
+//!   the relief valve) are discarded and redrawn.
+//!
+//! The twin's own masses differ from the configured ones by up to +-[`TwinDesign::mass_spread`]
+//! (canopy and shield, drawn per dataset), as a real support's would.
+//!
+//! The reported row is what a survey of that support would log: `s_front_mm`, `s_rear_mm` = the
+//! lengths the system knows (see the mapping below), `p_front_mpa`, `p_rear_mpa` = the twin's
+//! group pressures plus Gaussian sensor noise [`TwinDesign::pressure_noise_mpa`], and
+//! `h_meas_mm`, `pitch_meas_deg` = the twin's true tip height and pitch plus the reference noise
+//! ([`Noise`]). Rows are in draw order (no sorting), `t_s` is the row index.
+//!
+//! # Mapping of the hidden truth to the twin ([`Truth`] is in the diagnosis's meanings)
+//!
+//! - **compression**, `beta_e_mpa`: the twin's column bulk modulus (`columns.bulk_modulus_mpa`
+//!   of the twin's geometry, Eq. (17)) is set to `beta_e` and its compression switched on. The
+//!   twin's length sensor measures the true (compressed) length, so the rigid model fed those is
+//!   exact for this effect; the diagnosis's `compression` means "the known lengths are set/flow
+//!   lengths". The adapter therefore reports the twin's *flow lengths* `L_f = s + F/(n k(s))`
+//!   (`Equilibrium::flow_length_mm`) as `s_front_mm`, `s_rear_mm` when compression is true, and
+//!   the true lengths otherwise. Recovery: `beta_e` fitted vs the twin's bulk modulus, same unit,
+//!   same meaning (1:1).
+//! - **clearance**, `clearance_mm = [c100, c139]`: diametral clearance, hole minus pin, of the
+//!   101/100 mm class (twin pins B, D, E get `c100`) and of the 140/139 mm class (pins A, C get
+//!   `c139`). The two classes are drawn within +-15 % of a common value. The diagnosis fits one
+//!   clearance for both classes; it is compared with the mean `(c100 + c139)/2`.
+//! - **elastic**: the twin's steel sections ([`ElasticParams::steel`]) with every cross-section and
+//!   second moment of area divided by a compliance multiplier `m` drawn in
+//!   [`TwinDesign::elastic_multiplier`] (0.6..1.6 around the plausible steel sections: already at
+//!   `m = 1` the canopy's bending under a 5 MN roof load moves the tip by tens of mm). `elastic_mm_per_mn` records, for reference, the twin's
+//!   axial compliances `L / (E A)` of the rear and front links and the shield's cantilever
+//!   compliance `L_CE^3 / (3 E I)` (mm/MN). There is **no 1:1 map** to the diagnosis's two
+//!   parameters: the twin bends the shield and the canopy as beams (the canopy under the column,
+//!   pin and distributed roof loads), where the diagnosis has one link compliance `lambda` and
+//!   one hinge compliance `kappa` along the pin force at E. Only the verdict is scored; the
+//!   fitted `lambda` is reported next to the twin's link compliance as information.
+//! - **sensor_offset**, `offsets_mm = [o1, o2]` (reading minus true length): the twin has no
+//!   sensor offsets; the adapter adds `o_i` to the reported `s_front_mm`, `s_rear_mm` (a constant
+//!   shift of the reported lengths). 1:1 with the diagnosis's offsets (mm).
+
+use crate::DiagnoseError;
+use crate::blind::DatasetSource;
+use crate::input::{Dataset, Observation};
+use crate::model::Effect;
+use crate::synth::{Noise, Rng, Truth};
+use shieldpose_kinematics::{Geometry, GeometryParams, Status};
+use shieldpose_sim::mechanics::contact;
+use shieldpose_sim::{ClearanceParams, ColumnDrive, Effects, ElasticParams, Mechanics, Roof, SolveOptions};
+
+/// Where in the workspace the twin's rows are drawn, and the twin's own deviations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TwinDesign {
+    /// Support height band (mm).
+    pub height_mm: (f64, f64),
+    /// Canopy pitch band (deg).
+    pub pitch_deg: (f64, f64),
+    /// Roof load band (kN) the roof is placed for (on the rigid support).
+    pub roof_load_kn: (f64, f64),
+    /// Roof stiffness band (N/mm, drawn log-uniform).
+    pub roof_stiffness_n_per_mm: (f64, f64),
+    /// Contact length of the canopy top, from the tip (mm).
+    pub contact_length_mm: (f64, f64),
+    /// Relative spread of the twin's canopy and shield masses around the configured ones.
+    pub mass_spread: f64,
+    /// Pressure sensor noise (MPa, one standard deviation).
+    pub pressure_noise_mpa: f64,
+    /// Share of rows taken with the support lowered from the roof (self-weight only: the link
+    /// and pin forces then point other ways than under a roof load).
+    pub free_share: f64,
+    /// Band of the elastic compliance multiplier `m` (sections of the steel defaults divided by it).
+    pub elastic_multiplier: (f64, f64),
+}
+
+impl Default for TwinDesign {
+    fn default() -> Self {
+        TwinDesign {
+            height_mm: (1750.0, 2450.0),
+            pitch_deg: (-3.0, 3.0),
+            roof_load_kn: (300.0, 5200.0),
+            roof_stiffness_n_per_mm: (2.0e4, 3.0e5),
+            contact_length_mm: (3600.0, 4200.0),
+            mass_spread: 0.10,
+            pressure_noise_mpa: 0.05,
+            elastic_multiplier: (0.6, 1.6),
+            free_share: 0.15,
+        }
+    }
+}
+
+/// The digital twin as a [`DatasetSource`] (independent of the diagnosis's effect models).
+#[derive(Debug, Clone)]
+pub struct TwinSource {
+    /// The configured geometry (the twin's base; its masses are perturbed per dataset).
+    pub geometry: Geometry,
+    /// Row layout and the twin's deviations.
+    pub design: TwinDesign,
+    /// Rows per dataset.
+    pub rows: usize,
+}
+
+impl TwinSource {
+    /// A twin source for `geometry` with the default design.
+    pub fn new(geometry: Geometry, rows: usize) -> Self {
+        TwinSource { geometry, design: TwinDesign::default(), rows }
+    }
+
+    /// The twin's link and shield compliances (mm/MN) for compliance multiplier `m`: rear link
+    /// `L_AC/(E A)`, front link `L_BD/(E A)`, shield cantilever `L_CE^3/(3 E I)`.
+    pub fn elastic_compliances_mm_per_mn(&self, m: f64) -> [f64; 3] {
+        let p = self.geometry.params();
+        let s = ElasticParams::steel();
+        let e = s.youngs_modulus_mpa;
+        [
+            m * 1e6 * p.rear_link_mm / (e * s.rear_link_area_mm2),
+            m * 1e6 * p.front_link_mm / (e * s.front_link_area_mm2),
+            m * 1e6 * p.shield_ce_mm.powi(3) / (3.0 * e * s.shield_inertia_mm4),
+        ]
+    }
+
+    /// The twin's effects for `truth` (see the module docs for the mapping).
+    fn effects(&self, truth: &Truth) -> Effects {
+        let clearance = truth.clearance_mm.map(|[c100, c139]| ClearanceParams {
+            a_mm: c139,
+            b_mm: c100,
+            c_mm: c139,
+            d_mm: c100,
+            e_mm: c100,
+            ..ClearanceParams::paper()
+        });
+        let elastic = truth.elastic_mm_per_mn.map(|l| {
+            let m = l[0] / self.elastic_compliances_mm_per_mn(1.0)[0];
+            let s = ElasticParams::steel();
+            ElasticParams {
+                rear_link_area_mm2: s.rear_link_area_mm2 / m,
+                front_link_area_mm2: s.front_link_area_mm2 / m,
+                shield_area_mm2: s.shield_area_mm2 / m,
+                shield_inertia_mm4: s.shield_inertia_mm4 / m,
+                canopy_inertia_mm4: s.canopy_inertia_mm4 / m,
+                ..s
+            }
+        });
+        Effects { compression: truth.beta_e_mpa.is_some(), clearance, elastic }
+    }
+}
+
+fn gen_err(what: impl core::fmt::Display) -> DiagnoseError {
+    DiagnoseError::Generator { what: format!("twin: {what}") }
+}
+
+impl DatasetSource for TwinSource {
+    fn name(&self) -> &str {
+        "the digital twin (shieldpose-sim, independent)"
+    }
+
+    fn independent(&self) -> bool {
+        true
+    }
+
+    fn draw_truth(&mut self, effects: &[Effect], rng: &mut Rng) -> Truth {
+        let mut t = Truth::NONE;
+        for e in effects {
+            match e {
+                Effect::Compression => t.beta_e_mpa = Some(rng.range(1200.0, 2400.0)),
+                Effect::Clearance => {
+                    let c = rng.range(0.5, 2.0);
+                    t.clearance_mm = Some([c * rng.range(0.85, 1.15), c * rng.range(0.85, 1.15)]);
+                }
+                Effect::Elastic => {
+                    let (lo, hi) = self.design.elastic_multiplier;
+                    t.elastic_mm_per_mn = Some(self.elastic_compliances_mm_per_mn(rng.range(lo, hi)));
+                }
+                Effect::SensorOffset => {
+                    let mut o = || rng.range(1.0, 5.0) * if rng.uniform() < 0.5 { -1.0 } else { 1.0 };
+                    t.offsets_mm = Some([o(), o()]);
+                }
+            }
+        }
+        t
+    }
+
+    fn dataset(&mut self, truth: &Truth, noise: Noise, seed: u64) -> Result<Dataset, DiagnoseError> {
+        let d = self.design;
+        let mut rng = Rng::new(seed);
+        let mut p: GeometryParams = *self.geometry.params();
+        p.masses.canopy_kg *= 1.0 + d.mass_spread * rng.range(-1.0, 1.0);
+        p.masses.shield_kg *= 1.0 + d.mass_spread * rng.range(-1.0, 1.0);
+        if let Some(beta) = truth.beta_e_mpa {
+            p.columns.bulk_modulus_mpa = beta;
+        }
+        let twin_geometry = Geometry::new(p).map_err(gen_err)?;
+        let mech = Mechanics::new(&twin_geometry, self.effects(truth), SolveOptions::default()).map_err(gen_err)?;
+        let offsets = truth.offsets_mm.unwrap_or([0.0; 2]);
+        let mut rows = Vec::with_capacity(self.rows);
+        let mut tries = 0usize;
+        while rows.len() < self.rows {
+            tries += 1;
+            if tries > 20 * self.rows + 100 {
+                return Err(gen_err(format!("only {} of {} rows solved", rows.len(), self.rows)));
+            }
+            let h = rng.range(d.height_mm.0, d.height_mm.1);
+            let pitch = rng.range(d.pitch_deg.0, d.pitch_deg.1);
+            let sol = twin_geometry.inverse(h, pitch.to_radians());
+            let Some(rigid) = sol.pose.filter(|_| sol.status == Status::Converged) else { continue };
+            let load = rng.range(d.roof_load_kn.0, d.roof_load_kn.1) * 1e3;
+            let (k_lo, k_hi) = d.roof_stiffness_n_per_mm;
+            let stiffness = k_lo * (k_hi / k_lo).powf(rng.uniform());
+            let contact_length = rng.range(d.contact_length_mm.0, d.contact_length_mm.1);
+            let free = rng.uniform() < d.free_share;
+            let roof = if free {
+                None
+            } else {
+                let Some(roof) = place_roof(&rigid, load, stiffness, contact_length) else { continue };
+                Some(roof)
+            };
+            let drives =
+                [ColumnDrive::Length { length_mm: rigid.front_mm }, ColumnDrive::Length { length_mm: rigid.rear_mm }];
+            let Ok(eq) = mech.solve(drives, roof.as_ref(), None) else { continue };
+            let band = if free { 0.0..45.0 } else { 0.5..45.0 };
+            if !eq.pressure_mpa.iter().all(|p| band.contains(p)) {
+                continue;
+            }
+            let known = if truth.beta_e_mpa.is_some() { eq.flow_length_mm } else { eq.length_mm };
+            rows.push(Observation {
+                line: rows.len() + 2,
+                s_front_mm: known[0] + offsets[0],
+                s_rear_mm: known[1] + offsets[1],
+                p_front_mpa: eq.pressure_mpa[0] + d.pressure_noise_mpa * rng.normal(),
+                p_rear_mpa: eq.pressure_mpa[1] + d.pressure_noise_mpa * rng.normal(),
+                h_meas_mm: eq.pose.height_mm + noise.sigma_h_mm * rng.normal(),
+                pitch_meas_deg: eq.pose.pitch_deg() + noise.sigma_pitch_deg * rng.normal(),
+                support: None,
+                t_s: Some(rows.len() as f64),
+            });
+        }
+        Ok(Dataset { rows, skipped: Vec::new() })
+    }
+}
+
+/// The roof height at which the rigid pose carries `load_n` on a roof of this stiffness and
+/// contact length (bisection: the load falls as the roof rises).
+fn place_roof(pose: &shieldpose_kinematics::Pose, load_n: f64, stiffness: f64, contact_length: f64) -> Option<Roof> {
+    let roof_at = |h: f64| Roof { height_mm: h, stiffness_n_per_mm: stiffness, contact_length_mm: contact_length };
+    let top = pose.points.tip.y;
+    let (mut lo, mut hi) = (top - 3.0 * load_n / stiffness - 500.0, top + 1.0);
+    if contact(pose, &roof_at(lo)).0 < load_n {
+        return None;
+    }
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if contact(pose, &roof_at(mid)).0 > load_n {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(roof_at(0.5 * (lo + hi)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::blind::blind_check;
+    use crate::select::{Options, diagnose};
+
+    fn verdict_of(src: &mut TwinSource, effects: &[Effect], seed: u64) -> (Truth, crate::Diagnosis) {
+        let g = src.geometry;
+        let mut rng = Rng::new(seed);
+        let truth = src.draw_truth(effects, &mut rng);
+        let data = src.dataset(&truth, Noise::PRECISE, rng.next_u64()).expect("twin dataset");
+        let d = diagnose(&g, &data, &Options::default()).expect("diagnosis");
+        (truth, d)
+    }
+
+    /// The mapping of the hidden truth: a rigid twin reproduces the rigid model exactly, a sensor
+    /// offset is a constant shift of the reported lengths, compression reports the flow lengths.
+    #[test]
+    fn mapping_of_offsets_and_compression() {
+        let g = Geometry::paper();
+        let mut src = TwinSource::new(g, 12);
+        let zero = Noise { sigma_h_mm: 0.0, sigma_pitch_deg: 0.0 };
+        let rigid = src.dataset(&Truth::NONE, zero, 3).expect("rigid");
+        for r in &rigid.rows {
+            let pose = g.forward_cold(r.s_front_mm, r.s_rear_mm).pose.expect("rigid pose");
+            assert!((pose.height_mm - r.h_meas_mm).abs() < 1e-6, "{} {}", pose.height_mm, r.h_meas_mm);
+        }
+        let offsets = Truth { offsets_mm: Some([2.0, -3.0]), ..Truth::NONE };
+        let shifted = src.dataset(&offsets, zero, 3).expect("offsets");
+        for (a, b) in rigid.rows.iter().zip(&shifted.rows) {
+            assert!((b.s_front_mm - a.s_front_mm - 2.0).abs() < 1e-9 && (b.s_rear_mm - a.s_rear_mm + 3.0).abs() < 1e-9);
+            assert!((b.h_meas_mm - a.h_meas_mm).abs() < 1e-9);
+        }
+        let comp = Truth { beta_e_mpa: Some(1820.0), ..Truth::NONE };
+        let flow = src.dataset(&comp, zero, 3).expect("compression");
+        for (a, b) in rigid.rows.iter().zip(&flow.rows) {
+            // Same true pose (lengths held), the reported lengths longer by the compression.
+            assert!((b.h_meas_mm - a.h_meas_mm).abs() < 1e-6);
+            assert!(b.s_front_mm - a.s_front_mm > 0.0 && b.s_rear_mm - a.s_rear_mm > 0.0);
+        }
+    }
+
+    /// Fast blind check on the twin: what is robust. A rigid twin gets no effect; compression,
+    /// clearance and sensor offsets are named exactly with their parameters recovered; an
+    /// elastic twin is at least not called rigid (the twin's canopy bending has no exact
+    /// counterpart in the diagnosis's elastic model, see the module docs).
+    #[test]
+    fn twin_blind_check_fast() {
+        let mut src = TwinSource::new(Geometry::paper(), 200);
+        let (_, d) = verdict_of(&mut src, &[], 11);
+        assert!(d.verdict.is_empty(), "rigid twin: {:?}", d.verdict);
+        for (effects, seed) in [
+            (&[Effect::Compression][..], 12),
+            (&[Effect::Clearance], 13),
+            (&[Effect::SensorOffset], 14),
+            (&[Effect::Compression, Effect::SensorOffset], 15),
+        ] {
+            let (truth, d) = verdict_of(&mut src, effects, seed);
+            let names: Vec<&str> = effects.iter().map(|e| e.name()).collect();
+            assert_eq!(d.verdict, names, "truth {truth:?}");
+            let param = |e: &str, p: &str| {
+                d.effects.iter().find(|r| r.name == e).and_then(|r| r.params.get(p).copied()).expect("param")
+            };
+            if let Some(b) = truth.beta_e_mpa {
+                assert!((param("compression", "beta_e_mpa") - b).abs() < 0.1 * b, "{truth:?}");
+            }
+            if let Some([c100, c139]) = truth.clearance_mm {
+                let c = 0.5 * (c100 + c139);
+                assert!((param("clearance", "clearance_mm") - c).abs() < 0.25 * c, "{truth:?}");
+            }
+            if let Some([o1, o2]) = truth.offsets_mm {
+                assert!((param("sensor_offset", "front_offset_mm") - o1).abs() < 0.5, "{truth:?}");
+                assert!((param("sensor_offset", "rear_offset_mm") - o2).abs() < 0.5, "{truth:?}");
+            }
+        }
+        let (truth, d) = verdict_of(&mut src, &[Effect::Elastic], 16);
+        assert!(!d.verdict.is_empty(), "elastic twin called rigid: {truth:?}");
+        // The driver runs end to end on the twin.
+        let mut small = TwinSource::new(Geometry::paper(), 120);
+        let r = blind_check(&mut small, &Geometry::paper(), &Options::default(), 2, Noise::FIELD, 3);
+        assert!(r.failures.is_empty() && r.independent && r.cases.len() == 2, "{}", r.to_text());
+    }
+}
