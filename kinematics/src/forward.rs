@@ -224,6 +224,41 @@ impl WarmStart {
     }
 }
 
+/// A sign-change bracket narrowed by the Illinois variant of regula falsi: the secant through the
+/// ends, with the retained end's value halved when the same end is kept twice in a row (which
+/// keeps the convergence superlinear where plain regula falsi stalls).
+struct Illinois {
+    a: f64,
+    fa: f64,
+    b: f64,
+    fb: f64,
+    /// The last update kept `a` as well.
+    side: bool,
+}
+
+impl Illinois {
+    /// The next trial point: the secant root of the bracket.
+    fn next(&self) -> f64 {
+        (self.a * self.fb - self.b * self.fa) / (self.fb - self.fa)
+    }
+
+    /// Takes the trial point `c` with value `fc` as the new `b`.
+    fn update(&mut self, c: f64, fc: f64) {
+        if fc * self.fb < 0.0 {
+            self.a = self.b;
+            self.fa = self.fb;
+            self.side = false;
+        } else {
+            if self.side {
+                self.fa *= 0.5;
+            }
+            self.side = true;
+        }
+        self.b = c;
+        self.fb = fc;
+    }
+}
+
 /// The reduced function at one rear-link angle: `f = |F - H| - S2` and `df/dtheta1`.
 #[derive(Debug, Clone, Copy)]
 struct Reduced {
@@ -454,30 +489,19 @@ impl Geometry {
         let t_in = r_in.t;
         let t_out = self.samples[k_out].theta1;
         // Regula falsi (Illinois) on |E(theta1) - I| - bound, which is smooth across the edge.
-        let (mut a, mut fa, mut b, mut fb) = (t_in, ei_in - bound, t_out, ei_out - bound);
-        let mut side = 0i8;
+        let mut br = Illinois { a: t_in, fa: ei_in - bound, b: t_out, fb: ei_out - bound, side: false };
         for _ in 0..24 {
-            let c = (a * fb - b * fa) / (fb - fa);
+            let c = br.next();
             let Some(st) = self.shield(c) else { break };
             let fc = norm(st.e - self.i) - bound;
-            if fc == 0.0 || (b - a).abs() < 1e-11 {
-                a = c;
-                fa = fc;
+            if fc == 0.0 || (br.b - br.a).abs() < 1e-11 {
+                br.a = c;
+                br.fa = fc;
                 break;
             }
-            if fc * fb < 0.0 {
-                a = b;
-                fa = fb;
-                side = 0;
-            } else {
-                if side == 1 {
-                    fa *= 0.5;
-                }
-                side = 1;
-            }
-            b = c;
-            fb = fc;
+            br.update(c, fc);
         }
+        let (a, fa, b) = (br.a, br.fa, br.b);
         // `a` or `b` is the last closing point; take whichever is on the closing side.
         let t_edge = if fa * (ei_in - bound) >= 0.0 { a } else { b };
         let mut prev = r_in;
@@ -493,46 +517,35 @@ impl Geometry {
 
     /// Narrows a sign-change bracket of `f` with the Illinois variant of regula falsi, down to a
     /// starting point well inside Newton's basin. Returns theta1 and the evaluations used.
-    fn illinois(&self, mut a: f64, mut fa: f64, mut b: f64, mut fb: f64, s1: f64, s2: f64) -> (f64, u32) {
+    fn illinois(&self, a: f64, fa: f64, b: f64, fb: f64, s1: f64, s2: f64) -> (f64, u32) {
         if fa == 0.0 {
             return (a, 0);
         }
         if fb == 0.0 {
             return (b, 0);
         }
-        let mut side = 0i8;
+        let mut br = Illinois { a, fa, b, fb, side: false };
         let mut it = 0u32;
         while it < 60 {
             it += 1;
-            let mut c = (a * fb - b * fa) / (fb - fa);
-            if !(c > a.min(b) && c < a.max(b)) {
-                c = 0.5 * (a + b);
+            let mut c = br.next();
+            if !(c > br.a.min(br.b) && c < br.a.max(br.b)) {
+                c = 0.5 * (br.a + br.b);
             }
             let Some(fc) = self.reduced(c, s1, s2).map(|r| r.f) else {
                 // Inside a bracket whose ends both close the canopy does not close: only possible
                 // at a cusp of the closure region; fall back to bisection toward the valid end.
-                b = c;
+                br.b = c;
                 continue;
             };
             // Newton converges quadratically from here (the loop is smooth and regular inside a
             // sign-change bracket away from toggles); leave the last digits to it.
-            if fc.abs() < 1e-3 || (b - a).abs() < 1e-9 {
+            if fc.abs() < 1e-3 || (br.b - br.a).abs() < 1e-9 {
                 return (c, it);
             }
-            if fc * fb < 0.0 {
-                a = b;
-                fa = fb;
-                side = 0;
-            } else {
-                if side == 1 {
-                    fa *= 0.5;
-                }
-                side = 1;
-            }
-            b = c;
-            fb = fc;
+            br.update(c, fc);
         }
-        (b, it)
+        (br.b, it)
     }
 
     /// Damped Newton on r(theta1, theta6) = 0 from `q0`. `Some` with the solution and iteration
