@@ -195,7 +195,7 @@ struct RawValves {
 impl Default for RawValves {
     fn default() -> Self {
         RawValves {
-            deadband_mm: 0.35,
+            deadband_mm: 0.25,
             raise_rate_mm_s: 20.0,
             lower_rate_mm_s: 30.0,
             min_pulse_ms: 10.0,
@@ -273,7 +273,7 @@ impl ControlConfig {
             instance: None,
             period: Duration::from_millis(100),
             deadline: Duration::from_millis(5),
-            deadband_mm: 0.35,
+            deadband_mm: 0.25,
             raise_rate_mm_s: 20.0,
             lower_rate_mm_s: 30.0,
             min_pulse: Duration::from_millis(10),
@@ -357,7 +357,10 @@ impl ControlConfig {
             ));
         }
         if !(1..=1_000_000).contains(&i.daemon_gone_cycles) {
-            return Err(invalid("interlocks.daemon_gone_cycles", format!("{}: expected 1 or more", i.daemon_gone_cycles)));
+            return Err(invalid(
+                "interlocks.daemon_gone_cycles",
+                format!("{}: expected 1 or more", i.daemon_gone_cycles),
+            ));
         }
         let inhibit_alarms = match &i.alarms {
             None => default_alarms(),
@@ -397,7 +400,10 @@ impl ControlConfig {
                 None => return Err(invalid("sink.path", "missing: the candump log to write".into())),
             },
             other => {
-                return Err(invalid("sink.kind", format!("`{other}`: expected \"none\", \"socketcan\" or \"candump\"")));
+                return Err(invalid(
+                    "sink.kind",
+                    format!("`{other}`: expected \"none\", \"socketcan\" or \"candump\""),
+                ));
             }
         };
         let mut targets = Vec::with_capacity(raw.target.len());
@@ -501,13 +507,19 @@ mod tests {
             ("[sink]\nkind = \"serial\"", "sink.kind"),
             ("[[target]]\nsupport = 0\nheight_mm = 2300", "target[0].support"),
             ("[[target]]\nsupport = 3\nheight_mm = 2300\npitch_deg = 50", "target[0].pitch_deg"),
-            ("[[target]]\nsupport = 3\nheight_mm = 2300\n[[target]]\nsupport = 3\nheight_mm = 2200", "target[1].support"),
+            (
+                "[[target]]\nsupport = 3\nheight_mm = 2300\n[[target]]\nsupport = 3\nheight_mm = 2200",
+                "target[1].support",
+            ),
         ] {
             match ControlConfig::from_toml_str(text, "t", None) {
                 Err(ConfigError::Invalid { key: k, .. }) => assert_eq!(k, key, "{text}"),
                 other => panic!("{text}: {other:?}"),
             }
         }
-        assert!(matches!(ControlConfig::from_toml_str("[valves]\ncolour = 1", "t", None), Err(ConfigError::Parse { .. })));
+        assert!(matches!(
+            ControlConfig::from_toml_str("[valves]\ncolour = 1", "t", None),
+            Err(ConfigError::Parse { .. })
+        ));
     }
 }

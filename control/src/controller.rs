@@ -62,7 +62,9 @@ pub enum TargetError {
         pitch_deg: f64,
     },
     /// The attitude is outside the workspace or needs lengths within the stroke margins.
-    #[error("height {height_mm} mm / pitch {pitch_deg} deg: unreachable (needs front {front_mm:.1} / rear {rear_mm:.1} mm)")]
+    #[error(
+        "height {height_mm} mm / pitch {pitch_deg} deg: unreachable (needs front {front_mm:.1} / rear {rear_mm:.1} mm)"
+    )]
     Unreachable {
         /// Height given.
         height_mm: f64,
@@ -412,7 +414,10 @@ impl Controller {
             let mut cmd = want;
             // Stroke interlock on the measured length (whatever is fed back).
             let m = measured[k];
-            if (cmd == ValveCode::Raise && !(m < hi)) || (cmd == ValveCode::Lower && !(m > lo)) {
+            // A NaN length counts as at the limit (`partial_cmp` is `None`).
+            let below_hi = m.partial_cmp(&hi) == Some(core::cmp::Ordering::Less);
+            let above_lo = m.partial_cmp(&lo) == Some(core::cmp::Ordering::Greater);
+            if (cmd == ValveCode::Raise && !below_hi) || (cmd == ValveCode::Lower && !above_lo) {
                 inhibit.insert(stroke_flag[k]);
                 cmd = ValveCode::Hold;
             }

@@ -248,7 +248,11 @@ impl ControlLoop {
             self.summary.deadline_misses += 1;
             let now = Instant::now();
             if self.last_miss_log.is_none_or(|t| now - t >= Duration::from_secs(1)) {
-                warn!(work_us = work.as_micros() as u64, misses = self.summary.deadline_misses, "control deadline missed");
+                warn!(
+                    work_us = work.as_micros() as u64,
+                    misses = self.summary.deadline_misses,
+                    "control deadline missed"
+                );
                 self.last_miss_log = Some(now);
             }
         }
@@ -303,7 +307,11 @@ impl ControlLoop {
 ///
 /// # Errors
 /// [`ControlError`].
-pub fn run(cfg: &ControlConfig, sink: Option<Box<dyn Sink>>, limit: Option<Duration>) -> Result<ControlSummary, ControlError> {
+pub fn run(
+    cfg: &ControlConfig,
+    sink: Option<Box<dyn Sink>>,
+    limit: Option<Duration>,
+) -> Result<ControlSummary, ControlError> {
     let mut lp = ControlLoop::new(cfg, sink)?;
     info!(period_ms = cfg.period.as_millis() as u64, targets = cfg.targets.len(), "control loop running");
     let base = Instant::now();

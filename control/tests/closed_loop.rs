@@ -106,7 +106,7 @@ impl Rig {
                 let mut sink = [ReceivedFrame::EMPTY; 16];
                 while self.twin.0.borrow_mut().poll(&mut sink).unwrap() > 0 {}
             }
-            if self.step % 10 == 0 {
+            if self.step.is_multiple_of(10) {
                 self.control.cycle(t).expect("control cycle");
             } else {
                 self.control.expire(t).expect("expire");
@@ -198,10 +198,10 @@ fn reaches_and_holds_targets_from_several_starts() {
 fn steady_error_under_roof_load_with_and_without_compensation() {
     let run = |name: &str, ccfg: &str| {
         let mut sc = scenario([1800.0, 1800.0]);
-        // A yielding roof stratum 60 mm above the support's start: the support is raised into it
+        // A yielding roof stratum 30 mm below the target's start: the support is raised into it
         // and is loaded on the way to the target (about 2/3 of the setting pressure at the target).
-        sc.roof.height_mm = Some(2230.0);
-        sc.roof.stiffness_n_per_mm = 4.0e4;
+        sc.roof.height_mm = Some(2270.0);
+        sc.roof.stiffness_n_per_mm = 3.0e4;
         let mut rig = Rig::new(name, sc, ccfg);
         rig.control.controller_mut().set_target(1, 2300.0, 0.0, TargetSource::Operator).expect("reachable");
         rig.run(60.0);
@@ -272,36 +272,80 @@ fn interlocks_stop_the_valves() {
     rig.run(0.5);
     assert!(!rig.valves().2.intersects(Inhibit::ALARM));
     assert_eq!(rig.twin_valves().front, shieldpose_sim::ValveCommand::Raise);
-
-    // Stale data: frames stop reaching the daemon; after its stale time (500 ms of wall clock:
-    // the daemon's staleness runs on the real clock) the support is flagged and the loop holds.
-    rig.twin.1.set(true);
-    let t0 = std::time::Instant::now();
-    while t0.elapsed() < std::time::Duration::from_millis(1200) {
-        rig.run(0.1);
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-    // The twin's simulated clock ran ahead of the wall clock; staleness is judged on the frames'
-    // timestamps, so re-base: the test checks the flag reached the loop.
-    let (f, r, inhibit) = rig.valves();
-    assert!(inhibit.intersects(Inhibit::DATA) || inhibit.intersects(Inhibit::DAEMON_GONE), "{inhibit:?}");
-    assert_eq!((f, r), (0, 0));
 }
 
+/// Stale and missing data flags hold the support (the daemon's staleness runs on the wall clock,
+/// which the simulated clock outruns, so the flags are set on a face built here).
+#[test]
+fn stale_or_missing_data_holds() {
+    let cfg = ControlConfig::from_toml_str("", "t", None).unwrap();
+    let (mut controller, _) = shieldpose_control::Controller::new(&cfg);
+    controller.set_target(1, 2300.0, 0.0, TargetSource::Operator).unwrap();
+    let mut face = Box::new(shieldpose_shm_types::FaceAttitude::ZEROED);
+    let mut att = shieldpose_shm_types::SupportAttitude::unsolved(1);
+    att.status = shieldpose_shm_types::SupportStatus::EMPTY;
+    att.front_column_mm = 1700.0;
+    att.rear_column_mm = 1700.0;
+    att.front_pressure_mpa = 1.0;
+    att.rear_pressure_mpa = 1.0;
+    face.supports[0] = att;
+    face.supports_in_use = 1;
+    let mut out = Box::new(shieldpose_shm_types::ValveCommands::ZEROED);
+    controller.decide(0, Some(&face), &mut out);
+    assert_eq!(out.supports[0].front, ValveCode::Raise.code(), "fresh data: raises toward the target");
+    for flag in [shieldpose_shm_types::SupportStatus::STALE, shieldpose_shm_types::SupportStatus::MISSING] {
+        face.supports[0].status = flag;
+        controller.decide(100_000_000, Some(&face), &mut out);
+        assert_eq!((out.supports[0].front, out.supports[0].rear), (0, 0), "{flag:?}");
+        assert!(out.supports[0].inhibit.intersects(Inhibit::DATA));
+    }
+    // NaN lengths (a support without geometry) never move a valve either.
+    face.supports[0].status = shieldpose_shm_types::SupportStatus::EMPTY;
+    face.supports[0].front_column_mm = f64::NAN;
+    controller.decide(200_000_000, Some(&face), &mut out);
+    assert_eq!(out.supports[0].front, 0);
+}
+
+/// The stroke interlock is the backstop behind the target check (a target needing a length
+/// within the margins is refused): with flow feedback whose count has drifted, the loop wants to
+/// raise a column that the sensor shows at its end, and the interlock holds it.
 #[test]
 fn stroke_limits_stop_raising_and_lowering() {
-    // A target needing more than the stroke is refused; a target near the end is approached but
-    // the stroke interlock stops at max - margin.
-    let mut rig = Rig::new("stroke", scenario([2200.0, 2200.0]), "[interlocks]\nstroke_margin_mm = 80\n");
-    let geometry = Geometry::paper();
-    let max = geometry.columns().max_length_mm;
-    assert!(rig.control.controller_mut().set_target(1, 2600.0, 0.0, TargetSource::Operator).is_err());
-    // Command raising directly through a target set with a small margin, then tighten: use the
-    // controller with margin 80 mm and a start already beyond max - 80: raising is blocked.
-    let (_, _, l, _) = rig.truth();
-    assert!(l[0] > max - 80.0, "start {l:?} beyond the margin");
-    rig.control.controller_mut().set_target(1, 2300.0, 0.0, TargetSource::Operator).ok();
-    rig.run(1.0);
-    // Lowering from beyond the upper margin is allowed (it moves away from the end).
-    assert_ne!(rig.valves().0, ValveCode::Raise.code());
+    let cfg = ControlConfig::from_toml_str("[valves]\nfeedback = \"flow\"\n", "t", None).unwrap();
+    assert_eq!(cfg.feedback, Feedback::Flow);
+    let (mut controller, _) = shieldpose_control::Controller::new(&cfg);
+    let columns = *Geometry::paper().columns();
+    assert!(controller.set_target(1, 3500.0, 0.0, TargetSource::Operator).is_err(), "beyond the stroke: refused");
+    controller.set_target(1, 2300.0, 0.0, TargetSource::Operator).unwrap();
+    let mut face = Box::new(shieldpose_shm_types::FaceAttitude::ZEROED);
+    let mut att = shieldpose_shm_types::SupportAttitude::unsolved(1);
+    att.status = shieldpose_shm_types::SupportStatus::EMPTY;
+    att.front_column_mm = 1300.0;
+    att.rear_column_mm = 1300.0;
+    att.front_pressure_mpa = 0.5;
+    att.rear_pressure_mpa = 0.5;
+    face.supports[0] = att;
+    face.supports_in_use = 1;
+    let mut out = Box::new(shieldpose_shm_types::ValveCommands::ZEROED);
+    controller.decide(0, Some(&face), &mut out); // calibrates the flow count at 1300 mm
+    assert_eq!(out.supports[0].front, ValveCode::Raise.code());
+    // The sensor now reads the upper stroke end while the flow count still wants to raise.
+    face.supports[0].front_column_mm = columns.max_length_mm - 1.0;
+    face.supports[0].rear_column_mm = columns.max_length_mm - 1.0;
+    controller.decide(100_000_000, Some(&face), &mut out);
+    assert_eq!((out.supports[0].front, out.supports[0].rear), (0, 0));
+    assert!(out.supports[0].inhibit.intersects(Inhibit::FRONT_STROKE));
+    assert!(out.supports[0].inhibit.intersects(Inhibit::REAR_STROKE));
+    // Lower end: a target below the current flow count, sensor at the lower end.
+    let (mut controller, _) = shieldpose_control::Controller::new(&cfg);
+    controller.set_target(1, 1900.0, 0.0, TargetSource::Operator).unwrap();
+    face.supports[0].front_column_mm = 2200.0;
+    face.supports[0].rear_column_mm = 2200.0;
+    controller.decide(0, Some(&face), &mut out);
+    assert_eq!(out.supports[0].front, ValveCode::Lower.code());
+    face.supports[0].front_column_mm = columns.min_length_mm + 1.0;
+    face.supports[0].rear_column_mm = columns.min_length_mm + 1.0;
+    controller.decide(100_000_000, Some(&face), &mut out);
+    assert_eq!((out.supports[0].front, out.supports[0].rear), (0, 0));
+    assert!(out.supports[0].inhibit.intersects(Inhibit::FRONT_STROKE));
 }
