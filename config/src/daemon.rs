@@ -213,7 +213,7 @@ struct RawIpc {
 
 impl Default for RawIpc {
     fn default() -> Self {
-        RawIpc { iceoryx2_config: None, max_subscribers: 16, subscriber_max_buffer: 256, history: 1 }
+        RawIpc { iceoryx2_config: None, max_subscribers: 8, subscriber_max_buffer: 128, history: 1 }
     }
 }
 

@@ -124,11 +124,18 @@ fn main() -> ExitCode {
     match result {
         Ok(s) => {
             eprintln!(
-                "shieldposed: {} cycles, {} frames ({} rejected), cycle work p50 {:.1} us p99 {:.1} us max {:.1} us, \
+                "shieldposed: {} cycles, {} frames ({} rejected: unknown id {}, wrong length {}, out of range {}, \
+                 fd mismatch {}, error {}, remote {}), cycle work p50 {:.1} us p99 {:.1} us max {:.1} us, \
                  input-to-publish p50 {:.2} ms p99 {:.2} ms, {} deadline misses, {} solver failures",
                 s.cycles,
                 s.frames,
                 s.rejected_frames,
+                s.rejected_by_kind[0],
+                s.rejected_by_kind[1],
+                s.rejected_by_kind[2],
+                s.rejected_by_kind[3],
+                s.rejected_by_kind[4],
+                s.rejected_by_kind[5],
                 s.work.p50_ns as f64 / 1e3,
                 s.work.p99_ns as f64 / 1e3,
                 s.work.max_ns as f64 / 1e3,

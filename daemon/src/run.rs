@@ -100,6 +100,9 @@ pub struct RunSummary {
     pub solver_failures: u64,
     /// Rejected frames (all kinds).
     pub rejected_frames: u64,
+    /// Rejected frames by kind: unknown id, wrong length, out of range, FD/classic mismatch,
+    /// error frame, remote frame (the `DecodeErrorCode` order).
+    pub rejected_by_kind: [u64; 6],
 }
 
 struct SourceSlot {
@@ -348,9 +351,8 @@ impl Daemon {
             }
             match (slot.opener)() {
                 Ok(s) => {
-                    info!(source = s.name(), "frame source open");
+                    tracing::debug!(source = s.name(), "frame source open");
                     slot.current = Some(s);
-                    slot.backoff = Duration::from_millis(500);
                 }
                 Err(e) => {
                     slot.errors += 1;
@@ -376,12 +378,21 @@ impl Daemon {
                         self.engine.ingest(f);
                     }
                     taken += n;
+                    // Frames flow: the source is healthy again, so the next failure retries fast.
+                    slot.backoff = Duration::from_millis(500);
                 }
                 Err(e) => {
                     slot.errors += 1;
-                    warn!(source = src.name(), "frame source failed ({e}); reopening with back-off");
+                    let now = Instant::now();
+                    // A link that is down lets the socket open but fails the first read (ENETDOWN):
+                    // keep backing off across such open-then-fail rounds, and say so once in 10 s.
+                    if slot.last_error_log.is_none_or(|t| now - t >= Duration::from_secs(10)) {
+                        warn!(source = src.name(), "frame source failed ({e}); reopening every {:?}", slot.backoff);
+                        slot.last_error_log = Some(now);
+                    }
                     slot.current = None;
-                    slot.retry_at = Instant::now() + slot.backoff;
+                    slot.retry_at = now + slot.backoff;
+                    slot.backoff = (slot.backoff * 2).min(Duration::from_secs(10));
                     return;
                 }
             }
@@ -569,6 +580,7 @@ impl Daemon {
             latency: lat.summary(),
             solver_failures: c.solver_failures,
             rejected_frames: c.decode.rejected.iter().sum(),
+            rejected_by_kind: core::array::from_fn(|k| c.decode.rejected.get(k).copied().unwrap_or(0)),
         }
     }
 }

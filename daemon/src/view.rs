@@ -56,6 +56,13 @@ pub fn render(face: &FaceAttitude, stats: Option<&DaemonStats>, out: &mut String
             s.decode_errors_sum(),
             s.solver_failures_total
         );
+        let e = &s.decode_errors_total;
+        let _ = writeln!(
+            out,
+            "rejected    unknown id {}  wrong length {}  out of range {}  fd mismatch {}  error frames {}  remote {}  \
+             (distinct unknown ids {})",
+            e[0], e[1], e[2], e[3], e[4], e[5], s.distinct_unknown_ids
+        );
     }
     let _ = writeln!(
         out,

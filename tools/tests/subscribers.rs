@@ -221,7 +221,7 @@ fn logger_loses_nothing(cycles: u64, name: &str) {
         .open()
         .unwrap()
         .subscriber_builder()
-        .buffer_size(256)
+        .buffer_size(128)
         .create()
         .unwrap();
     wait_for_subscribers(&node, &instance, 2);

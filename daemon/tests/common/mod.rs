@@ -123,7 +123,7 @@ impl Sub {
             let a = node.service_builder(&att).publish_subscribe::<FaceAttitude>().open();
             let s = node.service_builder(&st).publish_subscribe::<DaemonStats>().open();
             if let (Ok(a), Ok(s)) = (a, s) {
-                let attitude = a.subscriber_builder().buffer_size(256).create().unwrap();
+                let attitude = a.subscriber_builder().buffer_size(128).create().unwrap();
                 let stats = s.subscriber_builder().buffer_size(16).create().unwrap();
                 return Sub { node, attitude, stats };
             }
