@@ -8,6 +8,7 @@ use crate::controller::Controller;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections as _;
 use iceoryx2::prelude::*;
 use shieldpose_adapters::layout::{VALVE_COMMAND_ID_BASE, VALVE_HOLD};
 use shieldpose_adapters::{CanFrame, CanId, Sink};
@@ -349,4 +350,50 @@ fn finish(lp: &mut ControlLoop) -> Result<ControlSummary, ControlError> {
     }
     lp.publish_and_send(true)?;
     Ok(lp.summary)
+}
+
+/// Publishes one target record on the target service of `instance` (what `shieldpose target`
+/// does) and waits up to `linger` for the control loop to receive it (the service keeps no
+/// history, so the publisher stays until a subscriber is connected and the record delivered).
+/// Returns whether a control loop was subscribed.
+///
+/// # Errors
+/// [`ControlError::Ipc`].
+pub fn publish_target(
+    instance: Option<&str>,
+    iceoryx2_config: Option<&std::path::Path>,
+    record: TargetCommand,
+    linger: Duration,
+) -> Result<bool, ControlError> {
+    if let Some(path) = iceoryx2_config {
+        let fp = FilePath::new(path.as_os_str().as_encoded_bytes()).map_err(ipc("iceoryx2 config path"))?;
+        Config::setup_global_config_from_file(&fp).map_err(ipc("loading the iceoryx2 config"))?;
+    }
+    let names = ServiceNames::for_instance(instance);
+    let node = NodeBuilder::new()
+        .name(&"shieldpose-target".try_into().map_err(ipc("node name"))?)
+        .create::<ipc::Service>()
+        .map_err(ipc("creating the node"))?;
+    let svc = node
+        .service_builder(&names.target.as_str().try_into().map_err(ipc("target service name"))?)
+        .publish_subscribe::<TargetCommand>()
+        .subscriber_max_buffer_size(256)
+        .max_publishers(16)
+        .open_or_create()
+        .map_err(ipc("target service"))?;
+    let publisher = svc.publisher_builder().create().map_err(ipc("target publisher"))?;
+    let start = Instant::now();
+    while svc.dynamic_config().number_of_subscribers() == 0 && start.elapsed() < linger {
+        if node.wait(Duration::from_millis(10)).is_err() {
+            break;
+        }
+    }
+    let subscribed = svc.dynamic_config().number_of_subscribers() > 0;
+    publisher.update_connections().map_err(ipc("connecting to the control loop"))?;
+    let sample = publisher.loan_uninit().map_err(ipc("loaning a target record"))?;
+    sample.write_payload(record).send().map_err(ipc("sending the target"))?;
+    // The record lives in this publisher's shared memory: stay longer than a control period
+    // (the loop drains targets once per cycle) so it is read before the publisher goes away.
+    let _ = node.wait(Duration::from_millis(300));
+    Ok(subscribed)
 }

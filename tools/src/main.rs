@@ -7,6 +7,7 @@
 //! not converged, or a batch with bad rows); 2 usage or configuration error.
 
 mod bench;
+mod control_cmd;
 mod diagnose_cmd;
 mod output;
 mod solve;
@@ -55,6 +56,10 @@ enum Command {
     Alarm(subscribe_cmd::AlarmArgs),
     /// Live view of all supports, the daemon's statistics and the active alarms.
     Status(subscribe_cmd::StatusArgs),
+    /// Column control loop: targets -> set lengths -> raise/lower/hold valve commands.
+    Control(control_cmd::ControlArgs),
+    /// Set (or clear) a support's target for a running control loop.
+    Target(control_cmd::TargetArgs),
 }
 
 /// A failure that decides the exit code.
@@ -89,6 +94,8 @@ fn main() -> ExitCode {
         Command::Log(a) => subscribe_cmd::run_log(a),
         Command::Alarm(a) => subscribe_cmd::run_alarm(a),
         Command::Status(a) => subscribe_cmd::run_status(a),
+        Command::Control(a) => control_cmd::run_control(a),
+        Command::Target(a) => control_cmd::run_target(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
