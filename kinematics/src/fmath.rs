@@ -147,11 +147,12 @@ fn small_sin_cos(d: f64) -> (f64, f64) {
     (s, c)
 }
 
-/// `atan t` for |t| < [`SMALL_RAD`] from its series, to below 1e-24.
+/// `asin y` for |y| < [`SMALL_RAD`] from its series, to below 1e-22: the angle between two unit
+/// vectors whose cross product is `y` (no division, unlike `atan(y / x)`).
 #[inline(always)]
-fn small_atan(t: f64) -> f64 {
-    let t2 = t * t;
-    t * (1.0 - t2 * (1.0 / 3.0 - t2 * (1.0 / 5.0 - t2 * (1.0 / 7.0 - t2 * (1.0 / 9.0 - t2 / 11.0)))))
+fn small_asin(y: f64) -> f64 {
+    let y2 = y * y;
+    y * (1.0 + y2 * (1.0 / 6.0 + y2 * (3.0 / 40.0 + y2 * (5.0 / 112.0 + y2 * (35.0 / 1152.0 + y2 * (63.0 / 2816.0))))))
 }
 
 /// An angle together with its unit vector, so that small steps (the warm solver's) need no
@@ -197,13 +198,13 @@ impl Angle {
     }
 
     /// The angle of the unit vector `v`, continued from `self` when `v` is close to `self.u`,
-    /// else `angle_of(v)`.
+    /// else `angle_of(v)`. Both vectors are unit, so their cross product is the sine of the step.
     #[inline(always)]
     pub fn follow(self, v: crate::Vec2) -> Angle {
         let y = cross(self.u, v);
         let x = self.u.dot(&v);
-        if x > 0.0 && y.abs() < SMALL_RAD * x {
-            Angle { rad: self.rad + small_atan(y / x), u: v }
+        if x > 0.0 && y.abs() < SMALL_RAD {
+            Angle { rad: self.rad + small_asin(y), u: v }
         } else {
             Angle { rad: angle_of(v), u: v }
         }
@@ -221,7 +222,7 @@ mod tests {
             let (s, c) = small_sin_cos(d);
             let (se, ce) = sin_cos(d);
             assert!((s - se).abs() < 2e-17 && (c - ce).abs() < 2e-16, "d = {d}");
-            assert!((small_atan(d) - d.atan()).abs() < 2e-17, "t = {d}");
+            assert!((small_asin(d) - d.asin()).abs() < 2e-17, "y = {d}");
         }
     }
 

@@ -644,7 +644,13 @@ impl Geometry {
     ) -> (Pose, Matrix2, [Angle; 4]) {
         let p = &self.p;
         let tip = s.g + s.u6 * p.tip_along_mm - perp(s.u6) * p.tip_up_mm;
-        let dirs = [(s.st.d - self.b) / p.front_link_mm, (s.st.d - s.st.c) / p.shield_cd_mm, s.fh / s.lf, s.gi / s.lg];
+        let (inv_lg, inv_lf) = (1.0 / s.lg, 1.0 / s.lf);
+        let dirs = [
+            (s.st.d - self.b) * (1.0 / p.front_link_mm),
+            (s.st.d - s.st.c) * self.inv_cd,
+            s.fh * inv_lf,
+            s.gi * inv_lg,
+        ];
         let out = match prev {
             Some(pr) => [pr[0].follow(dirs[0]), pr[1].follow(dirs[1]), pr[2].follow(dirs[2]), pr[3].follow(dirs[3])],
             None => dirs.map(|d| Angle { rad: angle_of(d), u: d }),
@@ -662,10 +668,10 @@ impl Geometry {
             wrap_tau(out[3].rad),
         ];
         let j = self.loop_jacobian(s);
-        let c1 = sqrt(j.m11 * j.m11 + j.m21 * j.m21);
-        let c2 = sqrt(j.m12 * j.m12 + j.m22 * j.m22);
-        let jdet = ((j.m11 * j.m22 - j.m12 * j.m21) / (c1 * c2)).abs();
-        let canopy_t = (cross(s.g - s.st.e, s.gi) / (p.canopy_eg_mm * s.lg)).abs();
+        let c1 = j.m11 * j.m11 + j.m21 * j.m21;
+        let c2 = j.m12 * j.m12 + j.m22 * j.m22;
+        let jdet = ((j.m11 * j.m22 - j.m12 * j.m21) / sqrt(c1 * c2)).abs();
+        let canopy_t = (cross(s.g - s.st.e, s.gi) * inv_lg / p.canopy_eg_mm).abs();
         // E's direction of motion: the attitude map (S1, S2) -> (h, pitch) is singular where E
         // moves horizontally (the top of the coupler curve) and folds over beyond it.
         let rise_t = s.st.de.y / norm(s.st.de);
