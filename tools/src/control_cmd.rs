@@ -108,7 +108,8 @@ pub fn run_target(a: TargetArgs) -> Result<(), Failure> {
         return Err(Failure::Usage(anyhow::anyhow!("--support {}: expected 1..=255", a.support)));
     }
     let height = a.height.unwrap_or(f64::NAN);
-    if !a.clear && !(height.is_finite() && height > 0.0 && a.pitch.is_finite() && a.pitch.abs() < 45.0) {
+    let valid = height.is_finite() && height > 0.0 && a.pitch.is_finite() && a.pitch.abs() < 45.0;
+    if !a.clear && !valid {
         return Err(Failure::Usage(anyhow::anyhow!(
             "--height {height} --pitch {}: expected a positive height and |pitch| < 45",
             a.pitch
