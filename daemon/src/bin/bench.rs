@@ -9,7 +9,7 @@
 //! 3. A paced run at 100 Hz with 256 supports changing every cycle: deadline misses, CPU use of
 //!    the process, and the frame rate that fits in 5 % of one core; peak RSS.
 //!
-//! `cargo run --release -p shieldposed --bin shieldposed-bench -- [--paced-cycles N]`
+//! `cargo run --release -p shieldposed --bin shieldposed-bench -- [--paced-cycles N] [--fifo PRIO]`
 
 use iceoryx2::prelude::*;
 use shieldpose_adapters::{CandumpOptions, CandumpSource, Pace, Source};
@@ -270,6 +270,18 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(1000);
     // Node ids are 1..=255 in the CAN layout, so 255 is the largest face one bus carries.
+    // `--fifo PRIO`: run the measurements under SCHED_FIFO with locked memory (as the daemon's
+    // [realtime] section does), so other load on the machine cannot preempt the cycle.
+    if let Some(prio) =
+        args.iter().position(|a| a == "--fifo").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok())
+    {
+        let r = shieldposed::rt::apply(&shieldpose_config::daemon::RealtimeConfig {
+            mlockall: true,
+            fifo_priority: Some(prio),
+            cpu_affinity: Vec::new(),
+        });
+        println!("real-time set-up: {r:?}");
+    }
     for n in [1, 64, 255] {
         cycle_work(n);
     }
