@@ -41,10 +41,18 @@
 //!   effective link by `c/2` at each end when it is in compression and lengthens it in tension:
 //!   `dL_AC = -c sgn(N_AC)`, `dL_BD = -c sgn(N_BD)`; at E the canopy sinks along its pin force:
 //!   `dE = -(c/2) P_E / |P_E|`. The sign follows the load; the size does not.
-//! - `elastic` (parameters: link compliance lambda and hinge/shield compliance kappa, mm/MN):
-//!   the links shorten under their axial force, `dL_AC = -lambda N_AC`, `dL_BD = -lambda N_BD`,
-//!   and the shield-canopy hinge region (shield bending, pin and lug deformation) yields along
-//!   its force, `dE = -kappa P_E`. Like clearance in direction, but proportional to the force.
+//! - `elastic` (parameters: link compliance lambda and hinge/shield compliance kappa, mm/MN,
+//!   and the canopy's flexural compliance `phi = 1 GN m^2 / EI`): the links shorten under their
+//!   axial force, `dL_AC = -lambda N_AC`, `dL_BD = -lambda N_BD`, and the shield-canopy hinge
+//!   region (shield bending, pin and lug deformation) yields along its force, `dE = -kappa P_E`
+//!   (like clearance in direction, but proportional to the force). The canopy bends as a beam
+//!   on its supports E, F, G under the column, pin and roof loads of the statics (the roof load
+//!   spread over the canopy as on an elastic roof, resultant and line of action from the
+//!   statics): the tip sinks off the chord F-G, which enters the height directly, and the hinge
+//!   hole E moves off the chord, which enters through the loop closure (`dE_b`) and turns the
+//!   chord F-G, whose direction is the pitch (`pi - theta6`, REFERENCE.md). Under MN roof loads the overhang ahead of G dominates: a few mm
+//!   at the tip for EI ~ 1 GN m^2 ([`model::canopy_bending`] has the derivation and the
+//!   assumptions). One effect, three parameters; reported as `canopy_ei_gn_m2` with its interval.
 //! - `sensor_offset` (parameters: o1, o2 mm, sensor reading minus true length): `dS_i = -o_i`.
 //!
 //! # Selection

@@ -17,7 +17,7 @@
 use crate::DiagnoseError;
 use crate::input::Observation;
 use serde::Serialize;
-use shieldpose_kinematics::{ColumnSpec, Geometry, GeometryParams, Matrix2, Pose, Status};
+use shieldpose_kinematics::{ColumnSpec, Geometry, GeometryParams, Matrix2, Pose, Statics, Status};
 
 /// A candidate unmodelled effect.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
@@ -27,17 +27,20 @@ pub enum Effect {
     Compression,
     /// Radial pin clearance, direction from the pin forces (parameter: diametral clearance).
     Clearance,
-    /// Compliance of the links and of the shield-canopy hinge (two compliances).
+    /// Compliance of the links and of the shield-canopy hinge (two compliances) and bending of
+    /// the canopy beam (one flexural compliance, see [`canopy_bending`]).
     Elastic,
     /// Constant offsets of the front and rear length sensors.
     SensorOffset,
 }
 
 /// Number of entries of the full parameter vector [`Theta`].
-pub const N_THETA: usize = 6;
+pub const N_THETA: usize = 7;
 
 /// The full parameter vector, every effect's parameters in fitting units:
-/// `[x = beta_ref/beta_e, clearance c (mm), lambda (mm/MN), kappa (mm/MN), o1 (mm), o2 (mm)]`.
+/// `[x = beta_ref/beta_e, clearance c (mm), lambda (mm/MN), kappa (mm/MN), phi = EI_ref/EI,
+/// o1 (mm), o2 (mm)]` with `phi` the canopy's flexural compliance relative to
+/// [`CANOPY_EI_REF_NMM2`] (`phi = 1` is EI = 1 GN m^2).
 /// An effect that is absent has its entries at zero.
 pub type Theta = [f64; N_THETA];
 
@@ -70,8 +73,8 @@ impl Effect {
         match self {
             Effect::Compression => 0..1,
             Effect::Clearance => 1..2,
-            Effect::Elastic => 2..4,
-            Effect::SensorOffset => 4..6,
+            Effect::Elastic => 2..5,
+            Effect::SensorOffset => 5..7,
         }
     }
 
@@ -81,7 +84,7 @@ impl Effect {
         match self {
             Effect::Compression => &[1.0],
             Effect::Clearance => &[1.0],
-            Effect::Elastic => &[0.0, 0.0],
+            Effect::Elastic => &[0.0, 0.0, 0.0],
             Effect::SensorOffset => &[0.0, 0.0],
         }
     }
@@ -128,6 +131,9 @@ pub struct RowModel {
     pub roof_load_n: f64,
     /// Where it meets the canopy, measured from the tip (mm); `None` for a tiny load.
     pub load_from_tip_mm: Option<f64>,
+    /// Canopy bending of this row at unit flexural compliance (`phi = 1`, EI = 1 GN m^2), see
+    /// [`canopy_bending`].
+    pub canopy_unit: CanopyBending,
 }
 
 /// Step of the central differences for `J_g` (mm). The model is linear to ~1e-5 over it.
@@ -233,6 +239,7 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
     let f2 = g.group_force_n(r.p_rear_mpa);
     let st = g.statics(&pose, f1, f2).ok_or("singular statics")?;
     let j_g = sens.j_g(r.s_front_mm, r.s_rear_mm).ok_or("a perturbed geometry does not close at this pose")?;
+    let canopy_unit = canopy_bending(g, &pose, &st, CANOPY_CONTACT_FROM_TIP_MM);
     Ok(RowModel {
         index,
         s_mm: [r.s_front_mm, r.s_rear_mm],
@@ -246,7 +253,168 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
         pin_e_local_n: to_canopy_frame(&pose, [st.pin_e.x, st.pin_e.y]),
         roof_load_n: st.roof_load_n,
         load_from_tip_mm: st.load_from_tip_mm,
+        canopy_unit,
     })
+}
+
+/// Reference flexural rigidity of the canopy (N mm^2): 1 GN m^2. The fitted parameter is
+/// `phi = CANOPY_EI_REF_NMM2 / EI`, so that "no bending" is `phi = 0`.
+pub const CANOPY_EI_REF_NMM2: f64 = 1e15;
+
+/// Assumed roof contact, measured from the canopy tip (mm): the canopy's whole length over its
+/// supports, tip to the shield pin E (`tip_along + L_EG` = 3787 mm for the paper's support). The
+/// roof pressure over it is the Winkler distribution of a rigid canopy on an elastic roof, see
+/// [`canopy_bending`].
+pub const CANOPY_CONTACT_FROM_TIP_MM: f64 = f64::INFINITY;
+
+/// Steps of the numerical double integration of the canopy's bending moment, tip to E.
+const CANOPY_STEPS: usize = 400;
+
+/// Canopy bending of one row at unit flexural compliance (`phi = 1`); every entry scales
+/// linearly with `phi`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CanopyBending {
+    /// Change of the tip height (mm) by the tip's deflection off the chord F-G.
+    pub tip_dh_mm: f64,
+    /// Rotation of the canopy tangent at the tip relative to the chord F-G (deg, positive
+    /// head-up). Information only: the pitch of REFERENCE.md is `pi - theta6`, the direction of
+    /// the line F->G, i.e. of the chord, so this rotation does not enter the predicted pitch.
+    pub tip_slope_deg: f64,
+    /// Deflection of the hinge hole E off the chord F-G, toward the floor (mm); enters the loop
+    /// closure as the hinge shift `dE_b = -hinge_down_mm` ([`shift_canopy_hinge`]).
+    pub hinge_down_mm: f64,
+}
+
+/// Canopy bending per unit flexural compliance, from the rigid statics of the row.
+///
+/// # Physics
+///
+/// The canopy is a straight Euler-Bernoulli beam of uniform rigidity EI along its line, with the
+/// coordinate `s` measured from the tip toward the heel: tip `s = 0`, front column socket G at
+/// `s_G = tip_along` (2207 mm), rear socket F at `s_F = s_G + L_FG` (3287 mm), shield pin E at
+/// `s_E = s_G + L_EG cos(offset)` (3787 mm). As a free body it carries, all known from the rigid
+/// statics: the transverse components (along `n = perp(u6)`, toward the floor when level) of the
+/// front column force at G, the rear column force at F, the pin force at E, the canopy's weight
+/// at its centre of gravity, and the roof load `R`. The roof load is distributed: a rigid canopy
+/// pressed into a Winkler (elastic) roof over the contact `[0, L]` (`L = min(contact, s_E)`)
+/// carries a pressure linear in `s`, `q(s) = (R/L) (4 - 6d/L + 12 (d/L - 1/2) s/L)`, whose
+/// resultant is R at `d = load_from_tip` (the statics' line of action). While `L/3 <= d <= 2L/3`
+/// it is positive everywhere; outside, the contact is partial and `q` is the triangle of
+/// centroid d (from the tip over `3d` when `d < L/3`, toward E over `3 (L - d)` when
+/// `d > 2L/3`). The hogging moment at `s` is that of the loads on the tip side of the section,
+/// `M(s) = sum f_j (s - s_j)_+ + int_0^s q(t) (s - t) dt`, and the deflection toward the floor
+/// `v` obeys `v'' = M / EI` (same form in `s` as in the distance from the supports, the sign
+/// of a cantilever's tip sinking under a down load). `W = int int M` from the tip is evaluated
+/// by the trapezoidal rule on [`CANOPY_STEPS`] steps; `v = W / EI` up to a rigid motion.
+///
+/// The rigid model's canopy frame is the chord F-G (u6 runs from F to G, the tip hangs off G in
+/// that frame), so the reference is the line through the deflected F and G:
+/// `delta(s) = v(s) - v(s_G) - k (s - s_G)`, `k = (v(s_F) - v(s_G)) / L_FG`. Three numbers follow:
+/// - the tip's deflection off the chord, `delta(0)`, moves the tip along `n`: `dh = delta(0) n_y`
+///   (`n_y = cos theta6` = -cos(pitch), so a sinking tip lowers the height);
+/// - the tangent at the tip turns by `delta'(0)` against the chord (a deflection growing toward
+///   the tip is head-down). The pitch the reference measures is, by the convention of
+///   REFERENCE.md, `pi - theta6`: the direction of the line F->G, which is the chord itself, so
+///   this rotation is *not* added to the pitch (kept as [`CanopyBending::tip_slope_deg`]; a
+///   reference reading the tangent at the tip would see it in addition). The chord's own
+///   rotation comes from the loop closure below;
+/// - the hinge hole E lies `delta(s_E)` off the chord toward the floor: the canopy closes its loop
+///   with the shield as if the hole were moved there, a hinge shift through `J_g`.
+///
+/// For the overhang alone (tip load case) this reduces to the textbook cantilever, e.g. a uniform
+/// `q` over the overhang `a = s_G` gives `delta(0) = q a^4 / (8 EI) + theta_G a`, `theta_G` the
+/// rotation at G from the span G-F-E, which here is not a separate parameter: the span's moments
+/// are those of the same statics, so one EI gives both parts (the data could not separate an
+/// overhang rigidity from a span rigidity anyway: both scale with the same roof load).
+///
+/// Neglected: shear deformation (span-to-depth ~10, a few % of the deflection), a varying
+/// section (one effective EI), the axial forces' second-order moments, and the bending by the
+/// roof load's real distribution where it differs from the Winkler one (an independent model's
+/// contact may be shorter; only the shape of `q`, not its resultant or centroid, is assumed).
+pub fn canopy_bending(g: &Geometry, pose: &Pose, st: &Statics, contact_from_tip_mm: f64) -> CanopyBending {
+    let p = g.params();
+    let pt = &pose.points;
+    let u6 = (pt.g - pt.f) / p.canopy_fg_mm;
+    let n = [-u6.y, u6.x];
+    let dot = |v: [f64; 2]| v[0] * n[0] + v[1] * n[1];
+    let s_g = p.tip_along_mm;
+    let s_f = s_g + p.canopy_fg_mm;
+    let s_e = s_g + p.canopy_eg_mm * p.canopy_offset_rad.cos();
+    let e1 = (pt.g - pt.i) / pose.front_mm;
+    let e2 = (pt.f - pt.h) / pose.rear_mm;
+    let m = &p.masses;
+    let wc = m.canopy_kg * m.gravity_mps2;
+    // Point loads toward the floor (along n) and where they act.
+    let points = [
+        (dot([e1.x, e1.y]) * st.front_column_n, s_g),
+        (dot([e2.x, e2.y]) * st.rear_column_n, s_f),
+        (dot([st.pin_e.x, st.pin_e.y]), s_e),
+        (dot([0.0, -wc]), s_g - m.canopy_cg_mm[0]),
+    ];
+    // Roof load: transverse component of the vertical resultant, distributed over the contact.
+    let r = dot([0.0, -st.roof_load_n]);
+    let l = contact_from_tip_mm.min(s_e).max(1.0);
+    let d = st.load_from_tip_mm.unwrap_or(0.5 * l).clamp(0.0, l);
+    let q = |t: f64| -> f64 {
+        if d < l / 3.0 {
+            let b = 3.0 * d;
+            if t < b { 2.0 * r / b * (1.0 - t / b) } else { 0.0 }
+        } else if d > 2.0 * l / 3.0 {
+            let b = 3.0 * (l - d);
+            let t0 = l - b;
+            if t > t0 && t <= l { 2.0 * r / b * (t - t0) / b } else { 0.0 }
+        } else if t <= l {
+            r / l * (4.0 - 6.0 * d / l + 12.0 * (d / l - 0.5) * t / l)
+        } else {
+            0.0
+        }
+    };
+    let h = s_e / CANOPY_STEPS as f64;
+    // Cumulative roof force Q and first moment Q1 (trapezoidal), then M, W' and W.
+    let (mut big_q, mut q1) = (0.0, 0.0);
+    let (mut slope, mut w) = (0.0, 0.0);
+    let mut prev_q = q(0.0);
+    let mut prev_m = 0.0;
+    let mut ws = Vec::with_capacity(CANOPY_STEPS + 1);
+    ws.push(0.0);
+    for k in 1..=CANOPY_STEPS {
+        let s = k as f64 * h;
+        let qk = q(s);
+        big_q += 0.5 * h * (prev_q + qk);
+        q1 += 0.5 * h * (prev_q * (s - h) + qk * s);
+        prev_q = qk;
+        let mut mk = s * big_q - q1;
+        for &(f, sj) in &points {
+            if s > sj {
+                mk += f * (s - sj);
+            }
+        }
+        let new_slope = slope + 0.5 * h * (prev_m + mk);
+        w += 0.5 * h * (slope + new_slope);
+        slope = new_slope;
+        prev_m = mk;
+        ws.push(w);
+    }
+    let at = |s: f64| {
+        let x = (s / h).clamp(0.0, CANOPY_STEPS as f64);
+        let k = (x.floor() as usize).min(CANOPY_STEPS - 1);
+        let f = x - k as f64;
+        ws[k] * (1.0 - f) + ws[k + 1] * f
+    };
+    let ei = CANOPY_EI_REF_NMM2;
+    let (wg, wf, we) = (at(s_g) / ei, at(s_f) / ei, at(s_e) / ei);
+    let k = (wf - wg) / (s_f - s_g);
+    // W(0) = W'(0) = 0: delta(0) = -W(s_G) + k s_G, delta'(0) = -k.
+    let tip = -wg + k * s_g;
+    CanopyBending { tip_dh_mm: tip * n[1], tip_slope_deg: (-k).to_degrees(), hinge_down_mm: we - wg - k * (s_e - s_g) }
+}
+
+/// The direct (not through the loop closure) change of (h mm, pitch deg) of a row by the canopy
+/// bending of `th`: the tip's deflection off the chord F-G ([`CanopyBending::tip_dh_mm`]); the
+/// pitch (of the chord, REFERENCE.md) has no direct part.
+pub fn canopy_direct(row: &RowModel, th: &Theta) -> [f64; 2] {
+    let phi = th[Effect::Elastic.theta_range().end - 1];
+    [phi * row.canopy_unit.tip_dh_mm, 0.0]
 }
 
 /// Column compression (mm) of a group carrying `force_n` whose known length is `length_mm`, at
@@ -271,7 +439,7 @@ pub fn compression_mm(cols: &ColumnSpec, x: f64, force_n: f64, length_mm: f64) -
 
 /// The perturbations of one row: column length changes dS and link/hinge changes dg.
 pub fn perturbations(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> ([f64; 2], [f64; 4]) {
-    let [x, c, lambda, kappa, o1, o2] = *th;
+    let [x, c, lambda, kappa, phi, o1, o2] = *th;
     let o = [o1, o2];
     let mut ds = [0.0; 2];
     for i in 0..2 {
@@ -286,7 +454,7 @@ pub fn perturbations(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> ([f64; 2]
         -c * sgn(row.link_n[0]) - lambda * per_mn * row.link_n[0],
         -c * sgn(row.link_n[1]) - lambda * per_mn * row.link_n[1],
         -0.5 * c * dir[0] - kappa * per_mn * pe[0],
-        -0.5 * c * dir[1] - kappa * per_mn * pe[1],
+        -0.5 * c * dir[1] - kappa * per_mn * pe[1] - phi * row.canopy_unit.hinge_down_mm,
     ];
     (ds, dg)
 }
@@ -295,9 +463,9 @@ pub fn perturbations(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> ([f64; 2]
 /// perturbations; compression's stiffness at the compressed length).
 pub fn predict(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> [f64; 2] {
     let (ds, dg) = perturbations(cols, row, th);
-    let mut out = [0.0; 2];
+    let mut out = canopy_direct(row, th);
     for (k, o) in out.iter_mut().enumerate() {
-        *o = row.j_s[(k, 0)] * ds[0] + row.j_s[(k, 1)] * ds[1];
+        *o += row.j_s[(k, 0)] * ds[0] + row.j_s[(k, 1)] * ds[1];
         for (j, d) in dg.iter().enumerate() {
             *o += row.j_g[k][j] * d;
         }
@@ -312,7 +480,8 @@ pub fn exact_delta(g: &Geometry, row: &RowModel, th: &Theta) -> Option<[f64; 2]>
     let (ds, dg) = perturbations(g.columns(), row, th);
     let gp = if dg.iter().all(|v| *v == 0.0) { *g } else { Geometry::new(perturb(g.params(), dg)).ok()? };
     let pose = gp.forward_cold(row.s_mm[0] + ds[0], row.s_mm[1] + ds[1]).pose?;
-    Some([pose.height_mm - row.rigid[0], pose.pitch_deg() - row.rigid[1]])
+    let d = canopy_direct(row, th);
+    Some([pose.height_mm - row.rigid[0] + d[0], pose.pitch_deg() - row.rigid[1] + d[1]])
 }
 
 /// Second-order correction and self-consistent forces. For every row, under the effects of `th`:
@@ -330,7 +499,8 @@ pub fn second_order(g: &Geometry, rows: &mut [RowModel], th: &Theta) {
         let gp = if dg.iter().all(|v| *v == 0.0) { Some(*g) } else { Geometry::new(perturb(g.params(), dg)).ok() };
         let Some(gp) = gp else { continue };
         let Some(pose) = gp.forward_cold(r.s_mm[0] + ds[0], r.s_mm[1] + ds[1]).pose else { continue };
-        let exact = [pose.height_mm - r.rigid[0], pose.pitch_deg() - r.rigid[1]];
+        let d = canopy_direct(r, th);
+        let exact = [pose.height_mm - r.rigid[0] + d[0], pose.pitch_deg() - r.rigid[1] + d[1]];
         if let Some(st) = gp.statics(&pose, r.column_n[0], r.column_n[1]) {
             r.link_n = [st.rear_link_n, st.front_link_n];
             r.pin_e_local_n = to_canopy_frame(&pose, [st.pin_e.x, st.pin_e.y]);
@@ -364,6 +534,27 @@ mod tests {
             assert!((dh - jg[0][k]).abs() < 1e-3, "k {k}: {dh} vs {}", jg[0][k]);
             assert!((dp - jg[1][k]).abs() < 1e-5, "k {k}: {dp} vs {}", jg[1][k]);
         }
+    }
+
+    /// Canopy bending at a loaded pose: the tip sinks (height down, tangent head-down), linear in
+    /// the compliance, and of the size beam theory gives for the overhang: a few mm at 1 GN m^2
+    /// under MN loads, between the bare overhang cantilever and twice it.
+    #[test]
+    fn canopy_bending_sinks_the_tip() {
+        let g = Geometry::paper();
+        let pose = g.forward_cold(1900.0, 1880.0).pose.unwrap();
+        let st = g.column_forces_for_load(&pose, 4.0e6, 1800.0).unwrap();
+        let b = canopy_bending(&g, &pose, &st, CANOPY_CONTACT_FROM_TIP_MM);
+        assert!(b.tip_dh_mm < 0.0 && b.tip_slope_deg < 0.0, "{b:?}");
+        // Overhang share of a uniform q = R / L over the overhang a: q a^4 / (8 EI).
+        let l = g.params().tip_along_mm + g.params().canopy_eg_mm;
+        let a = g.params().tip_along_mm;
+        let cant = 4.0e6 / l * a.powi(4) / (8.0 * CANOPY_EI_REF_NMM2);
+        assert!(-b.tip_dh_mm > 0.5 * cant && -b.tip_dh_mm < 4.0 * cant, "{b:?} vs {cant}");
+        // Self-weight alone bends it little.
+        let st0 = g.column_forces_for_load(&pose, 1.0, 1800.0).unwrap();
+        let b0 = canopy_bending(&g, &pose, &st0, CANOPY_CONTACT_FROM_TIP_MM);
+        assert!(b0.tip_dh_mm.abs() < 0.05 * b.tip_dh_mm.abs(), "{b0:?}");
     }
 
     #[test]

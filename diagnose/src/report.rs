@@ -14,7 +14,9 @@ fn effect_sentence(name: &str) -> &'static str {
         "clearance" => {
             "the pins sit loose in their holes; the support settles by the clearance in the direction of the pin forces"
         }
-        "elastic" => "the links and the shield-canopy hinge deform elastically under the pin forces",
+        "elastic" => {
+            "the canopy bends under the roof load and the links and the shield-canopy hinge deform elastically under the pin forces"
+        }
         "sensor_offset" => "the column length sensors read with a constant offset",
         _ => "",
     }
@@ -24,7 +26,7 @@ fn fmt_params(d: &Diagnosis, name: &str) -> String {
     let Some(e) = d.effects.iter().find(|e| e.name == name) else { return String::new() };
     let mut s = String::new();
     for (k, v) in &e.params {
-        if *k == "compliance_ratio" {
+        if *k == "compliance_ratio" || *k == "canopy_compliance_per_gn_m2" {
             continue;
         }
         let ci = e.ci95.get(k).copied().unwrap_or([None, None]);

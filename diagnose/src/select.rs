@@ -567,7 +567,7 @@ fn physical_effect(e: Effect, f: &FitResult) -> bool {
     match e {
         Effect::Compression => th[0] > 0.0,
         Effect::Clearance => th[1] > 0.0,
-        Effect::Elastic => th[2] > -2.0 * s(2) && th[3] > -2.0 * s(3) && (th[2] > 0.0 || th[3] > 0.0),
+        Effect::Elastic => (2..5).all(|i| th[i] > -2.0 * s(i)) && (th[2] > 0.0 || th[3] > 0.0 || th[4] > 0.0),
         Effect::SensorOffset => true,
     }
 }
@@ -610,10 +610,22 @@ fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
         Effect::Elastic => {
             lin("link_compliance_mm_per_mn", 2, &mut p, &mut ci);
             lin("hinge_compliance_mm_per_mn", 3, &mut p, &mut ci);
+            // Canopy flexural compliance phi = EI_ref / EI; EI in GN m^2 (1 GN m^2 = 1e15 N mm^2).
+            lin("canopy_compliance_per_gn_m2", 4, &mut p, &mut ci);
+            let phi = th[4];
+            p.insert("canopy_ei_gn_m2", if phi > 0.0 { 1.0 / phi } else { f64::INFINITY });
+            let s = f.sigma(4);
+            ci.insert(
+                "canopy_ei_gn_m2",
+                [
+                    s.and_then(|s| fin(1.0 / (phi + z * s)).filter(|v| *v > 0.0)),
+                    s.and_then(|s| fin(1.0 / (phi - z * s)).filter(|v| *v > 0.0)),
+                ],
+            );
         }
         Effect::SensorOffset => {
-            lin("front_offset_mm", 4, &mut p, &mut ci);
-            lin("rear_offset_mm", 5, &mut p, &mut ci);
+            lin("front_offset_mm", 5, &mut p, &mut ci);
+            lin("rear_offset_mm", 6, &mut p, &mut ci);
         }
     }
     // JSON has no infinity: keep finite values only.
