@@ -124,13 +124,14 @@ pub fn circle_intersection(
     if dist2 <= 0.0 || !dist2.is_finite() {
         return None;
     }
-    let inv = 1.0 / sqrt(dist2);
-    let a = 0.5 * (rp * rp - rq * rq + dist2) * inv;
+    let dist = sqrt(dist2);
+    let a = (rp * rp - rq * rq + dist2) / (2.0 * dist);
     let h2 = rp * rp - a * a;
     if h2.is_nan() || h2 < 0.0 {
         return None;
     }
     let h = sqrt(h2);
+    let inv = 1.0 / dist;
     let x = p + d * (a * inv) + perp(d) * (branch * h * inv);
     Some((x, h))
 }

@@ -157,9 +157,8 @@ pub struct Geometry {
     pub(crate) rot4: (f64, f64),
     /// cos/sin of +canopy_offset (theta5 = theta6 + offset).
     pub(crate) rot5: (f64, f64),
-    /// 1 / L_CD and 1 / (L_BD L_CD), so the four-bar needs no division by constants.
+    /// 1 / L_CD (normalises C->D in the pose outputs).
     pub(crate) inv_cd: f64,
-    pub(crate) inv_bd_cd: f64,
     /// Reachable arc of theta1 on the chosen link side.
     pub(crate) arc: (f64, f64),
     /// theta1 where E is highest; E_y increases monotonically on [arc.0, ey_peak_theta1].
@@ -187,7 +186,6 @@ impl Geometry {
             rot4: (c4, s4),
             rot5: (c5, s5),
             inv_cd: 1.0 / p.shield_cd_mm,
-            inv_bd_cd: 1.0 / (p.front_link_mm * p.shield_cd_mm),
             arc: (0.0, 0.0),
             ey_peak_theta1: 0.0,
             samples: [ShieldSample::default(); COLD_SAMPLES],
@@ -282,7 +280,7 @@ impl Geometry {
         let c = self.a + u1 * p.rear_link_mm;
         let (d, _) = circle_intersection(c, p.shield_cd_mm, self.b, p.front_link_mm, p.shield_branch)?;
         let cd = d - c;
-        let u3 = cd * self.inv_cd;
+        let u3 = cd / p.shield_cd_mm;
         let u4 = crate::fmath::rotate(u3, self.rot4.0, self.rot4.1);
         let e = c + u4 * p.shield_ce_mm;
         let dc = perp(u1) * p.rear_link_mm;
@@ -292,10 +290,10 @@ impl Geometry {
         if den == 0.0 {
             return None;
         }
-        let transmission = (cross(bd, cd) * self.inv_bd_cd).abs();
+        let transmission = (cross(bd, cd) / (p.front_link_mm * p.shield_cd_mm)).abs();
         let w2 = dc.dot(&cd) / den;
         let dd = perp(bd) * w2;
-        let w3 = (dd - dc).dot(&perp(cd)) * self.inv_cd * self.inv_cd;
+        let w3 = (dd - dc).dot(&perp(cd)) / (p.shield_cd_mm * p.shield_cd_mm);
         let de = dc + perp(e - c) * w3;
         Some(ShieldState { c, d, e, de, transmission })
     }
