@@ -93,7 +93,7 @@ grep -q 'logger stopped' log.err || { bg_show log; fail "the logger did not stop
 summary=$(grep 'cycles,.*frames' daemon.err) || { bg_show daemon; fail "no summary from shieldposed (crashed?)"; }
 log "daemon: ${summary#*shieldposed: }"
 tr -d '\033' <log.err | sed 's/\[[0-9;]*m//g' | grep 'logger stopped' | sed 's/^.*logger stopped/# logger stopped:/'
-final_rej=$(echo "$summary" | sed -n 's/.*frames (\([0-9]*\) rejected).*/\1/p')
+final_rej=$(echo "$summary" | sed -n 's/.*frames (\([0-9]*\) rejected[:)].*/\1/p')
 assert_eq "$want" "$final_rej" "rejected frames at exit"
 misses=$(echo "$summary" | sed -n 's/.* \([0-9]*\) deadline misses.*/\1/p')
 [ "$misses" = 0 ] || fail "$misses deadline misses (deadline $DEADLINE_US us; $misses0 before the flood)"

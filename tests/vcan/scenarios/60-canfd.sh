@@ -63,5 +63,6 @@ bg_stop log
 bg_stop daemon
 summary=$(grep 'cycles,.*frames' daemon.err) || { bg_show daemon; fail "no summary from shieldposed"; }
 log "daemon: ${summary#*shieldposed: }"
-echo "$summary" | grep -q ' 5 frames (2 rejected)' || fail "expected 5 frames, 2 of them rejected (the classic ones)"
+# "N frames (M rejected)", or since the kinds are listed "(M rejected: ..., fd mismatch K, ...)".
+echo "$summary" | grep -qE ' 5 frames \(2 rejected(\)|:.* fd mismatch 2[,)])' || fail "expected 5 frames, 2 of them rejected (the classic ones)"
 log "FD frames decoded and solved on vcan1; the 2 classic frames for FD ids rejected"
