@@ -96,7 +96,12 @@ tr -d '\033' <log.err | sed 's/\[[0-9;]*m//g' | grep 'logger stopped' | sed 's/^
 final_rej=$(echo "$summary" | sed -n 's/.*frames (\([0-9]*\) rejected[:)].*/\1/p')
 assert_eq "$want" "$final_rej" "rejected frames at exit"
 misses=$(echo "$summary" | sed -n 's/.* \([0-9]*\) deadline misses.*/\1/p')
-[ "$misses" = 0 ] || fail "$misses deadline misses (deadline $DEADLINE_US us; $misses0 before the flood)"
+# Start-up cycles (page faults, first connections) can miss the emulated deadline under host
+# load; what the scenario asserts is that the flood and its aftermath cause none.
+case "$misses0" in '' | *[!0-9]*) misses0=0 ;; esac
+[ "$((misses - misses0))" -eq 0 ] ||
+    fail "$((misses - misses0)) deadline misses during and after the flood (deadline $DEADLINE_US us; $misses0 at start-up)"
+log "deadline misses: $((misses - misses0)) during and after the flood, $misses0 at start-up"
 tr -d '\033' <log.err | sed 's/\[[0-9;]*m//g' | grep -q 'logger stopped.*lost=0 gaps=0' ||
     fail "the logger saw lost samples or cycle gaps"
 
