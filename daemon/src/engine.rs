@@ -6,7 +6,7 @@
 //! supports whose inputs changed, re-evaluates every support's freshness, and writes all of them.
 
 use shieldpose_adapters::{
-    CanId, Column, DecodeCounters, DecodeErrorKind, FrameMap, Quantity, Reading, ReceivedFrame, SignalBuffer,
+    CanId, DecodeCounters, DecodeErrorKind, FrameMap, Quantity, Reading, ReceivedFrame, SignalBuffer,
 };
 use shieldpose_config::daemon::CheckConfig;
 use shieldpose_kinematics::{Geometry, Status, WarmStart, propagate_sigma};
@@ -14,6 +14,13 @@ use shieldpose_shm_types::{FaceAttitude, MAX_SUPPORTS, SolverOutcome, SupportAtt
 
 /// Distinct extended unknown ids tracked (standard ids are tracked in a full bitset).
 const EXTENDED_UNKNOWN_SLOTS: usize = 64;
+
+/// Flags of a solve that did not give a good pose (counted as solver failures).
+const SOLVE_FAILURE: SupportStatus = SupportStatus::CANNOT_CLOSE
+    .union(SupportStatus::NOT_CONVERGED)
+    .union(SupportStatus::TOGGLE)
+    .union(SupportStatus::OUT_OF_STROKE)
+    .union(SupportStatus::PITCH_LIMIT);
 
 /// One measured input: the latest good value and when it arrived.
 #[derive(Debug, Clone, Copy, Default)]
@@ -231,14 +238,7 @@ impl Engine {
                 solve_slot(&self.geometry, self.sigma_mm, &self.checks, slot, clock);
                 self.counters.solves += 1;
                 sum.solved += 1;
-                let failed = slot.last.status.intersects(
-                    SupportStatus::CANNOT_CLOSE
-                        .union(SupportStatus::NOT_CONVERGED)
-                        .union(SupportStatus::TOGGLE)
-                        .union(SupportStatus::OUT_OF_STROKE)
-                        .union(SupportStatus::PITCH_LIMIT),
-                );
-                if failed {
+                if slot.last.status.intersects(SOLVE_FAILURE) {
                     sum.failures += 1;
                     self.counters.solver_failures += 1;
                 }
@@ -395,6 +395,3 @@ fn solve_slot(g: &Geometry, sigma_mm: f64, checks: &CheckConfig, slot: &mut Slot
     a.solve_time_ns = clock().saturating_sub(t0);
     slot.last = a;
 }
-
-/// Which [`Column`] a `[FL, FR, RL, RR]` index is (for tests and tools).
-pub const COLUMNS: [Column; 4] = [Column::FrontLeft, Column::FrontRight, Column::RearLeft, Column::RearRight];

@@ -146,9 +146,8 @@ impl LinkWatch {
         LinkWatch { interface: interface.to_string(), state, reported: 0, changes: 0 }
     }
 
-    /// Logs a change of state since the last call (an atomic load: no I/O in the cycle);
-    /// `true` when the link is down.
-    fn poll(&mut self) -> bool {
+    /// Logs a change of state since the last call (an atomic load: no I/O in the cycle).
+    fn poll(&mut self) {
         let s = self.state.load(std::sync::atomic::Ordering::Relaxed);
         if s != 0 && s != self.reported {
             if s == 2 {
@@ -161,7 +160,6 @@ impl LinkWatch {
             }
             self.reported = s;
         }
-        s == 2
     }
 }
 
@@ -419,13 +417,12 @@ impl Daemon {
         let t0 = Instant::now();
         if let Some(link) = &mut self.link {
             // Logs a transition; the supports' STALE flags carry the outage in the samples.
-            let _down = link.poll();
+            link.poll();
         }
         self.poll_source();
         let now_ns = wall_ns();
         let newest = self.engine.take_newest_frame_ns();
-        let sample = self.attitude.loan_uninit().map_err(ipc("loaning an attitude sample"))?;
-        let mut sample = sample;
+        let mut sample = self.attitude.loan_uninit().map_err(ipc("loaning an attitude sample"))?;
         let face = FaceAttitude::init_in_place(sample.payload_mut());
         let base = self.mono_base;
         let clock = move || base.elapsed().as_nanos() as u64;
