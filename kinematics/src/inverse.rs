@@ -44,8 +44,9 @@ impl Geometry {
         if target < ey_lo || target > peak.e.y {
             return Solution::failed(Status::CannotClose, 0);
         }
-        // Start from the tabulated samples: linear interpolation in the first rising segment.
-        let mut t = lo;
+        // Start from the tabulated samples: linear interpolation in the segment that holds the
+        // target; the bracket's midpoint if none does (the Newton iteration below is bracketed).
+        let mut t = 0.5 * (lo + hi);
         for k in 1..COLD_SAMPLES {
             let (s0, s1) = (self.samples[k - 1], self.samples[k]);
             if s1.theta1 > hi {
@@ -58,7 +59,6 @@ impl Geometry {
                 t = s0.theta1 + w * (s1.theta1 - s0.theta1);
                 break;
             }
-            t = 0.5 * (lo + hi);
         }
         let tol = p.solver.tolerance_mm;
         let mut it = 0u32;
