@@ -1,0 +1,1 @@
+//! Support-PC bridge (being written).

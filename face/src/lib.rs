@@ -1,0 +1,1 @@
+//! Surface service (being written).
