@@ -5,6 +5,7 @@
 #
 #   bash tests/run.sh            everything
 #   SKIP_VCAN=1 bash tests/run.sh   without the VM (e.g. on a laptop without qemu)
+#   SKIP_FACE=1 bash tests/run.sh   without the face test (network namespaces, Chromium; needs root)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 t0=$(date +%s)
@@ -28,5 +29,12 @@ else
     step "vcan end-to-end tests in qemu"
     cargo build --release --workspace --bins
     bash tests/vcan/run.sh --no-build
+fi
+if [ "${SKIP_FACE:-0}" = "1" ]; then
+    step "face end-to-end test skipped (SKIP_FACE=1)"
+else
+    step "face end-to-end test: network namespaces, bridges, surface page in headless Chromium"
+    cargo build --release -p shieldposed -p shieldpose-tools
+    bash tests/face/run.sh --no-build
 fi
 step "all tests passed"

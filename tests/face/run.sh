@@ -1,0 +1,263 @@
+#!/usr/bin/env bash
+# End-to-end test of the face across real network boundaries: two support PCs and the surface
+# as network namespaces (tests/face/netns.sh), each PC with its own /dev/shm and /tmp, daemons
+# replaying generated candump logs, bridges over Zenoh/TLS to the surface's face service, and
+# Debian's headless Chromium (playwright-core) reading the surface page inside the surface
+# namespace. See tests/face/README.md.
+#
+# Usage: bash tests/face/run.sh [--no-build] [--stub] [--keep-out]
+#   --no-build  do not run cargo build; use target/release/shieldposed and shieldpose as they are
+#   --stub      no bridge/face: serve a static page made from the published values from pc1
+#               (python3 -m http.server on 10.77.1.2) and read it from the surface namespace
+#               (proves namespaces, daemons, published values and the browser path only)
+# Environment: NETNS_PREFIX (default "face-": namespaces face-pc1, face-pc2, face-surface, so a
+# benchmark on the plain names can run beside it), FACE_HOLD_S (hold part of the logs, default
+# 150 s), CARGO_TARGET_DIR.
+# Exit status: 0 every check passed, 1 a check failed, 2 setup error. Artefacts: tests/face/out/.
+set -euo pipefail
+
+HERE=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+REPO=$(cd "$HERE/../.." && pwd)
+OUT=$HERE/out
+export NETNS_PREFIX=${NETNS_PREFIX:-face-}
+NETNS_SH=$HERE/netns.sh
+NETNS=(bash "$NETNS_SH")
+BIN=${CARGO_TARGET_DIR:-$REPO/target}/release
+HOLD_S=${FACE_HOLD_S:-150}
+RAMP_S=3
+# The page's detection limit: a killed bridge shows offline within this many seconds.
+LIMIT_S=3
+STUB_PORT=8099
+
+NO_BUILD=0
+STUB=0
+while (($#)); do
+    case $1 in
+        --no-build) NO_BUILD=1 ;;
+        --stub) STUB=1 ;;
+        -h | --help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
+        *) echo "face: unknown option $1" >&2; exit 2 ;;
+    esac
+    shift
+done
+
+T_START=$EPOCHREALTIME
+now_ms() { local t=$EPOCHREALTIME; echo "${t%.*}${t#*.}" | cut -c1-13; }
+since() { awk -v a="$1" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.1f", b - a }'; }
+say() { printf 'face: %s\n' "$*"; }
+die() { printf 'face: error: %s\n' "$*" >&2; exit 2; }
+
+PASSED=0
+FAILED=0
+SKIPPED=0
+SUMMARY=0
+# result PASS|FAIL|SKIP NAME DETAIL
+result() {
+    case $1 in
+        PASS) PASSED=$((PASSED + 1)) ;;
+        FAIL) FAILED=$((FAILED + 1)) ;;
+        SKIP) SKIPPED=$((SKIPPED + 1)) ;;
+    esac
+    printf '%s %s %s\n' "$1" "$2" "${*:3}"
+    printf '%s %s %s\n' "$1" "$2" "${*:3}" >>"$OUT/results.txt"
+}
+# count_results FILE: add the PASS/FAIL lines another program printed.
+count_results() {
+    local p f
+    p=$(grep -c '^PASS ' "$1" || true)
+    f=$(grep -c '^FAIL ' "$1" || true)
+    PASSED=$((PASSED + p))
+    FAILED=$((FAILED + f))
+    grep -E '^(PASS|FAIL) ' "$1" >>"$OUT/results.txt" || true
+}
+
+declare -A PIDS=()
+# start NAME NS CMD..: CMD in namespace NS, output to out/logs/NAME.log (appended: restarts).
+start() {
+    local name=$1 ns=$2
+    shift 2
+    printf '==== %s: %s\n' "$(date -u +%FT%T.%3NZ)" "$*" >>"$OUT/logs/$name.log"
+    "${NETNS[@]}" exec "$ns" "$@" >>"$OUT/logs/$name.log" 2>&1 &
+    PIDS[$name]=$!
+}
+# stop NAME [SIGNAL]: signal (default TERM) NAME, wait for it (KILL after 5 s).
+stop() {
+    local pid=${PIDS[$1]:-} sig=${2:-TERM}
+    [[ -n $pid ]] || return 0
+    kill -"$sig" "$pid" 2>/dev/null || true
+    for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+    kill -KILL "$pid" 2>/dev/null || true
+    wait "$pid" 2>/dev/null || true
+    unset "PIDS[$1]"
+}
+BROWSER_PID=""
+cleanup() {
+    local rc=$? n
+    trap - EXIT INT TERM
+    if [[ -n $BROWSER_PID ]]; then kill -TERM "$BROWSER_PID" 2>/dev/null || true; fi
+    for n in "${!PIDS[@]}"; do stop "$n"; done
+    "${NETNS[@]}" down >/dev/null 2>&1 || true
+    if ((!SUMMARY)); then
+        printf 'face: stopped before the end (exit %d)\n' "$rc" >&2
+        printf '%d passed, %d failed\n' "$PASSED" "$((FAILED + 1))"
+        rc=$((rc ? rc : 1))
+    fi
+    exit "$rc"
+}
+trap cleanup EXIT
+trap 'exit 130' INT
+trap 'exit 143' TERM
+
+# ---- set-up ------------------------------------------------------------------------------
+((EUID == 0)) || die "needs root (network and mount namespaces)"
+for t in ip unshare mount python3 node; do command -v "$t" >/dev/null || die "$t not found"; done
+[[ -x /usr/bin/chromium ]] || die "/usr/bin/chromium not found (apt-get install chromium)"
+rm -rf "$OUT"
+mkdir -p "$OUT/logs"
+: >"$OUT/results.txt"
+
+if ((!NO_BUILD)); then
+    say "cargo build --release -p shieldposed -p shieldpose-tools"
+    (cd "$REPO" && cargo build --release -p shieldposed -p shieldpose-tools) || die "cargo build failed"
+fi
+for b in shieldposed shieldpose; do [[ -x $BIN/$b ]] || die "$BIN/$b missing (cargo build --release -p shieldposed -p shieldpose-tools)"; done
+SP=$BIN/shieldpose
+
+if [[ ! -d $HERE/browser/node_modules/playwright-core ]]; then
+    say "npm ci in tests/face/browser"
+    (cd "$HERE/browser" && npm ci --no-audit --no-fund --loglevel=error) >"$OUT/logs/npm-ci.log" 2>&1 ||
+        { tail -n 20 "$OUT/logs/npm-ci.log" >&2; die "npm ci failed"; }
+fi
+
+HAVE_BRIDGE=0
+if "$SP" bridge --help >/dev/null 2>&1 && "$SP" face --help >/dev/null 2>&1; then HAVE_BRIDGE=1; fi
+if ((!STUB && !HAVE_BRIDGE)); then
+    say "this shieldpose has no 'bridge'/'face' commands yet: running the browser path against the static stub (--stub)"
+    STUB=1
+    result SKIP bridge-face "shieldpose has no bridge/face commands: the page is a static stub made from the published values"
+fi
+
+T_GEN=$EPOCHREALTIME
+python3 "$HERE/gen_logs.py" --shieldpose "$SP" --out "$OUT/logs" --pc pc1=1-12 --pc pc2=13-24 \
+    --ramp "$RAMP_S" --hold "$HOLD_S" | sed 's/^/face: /'
+say "candump logs generated in $(since "$T_GEN") s"
+
+"${NETNS[@]}" up || die "netns.sh up failed"
+say "namespaces ${NETNS_PREFIX}pc1 ${NETNS_PREFIX}pc2 ${NETNS_PREFIX}surface up"
+
+# ---- support PCs: daemon, alarm service ----------------------------------------------------
+declare -A SUPPORTS=([pc1]=1-12 [pc2]=13-24)
+for pc in pc1 pc2; do
+    mkdir -p "$OUT/$pc"
+    cat >"$OUT/$pc/shieldposed.toml" <<EOF
+# Generated by tests/face/run.sh: $pc replays its generated candump log.
+[face]
+supports = "${SUPPORTS[$pc]}"
+
+[source]
+kind = "candump"
+path = "$OUT/logs/$pc.log"
+pace = "recorded"
+loop = false
+EOF
+    start "$pc-alarm" "$pc" "$SP" alarm
+done
+T_DAEMONS=$EPOCHREALTIME
+for pc in pc1 pc2; do
+    start "$pc-shieldposed" "$pc" "$BIN/shieldposed" --config "$OUT/$pc/shieldposed.toml" --no-view
+done
+say "shieldposed and shieldpose alarm started in pc1 and pc2"
+
+# ---- bridges and the surface -------------------------------------------------------------
+# (filled in once shieldpose bridge / face exist; see the --stub branch below meanwhile)
+
+# ---- isolation: nothing of the PCs' iceoryx2 is visible outside them ------------------------
+if "${NETNS[@]}" exec surface "$SP" status --once --timeout 1 >"$OUT/logs/surface-status.log" 2>&1; then
+    result FAIL isolation "shieldpose status in the surface namespace saw a daemon (iceoryx2 not isolated)"
+else
+    result PASS isolation "no daemon visible from the surface namespace's /dev/shm and /tmp"
+fi
+
+# ---- what the daemons published ----------------------------------------------------------
+# After the ramp: 2 s of every 10th sample, read inside each PC namespace from its iceoryx2.
+wait_until=$(awk -v a="$T_DAEMONS" -v r="$RAMP_S" 'BEGIN { printf "%.3f", a + r + 1.5 }')
+while awk -v w="$wait_until" -v n="$EPOCHREALTIME" 'BEGIN { exit !(n < w) }'; do sleep 0.1; done
+for pc in pc1 pc2; do
+    start "$pc-log" "$pc" timeout -s INT 2 "$SP" log --format jsonl --every 10 --out "$OUT/$pc/published"
+done
+for pc in pc1 pc2; do
+    pid=${PIDS[$pc-log]}
+    wait "$pid" || true
+    unset "PIDS[$pc-log]"
+done
+python3 "$HERE/published.py" --targets "$OUT/logs/targets.json" \
+    --pc "pc1=$OUT/pc1/published:$OUT/logs/pc1-alarm.log" \
+    --pc "pc2=$OUT/pc2/published:$OUT/logs/pc2-alarm.log" \
+    --out "$OUT/published.json" >"$OUT/published.txt" || true
+cat "$OUT/published.txt"
+count_results "$OUT/published.txt"
+[[ -s $OUT/published.json ]] || die "no published values"
+
+# ---- the browser in the surface namespace ----------------------------------------------------
+BROWSER_ARGS=(--expect "$OUT/published.json" --out "$OUT" --limit-s "$LIMIT_S")
+if ((STUB)); then
+    python3 "$HERE/stub_page.py" --published "$OUT/published.json" --out "$OUT/stub" | sed 's/^/face: /'
+    start stub-http pc1 python3 -m http.server "$STUB_PORT" --bind 10.77.1.2 --directory "$OUT/stub"
+    URL=http://10.77.1.2:$STUB_PORT
+    for _ in $(seq 50); do
+        "${NETNS[@]}" exec surface python3 -c "import urllib.request as u; u.urlopen('$URL/', timeout=1)" 2>/dev/null && break
+        sleep 0.1
+    done
+    BROWSER_ARGS+=(--url "$URL" --stub)
+else
+    die "bridge/face run not written yet"
+fi
+
+say "headless chromium in the surface namespace: $URL"
+coproc BROWSER { exec "${NETNS[@]}" exec surface node "$HERE/browser/check.mjs" "${BROWSER_ARGS[@]}" 2>>"$OUT/logs/browser.stderr"; }
+BROWSER_PID=$BROWSER_PID
+BR_IN=${BROWSER[1]}
+BR_OUT=${BROWSER[0]}
+: >"$OUT/browser.txt"
+while IFS= read -r line <&"$BR_OUT"; do
+    printf '%s\n' "$line" >>"$OUT/browser.txt"
+    case $line in
+        "@@ KILL "*)
+            pc=${line#@@ KILL }
+            t=$(now_ms)
+            stop "$pc-bridge" KILL
+            say "killed $pc's bridge (SIGKILL)"
+            printf 'done %s\n' "$t" >&"$BR_IN"
+            ;;
+        "@@ RESTART "*)
+            pc=${line#@@ RESTART }
+            t=$(now_ms)
+            start_bridge "$pc"
+            say "restarted $pc's bridge"
+            printf 'done %s\n' "$t" >&"$BR_IN"
+            ;;
+        *) printf '%s\n' "$line" ;;
+    esac
+done
+BR_RC=0
+wait "$BROWSER_PID" || BR_RC=$?
+BROWSER_PID=""
+count_results "$OUT/browser.txt"
+((BR_RC == 0 || BR_RC == 1)) || result FAIL browser "check.mjs exited $BR_RC (see out/logs/browser.stderr)"
+
+# ---- unauthenticated peer ----------------------------------------------------------------
+if ((STUB)); then
+    result SKIP unauthenticated "no bridge/face (stub run)"
+fi
+
+# ---- end ---------------------------------------------------------------------------------
+for n in "${!PIDS[@]}"; do stop "$n"; done
+"${NETNS[@]}" down
+say "whole run $(since "$T_START") s; artefacts in $OUT (face.png, logs/, results.txt)"
+SUMMARY=1
+if ((SKIPPED)); then
+    printf '%d passed, %d failed, %d skipped\n' "$PASSED" "$FAILED" "$SKIPPED"
+else
+    printf '%d passed, %d failed\n' "$PASSED" "$FAILED"
+fi
+((FAILED == 0)) || exit 1
