@@ -72,12 +72,17 @@ count_results() {
 }
 
 declare -A PIDS=()
+BR_PID=""
 # start NAME NS CMD..: CMD in namespace NS, output to out/logs/NAME.log (appended: restarts).
 start() {
     local name=$1 ns=$2
     shift 2
     printf '==== %s: %s\n' "$(date -u +%FT%T.%3NZ)" "$*" >>"$OUT/logs/$name.log"
-    "${NETNS[@]}" exec "$ns" "$@" >>"$OUT/logs/$name.log" 2>&1 &
+    (
+        # Not the browser's pipes (a bridge restarted during the browser run would hold them).
+        if [[ -n $BR_PID ]]; then exec {BR_OUT}<&- {BR_IN}>&-; fi
+        exec "${NETNS[@]}" exec "$ns" "$@"
+    ) >>"$OUT/logs/$name.log" 2>&1 &
     PIDS[$name]=$!
 }
 # stop NAME [SIGNAL]: signal (default TERM) NAME, wait for it (KILL after 5 s).
@@ -90,11 +95,10 @@ stop() {
     wait "$pid" 2>/dev/null || true
     unset "PIDS[$1]"
 }
-BROWSER_PID=""
 cleanup() {
     local rc=$? n
     trap - EXIT INT TERM
-    if [[ -n $BROWSER_PID ]]; then kill -TERM "$BROWSER_PID" 2>/dev/null || true; fi
+    if [[ -n $BR_PID ]]; then kill -TERM "$BR_PID" 2>/dev/null || true; fi
     for n in "${!PIDS[@]}"; do stop "$n"; done
     "${NETNS[@]}" down >/dev/null 2>&1 || true
     if ((!SUMMARY)); then
@@ -168,8 +172,46 @@ for pc in pc1 pc2; do
 done
 say "shieldposed and shieldpose alarm started in pc1 and pc2"
 
-# ---- bridges and the surface -------------------------------------------------------------
-# (filled in once shieldpose bridge / face exist; see the --stub branch below meanwhile)
+# ---- the surface and the bridges ---------------------------------------------------------
+FACE_NAME=panel1
+WEB=10.77.1.1:8080
+# start_bridge PC: the PC's bridge in its namespace (appends to out/logs/PC-bridge.log).
+start_bridge() { start "$1-bridge" "$1" "$SP" bridge --config "$OUT/$1/bridge.toml"; }
+if ((!STUB)); then
+    command -v openssl >/dev/null || die "openssl not found (security/gen-certs.sh needs it)"
+    # Certificates at test time: the face's CA, the surface (SANs: the addresses the bridges
+    # connect to) and one per PC.
+    bash "$REPO/security/gen-certs.sh" "$OUT/certs" --surface surface \
+        --surface-san "IP:10.77.1.1,IP:10.77.2.1" --pcs "pc1 pc2" >"$OUT/logs/gen-certs.log" 2>&1 ||
+        { cat "$OUT/logs/gen-certs.log" >&2; die "security/gen-certs.sh failed"; }
+    mkdir -p "$OUT/surface"
+    python3 "$HERE/toml_set.py" "$REPO/config/examples/surface.toml" "$OUT/surface/surface.toml" \
+        "face.name=\"$FACE_NAME\"" "web.listen=\"$WEB\"" \
+        "store.path=\"$OUT/surface/face-history.sqlite\"" \
+        'zenoh.listen=["tls/10.77.1.1:7447", "tls/10.77.2.1:7447"]' \
+        "zenoh.tls.ca=\"$OUT/certs/ca.pem\"" "zenoh.tls.cert=\"$OUT/certs/surface.pem\"" \
+        "zenoh.tls.key=\"$OUT/certs/surface.key\"" \
+        'zenoh.access.pcs=["pc1", "pc2"]' 'zenoh.access.commanders=[]' || die "surface.toml"
+    i=0
+    for pc in pc1 pc2; do
+        i=$((i + 1))
+        python3 "$HERE/toml_set.py" "$REPO/config/examples/bridge.toml" "$OUT/$pc/bridge.toml" \
+            "bridge.face=\"$FACE_NAME\"" "bridge.pc=\"$pc\"" "zenoh.connect=[\"tls/10.77.$i.1:7447\"]" \
+            "zenoh.tls.ca=\"$OUT/certs/ca.pem\"" "zenoh.tls.cert=\"$OUT/certs/$pc.pem\"" \
+            "zenoh.tls.key=\"$OUT/certs/$pc.key\"" || die "$pc bridge.toml"
+    done
+    start surface-face surface "$SP" face --config "$OUT/surface/surface.toml"
+    up=0
+    for _ in $(seq 100); do
+        if "${NETNS[@]}" exec surface python3 -c "import urllib.request as u; u.urlopen('http://$WEB/api/pcs', timeout=1)" 2>/dev/null; then up=1; break; fi
+        kill -0 "${PIDS[surface-face]}" 2>/dev/null || break
+        sleep 0.1
+    done
+    ((up)) || { tail -n 30 "$OUT/logs/surface-face.log" >&2; die "shieldpose face did not serve http://$WEB/ (out/logs/surface-face.log)"; }
+    say "shieldpose face serving http://$WEB/ in the surface namespace, Zenoh router on tls/10.77.1.1:7447 and tls/10.77.2.1:7447"
+    for pc in pc1 pc2; do start_bridge "$pc"; done
+    say "shieldpose bridge started in pc1 and pc2"
+fi
 
 # ---- isolation: nothing of the PCs' iceoryx2 is visible outside them ------------------------
 if "${NETNS[@]}" exec surface "$SP" status --once --timeout 1 >"$OUT/logs/surface-status.log" 2>&1; then
@@ -210,14 +252,15 @@ if ((STUB)); then
     done
     BROWSER_ARGS+=(--url "$URL" --stub)
 else
-    die "bridge/face run not written yet"
+    BROWSER_ARGS+=(--url "http://$WEB" --offline-pc pc1 --support-page pc1/7 --support-page pc2/18)
+    URL=http://$WEB
 fi
 
 say "headless chromium in the surface namespace: $URL"
 coproc BROWSER { exec "${NETNS[@]}" exec surface node "$HERE/browser/check.mjs" "${BROWSER_ARGS[@]}" 2>>"$OUT/logs/browser.stderr"; }
-BROWSER_PID=$BROWSER_PID
-BR_IN=${BROWSER[1]}
-BR_OUT=${BROWSER[0]}
+# Copies of the coprocess's pid and pipes: bash drops its own as soon as the coprocess ends.
+BR_PID=$BROWSER_PID
+exec {BR_OUT}<&"${BROWSER[0]}" {BR_IN}>&"${BROWSER[1]}"
 : >"$OUT/browser.txt"
 while IFS= read -r line <&"$BR_OUT"; do
     printf '%s\n' "$line" >>"$OUT/browser.txt"
@@ -240,8 +283,9 @@ while IFS= read -r line <&"$BR_OUT"; do
     esac
 done
 BR_RC=0
-wait "$BROWSER_PID" || BR_RC=$?
-BROWSER_PID=""
+wait "$BR_PID" || BR_RC=$?
+BR_PID=""
+exec {BR_OUT}<&- {BR_IN}>&-
 count_results "$OUT/browser.txt"
 ((BR_RC == 0 || BR_RC == 1)) || result FAIL browser "check.mjs exited $BR_RC (see out/logs/browser.stderr)"
 
