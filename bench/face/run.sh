@@ -1,0 +1,319 @@
+#!/usr/bin/env bash
+# Face benchmark (issue: 2 PCs x 128 supports at 10 Hz to the surface): end-to-end latency
+# p50/p99/max, lost samples and CPU per bridge process, for the peer (iceoryx2 0.10's own Zenoh
+# link tunnel, iox2-link-tunnel-zenoh) and shieldpose's direct bridge side by side, carrying the
+# same samples in the same run. See bench/face/README.md for the peer's build and the figures.
+#
+#   pc1: shieldposed --instance pc1 (128 supports, candump replay at 10 Hz) -> tunnel / bridge
+#   pc2: shieldposed --instance pc2 (128 supports, its own log)             -> tunnel / bridge
+#   surface: tunnel re-publishes shieldpose/v1/pc{1,2}/attitude locally -> iox_latency measures
+#            shieldpose face (bridge half) reports its own per-PC latency in /api/metrics
+#
+# The three hosts are network namespaces with private /dev/shm and /tmp (tests/face/netns.sh),
+# so iceoryx2 cannot shortcut the network. Latency = CLOCK_REALTIME at the receiver minus
+# FaceAttitude.wall_clock_ns (the daemon's publish time); the namespaces share the host clock.
+#
+# Usage (as root, from anywhere):
+#   bench/face/run.sh [--seconds 60] [--profile tuned|default] [--peer PATH] [--no-build]
+#                     [--no-peer] [--no-bridge]
+#     --seconds N       measurement window (default 60)
+#     --profile P       peer settings: "tuned" (default; README "Flags") or "default" (the
+#                       tunnel's defaults plus only the endpoints it needs in the namespaces)
+#     --peer PATH       the peer binary (default $PEER_BIN or
+#                       /work/peer/target/release/iox2-link-tunnel-zenoh; built outside this
+#                       repository, see the README)
+#     --no-build        use the release binaries as they are
+#     --no-peer / --no-bridge   leave one half out
+#   Environment: PEER_BIN (the peer), IOX_LATENCY (the receiver, default
+#   target/release/examples/iox_latency).
+# Prints a table and writes bench/face/out/<stamp>-<profile>/ (configs, logs, peer.json,
+# bridge.json, results.json); bench/face/out/results-latest.json is the last run's summary.
+set -euo pipefail
+
+ROOT=$(cd "$(dirname "$0")/../.." && pwd)
+NETNS="$ROOT/tests/face/netns.sh"
+BIN="$ROOT/target/release"
+IOX_LATENCY=${IOX_LATENCY:-$BIN/examples/iox_latency}
+SECONDS_WINDOW=60
+PROFILE=tuned
+PEER=${PEER_BIN:-/work/peer/target/release/iox2-link-tunnel-zenoh}
+BUILD=1
+RUN_PEER=1
+RUN_BRIDGE=1
+while [ $# -gt 0 ]; do
+    case "$1" in
+    --seconds) SECONDS_WINDOW=$2; shift 2 ;;
+    --profile) PROFILE=$2; shift 2 ;;
+    --peer) PEER=$2; shift 2 ;;
+    --no-build) BUILD=0; shift ;;
+    --no-peer) RUN_PEER=0; shift ;;
+    --no-bridge) RUN_BRIDGE=0; shift ;;
+    -h | --help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
+    *) echo "run.sh: unknown argument $1" >&2; exit 2 ;;
+    esac
+done
+case "$PROFILE" in tuned | default) ;; *) echo "run.sh: --profile tuned|default" >&2; exit 2 ;; esac
+
+OUT="$ROOT/bench/face/out/$(date -u +%Y%m%dT%H%M%SZ)-$PROFILE"
+FEED="$ROOT/bench/face/out/feed"
+mkdir -p "$OUT" "$FEED"
+PIDS=()
+
+cleanup() {
+    local rc=$?
+    trap - EXIT INT TERM
+    for p in "${PIDS[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
+    sleep 0.5
+    "$NETNS" down
+    exit $rc
+}
+trap cleanup EXIT INT TERM
+
+log() { echo "[run.sh $(date -u +%H:%M:%S)] $*" >&2; }
+
+# -- build ---------------------------------------------------------------------------------------
+if [ "$BUILD" = 1 ]; then
+    log "building shieldposed, shieldpose and the iox_latency example (release)"
+    (cd "$ROOT" && cargo build --release -q -p shieldposed --bin shieldposed \
+        && cargo build --release -q -p shieldpose-tools --bin shieldpose \
+        && cargo build --release -q -p shieldpose-bridge --example iox_latency)
+fi
+for b in "$BIN/shieldposed" "$BIN/shieldpose" "$IOX_LATENCY"; do
+    [ -x "$b" ] || { echo "run.sh: $b missing (run without --no-build)" >&2; exit 1; }
+done
+if [ "$RUN_PEER" = 1 ] && [ ! -x "$PEER" ]; then
+    echo "run.sh: peer binary $PEER missing; build it as bench/face/README.md says, or --no-peer" >&2
+    exit 1
+fi
+
+# -- feed: one candump log per PC, 128 supports (node ids 1..=128 on each PC's own bus) ---------
+for i in 1 2; do
+    scen="$FEED/twin-pc$i.toml"
+    sed "s/^seed = .*/seed = $((6 + i))/" "$ROOT/bench/face/twin-128.toml" >"$scen.new"
+    if [ ! -s "$FEED/pc$i.log" ] || ! cmp -s "$scen.new" "$scen"; then
+        log "generating the pc$i feed (shieldpose twin, 128 supports, 150 s at 10 Hz)"
+        "$BIN/shieldpose" twin --scenario "$scen.new" --out "$FEED/pc$i.log.new" >/dev/null
+        mv "$FEED/pc$i.log.new" "$FEED/pc$i.log"
+        mv "$scen.new" "$scen"
+    else
+        rm -f "$scen.new"
+    fi
+done
+
+# -- configs -------------------------------------------------------------------------------------
+for i in 1 2; do
+    cat >"$OUT/shieldposed-pc$i.toml" <<EOF
+# pc$i: 128 supports at 10 Hz, replaying its candump log (looped) at the recorded pace.
+[face]
+supports = "1-128"
+[source]
+kind = "candump"
+path = "$FEED/pc$i.log"
+pace = "recorded"
+loop = true
+[cycle]
+period_ms = 100.0
+[ipc]
+max_subscribers = 8
+subscriber_max_buffer = 128
+history = 1
+EOF
+done
+
+# Zenoh: the surface listens on both links, each PC connects to its side; no multicast scouting
+# (nothing to scout in the namespaces, and the face network is point-to-point).
+zenoh_qos=""
+if [ "$PROFILE" = tuned ]; then
+    # The tunnel's data keys (iox2/v1/channel/<service hash>/<fingerprint>): block instead of
+    # dropping when the queue is full (a 64 KiB sample is fragmented into two batches and the
+    # default "drop" congestion control throws whole samples away), sent at once (express, no
+    # batching delay) at a priority above the liveliness/discovery traffic.
+    zenoh_qos='
+  qos: {
+    publication: [
+      {
+        key_exprs: ["iox2/v1/channel/**"],
+        config: { congestion_control: "block", priority: "data_high", express: true },
+      },
+    ],
+  },'
+fi
+cat >"$OUT/zenoh-surface.json5" <<EOF
+{
+  mode: "router",
+  listen: { endpoints: ["tcp/10.77.1.1:7447", "tcp/10.77.2.1:7447"] },
+  scouting: { multicast: { enabled: false }, gossip: { enabled: false } },$zenoh_qos
+}
+EOF
+for i in 1 2; do
+    cat >"$OUT/zenoh-pc$i.json5" <<EOF
+{
+  mode: "client",
+  connect: { endpoints: ["tcp/10.77.$i.1:7447"] },
+  scouting: { multicast: { enabled: false } },$zenoh_qos
+}
+EOF
+done
+
+# -- topology and daemons ------------------------------------------------------------------------
+LOAD_START=$(cut -d' ' -f1-3 /proc/loadavg)
+log "load average at start: $LOAD_START"
+"$NETNS" up
+# Every process runs in $OUT: no ./config/iceoryx2.toml there, no ~/.config/iceoryx2 or
+# /etc/iceoryx2 on this machine, so all hosts run iceoryx2's built-in defaults (identical).
+cd "$OUT"
+declare -A PID
+if [ "$RUN_PEER" = 1 ]; then
+    # shieldposed creates its attitude service with one publisher slot (its own); the tunnel
+    # needs a publisher on every service it bridges ("Failed to bridge ...: OpenError::Ports"
+    # otherwise), so a holder creates the service first with two slots and the daemon's other
+    # settings, and the daemon opens it (open_or_create checks lower bounds only).
+    for i in 1 2; do
+        "$NETNS" exec "pc$i" "$IOX_LATENCY" --provide "shieldpose/v1/pc$i/attitude" --max-publishers 2 \
+            --max-subscribers 8 --buffer 128 --history 1 >"$OUT/provide-pc$i.log" 2>&1 &
+        PIDS+=($!)
+    done
+    for _ in $(seq 100); do
+        grep -q ready "$OUT/provide-pc1.log" && grep -q ready "$OUT/provide-pc2.log" && break
+        sleep 0.1
+    done
+    grep -q ready "$OUT/provide-pc1.log" && grep -q ready "$OUT/provide-pc2.log" \
+        || { echo "run.sh: the attitude service holders did not start" >&2; cat "$OUT"/provide-*.log >&2; exit 1; }
+fi
+for i in 1 2; do
+    "$NETNS" exec "pc$i" "$BIN/shieldposed" --config "$OUT/shieldposed-pc$i.toml" --instance "pc$i" \
+        --no-view --log warn >"$OUT/shieldposed-pc$i.log" 2>&1 &
+    PID[daemon-pc$i]=$!
+    PIDS+=($!)
+done
+
+# -- the peer: iceoryx2 0.10's Zenoh link tunnel, one per PC and one on the surface --------------
+if [ "$RUN_PEER" = 1 ]; then
+    # The surface first: the PCs' zenoh sessions are clients that fail when their router is
+    # not listening yet.
+    if [ "$PROFILE" = tuned ]; then
+        args=(--allow "shieldpose/v1/pc?/attitude" --reactive)
+    else
+        args=()
+    fi
+    "$NETNS" exec surface "$PEER" --zenoh-config "$OUT/zenoh-surface.json5" "${args[@]}" \
+        >"$OUT/tunnel-surface.log" 2>&1 &
+    PID[tunnel-surface]=$!
+    PIDS+=($!)
+    for _ in $(seq 100); do
+        [ "$(ip netns exec "${NETNS_PREFIX:-}surface" ss -Hltn 'sport = :7447' | wc -l)" -ge 2 ] && break
+        sleep 0.1
+    done
+    for i in 1 2; do
+        if [ "$PROFILE" = tuned ]; then
+            # Only this PC's attitude service; woken by the daemon's event after each publish
+            # (no 100 ms polling delay), and by the carrier when peers change (--reactive).
+            args=(--allow "shieldpose/v1/pc$i/attitude" --listener "shieldpose/v1/pc$i/event" --reactive)
+        else
+            args=()
+        fi
+        "$NETNS" exec "pc$i" "$PEER" --zenoh-config "$OUT/zenoh-pc$i.json5" "${args[@]}" \
+            >"$OUT/tunnel-pc$i.log" 2>&1 &
+        PID[tunnel-pc$i]=$!
+        PIDS+=($!)
+    done
+fi
+
+# ================================================================================================
+# BRIDGE HALF: shieldpose's direct Zenoh bridge, side by side with the tunnel, same samples.
+#   pc1, pc2:  shieldpose bridge --config $OUT/bridge-pcN.toml   (reads shieldpose/v1/pcN/*)
+#   surface:   shieldpose face --config $OUT/face.toml           (/api/metrics: per-PC latency
+#              p50/p99 and lost counts, measured over the same window)
+# bridge_start starts them (add their pids to PID[bridge-pcN] / PID[face] for the CPU figures);
+# bridge_collect writes $OUT/bridge.json after the window as
+#   {"pcs":{"pc1":{"count":..,"lost":..,"p50_us":..,"p99_us":..,"max_us":..},"pc2":{..}}}
+# (CPU % comes from iox_latency's --cpu over the same window, see below).
+bridge_available() { "$BIN/shieldpose" bridge --help >/dev/null 2>&1 && "$BIN/shieldpose" face --help >/dev/null 2>&1; }
+bridge_start() {
+    # TODO(bridge): write $OUT/bridge-pc{1,2}.toml and $OUT/face.toml, then e.g.
+    #   "$NETNS" exec pc1 "$BIN/shieldpose" bridge --config "$OUT/bridge-pc1.toml" >"$OUT/bridge-pc1.log" 2>&1 &
+    #   PID[bridge-pc1]=$!; PIDS+=($!)       (same for pc2)
+    #   "$NETNS" exec surface "$BIN/shieldpose" face --config "$OUT/face.toml" >"$OUT/face.log" 2>&1 &
+    #   PID[face]=$!; PIDS+=($!)
+    return 1
+}
+bridge_collect() {
+    # TODO(bridge): "$NETNS" exec surface curl -s http://127.0.0.1:<port>/api/metrics, reduced
+    # to the shape above, into $OUT/bridge.json.
+    return 1
+}
+BRIDGE_RAN=0
+if [ "$RUN_BRIDGE" = 1 ]; then
+    if bridge_available && bridge_start; then
+        BRIDGE_RAN=1
+    else
+        log "bridge half: shieldpose bridge/face not available yet (bench/face/run.sh hook), peer only"
+    fi
+fi
+# ================================================================================================
+
+# -- measure -------------------------------------------------------------------------------------
+cpu_args=()
+for k in "${!PID[@]}"; do cpu_args+=(--cpu "$k=${PID[$k]}"); done
+svc_args=()
+if [ "$RUN_PEER" = 1 ]; then
+    svc_args=(--service shieldpose/v1/pc1/attitude --service shieldpose/v1/pc2/attitude)
+else
+    # Nothing carries the attitudes to the surface's iceoryx2: time the window on the daemons'
+    # own service in pc1 (CPU figures only).
+    svc_args=(--service shieldpose/v1/pc1/attitude)
+fi
+rx_ns=surface
+[ "$RUN_PEER" = 1 ] || rx_ns=pc1
+log "measuring for $SECONDS_WINDOW s (waiting up to 90 s for the services to reach the surface)"
+if ! "$NETNS" exec "$rx_ns" "$IOX_LATENCY" "${svc_args[@]}" --seconds "$SECONDS_WINDOW" \
+    --wait 90 "${cpu_args[@]}" >"$OUT/peer.json" 2>"$OUT/iox_latency.log"; then
+    log "iox_latency failed:"; cat "$OUT/iox_latency.log" >&2
+    for f in "$OUT"/tunnel-*.log; do [ -f "$f" ] && { echo "== $f" >&2; tail -20 "$f" >&2; }; done
+    exit 1
+fi
+[ "$RUN_PEER" = 1 ] || echo '{"note":"no peer in this run"}' >"$OUT/peer-note.json"
+if [ "$BRIDGE_RAN" = 1 ]; then
+    bridge_collect || log "bridge half: collecting /api/metrics failed"
+fi
+LOAD_END=$(cut -d' ' -f1-3 /proc/loadavg)
+
+# -- report --------------------------------------------------------------------------------------
+python3 - "$OUT" "$PROFILE" "$RUN_PEER" "$LOAD_START" "$LOAD_END" <<'PY'
+import json, os, sys
+out, profile, run_peer, load0, load1 = sys.argv[1:6]
+peer = json.load(open(os.path.join(out, "peer.json")))
+bridge = None
+p = os.path.join(out, "bridge.json")
+if os.path.exists(p):
+    bridge = json.load(open(p))
+cpu = peer.get("cpu_pct", {})
+rows = []
+def ms(v):
+    return "-" if v is None else f"{v / 1000:.2f}"
+if run_peer == "1":
+    for s in peer["services"]:
+        pc = s["service"].split("/")[2]
+        rows.append(("peer (iox2 tunnel)", pc, s["count"], s["lost"], ms(s["p50_us"]), ms(s["p99_us"]),
+                     ms(s["max_us"]), cpu.get(f"tunnel-{pc}"), cpu.get("tunnel-surface")))
+if bridge:
+    for pc, s in sorted(bridge.get("pcs", {}).items()):
+        rows.append(("shieldpose bridge", pc, s.get("count"), s.get("lost"), ms(s.get("p50_us")),
+                     ms(s.get("p99_us")), ms(s.get("max_us")), cpu.get(f"bridge-{pc}"), cpu.get("face")))
+hdr = ("carrier", "pc", "samples", "lost", "p50 ms", "p99 ms", "max ms", "CPU% pc side", "CPU% surface")
+w = [max(len(str(x)) for x in col) for col in zip(hdr, *rows)] if rows else [len(h) for h in hdr]
+fmt = "  ".join("{:<%d}" % n for n in w)
+print()
+print(f"face benchmark, profile {profile}, window {peer['window_s']} s, load average {load0} (start) / {load1} (end)")
+print(fmt.format(*hdr))
+for r in rows:
+    print(fmt.format(*["-" if x is None else x for x in r]))
+print("CPU % of one core over the window: " + ", ".join(f"{k} {v}" for k, v in sorted(cpu.items())))
+if not bridge:
+    print("bridge half: not run (bench/face/run.sh BRIDGE HALF hook)")
+res = {"profile": profile, "load_start": load0, "load_end": load1, "peer": peer if run_peer == "1" else None,
+       "bridge": bridge, "cpu_pct": cpu, "out": out}
+json.dump(res, open(os.path.join(out, "results.json"), "w"), indent=1)
+json.dump(res, open(os.path.join(os.path.dirname(out), "results-latest.json"), "w"), indent=1)
+PY
+log "results in $OUT"
