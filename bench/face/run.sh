@@ -17,15 +17,25 @@
 #   bench/face/run.sh [--seconds 60] [--profile tuned|default] [--peer PATH] [--no-build]
 #                     [--no-peer] [--no-bridge]
 #     --seconds N       measurement window (default 60)
-#     --profile P       peer settings: "tuned" (default; README "Flags") or "default" (the
-#                       tunnel's defaults plus only the endpoints it needs in the namespaces)
+#     --profile P       peer settings (README "Flags"), each adding to the one before:
+#                       default   the tunnel's defaults (polls every 100 ms, bridges every
+#                                 service), zenoh's defaults plus the endpoints
+#                       poll10    --poll 10 on every tunnel
+#                       reactive  no polling: --allow only the attitude services, PCs woken by
+#                                 the daemon's event (--listener), surface by the carrier
+#                                 (--reactive)
+#                       tuned     reactive + zenoh QoS on the data keys (congestion control
+#                                 block, express, priority data_high) + one iceoryx2 config on
+#                                 every host with the daemon's buffer/history as defaults, so
+#                                 the surface's mirrored service matches (the default profile)
 #     --peer PATH       the peer binary (default $PEER_BIN or
 #                       /work/peer/target/release/iox2-link-tunnel-zenoh; built outside this
 #                       repository, see the README)
 #     --no-build        use the release binaries as they are
 #     --no-peer / --no-bridge   leave one half out
 #   Environment: PEER_BIN (the peer), IOX_LATENCY (the receiver, default
-#   target/release/examples/iox_latency).
+#   target/release/examples/iox_latency), RX_POLL_US (the receiver's poll period, default 200;
+#   a slow consumer on the surface, e.g. 300000, shows what the mirror's buffer size does).
 # Prints a table and writes bench/face/out/<stamp>-<profile>/ (configs, logs, peer.json,
 # bridge.json, results.json); bench/face/out/results-latest.json is the last run's summary.
 set -euo pipefail
@@ -52,7 +62,9 @@ while [ $# -gt 0 ]; do
     *) echo "run.sh: unknown argument $1" >&2; exit 2 ;;
     esac
 done
-case "$PROFILE" in tuned | default) ;; *) echo "run.sh: --profile tuned|default" >&2; exit 2 ;; esac
+case "$PROFILE" in default | poll10 | reactive | tuned) ;;
+*) echo "run.sh: --profile default|poll10|reactive|tuned" >&2; exit 2 ;;
+esac
 
 OUT="$ROOT/bench/face/out/$(date -u +%Y%m%dT%H%M%SZ)-$PROFILE"
 FEED="$ROOT/bench/face/out/feed"
@@ -155,12 +167,28 @@ for i in 1 2; do
 EOF
 done
 
+# iceoryx2: a tunnel creates each service it imports (on the surface) with the importing host's
+# iceoryx2 *defaults*, not the exporter's settings: a subscriber buffer of 2 and no history out
+# of the box. The tuned profile gives every host and process the same config with the daemon's
+# settings as defaults (128 samples, history 1), so the surface's mirror matches the PC's
+# service; every process finds it as ./config/iceoryx2.toml (they all run in $OUT).
+if [ "$PROFILE" = tuned ]; then
+    mkdir -p "$OUT/config"
+    cat >"$OUT/config/iceoryx2.toml" <<EOF
+# bench/face/run.sh, profile tuned: identical on pc1, pc2 and the surface.
+[defaults.publish-subscribe]
+subscriber-max-buffer-size = 128
+publisher-history-size = 1
+max-subscribers = 8
+EOF
+fi
+
 # -- topology and daemons ------------------------------------------------------------------------
 LOAD_START=$(cut -d' ' -f1-3 /proc/loadavg)
 log "load average at start: $LOAD_START"
 "$NETNS" up
-# Every process runs in $OUT: no ./config/iceoryx2.toml there, no ~/.config/iceoryx2 or
-# /etc/iceoryx2 on this machine, so all hosts run iceoryx2's built-in defaults (identical).
+# Every process runs in $OUT: ./config/iceoryx2.toml there (tuned) or iceoryx2's built-in
+# defaults (no ~/.config/iceoryx2 or /etc/iceoryx2 on this machine): identical on all hosts.
 cd "$OUT"
 declare -A PID
 if [ "$RUN_PEER" = 1 ]; then
@@ -191,11 +219,15 @@ done
 if [ "$RUN_PEER" = 1 ]; then
     # The surface first: the PCs' zenoh sessions are clients that fail when their router is
     # not listening yet.
-    if [ "$PROFILE" = tuned ]; then
-        args=(--allow "shieldpose/v1/pc?/attitude" --reactive)
-    else
-        args=()
-    fi
+    case "$PROFILE" in
+    default) args=() ;;
+    poll10) args=(--poll 10) ;;
+    # Woken by the carrier (--reactive) when an offer changes or data arrives; --poll 1000 as a
+    # safety net: an offer that arrives before the tunnel has attached its wake handle (PCs
+    # connecting while the surface tunnel starts) wakes nobody, and without polling the surface
+    # then never discovers the service (seen in 4 of 7 runs without it).
+    *) args=(--allow "shieldpose/v1/pc?/attitude" --reactive --poll 1000) ;;
+    esac
     "$NETNS" exec surface "$PEER" --zenoh-config "$OUT/zenoh-surface.json5" "${args[@]}" \
         >"$OUT/tunnel-surface.log" 2>&1 &
     PID[tunnel-surface]=$!
@@ -205,13 +237,13 @@ if [ "$RUN_PEER" = 1 ]; then
         sleep 0.1
     done
     for i in 1 2; do
-        if [ "$PROFILE" = tuned ]; then
-            # Only this PC's attitude service; woken by the daemon's event after each publish
-            # (no 100 ms polling delay), and by the carrier when peers change (--reactive).
-            args=(--allow "shieldpose/v1/pc$i/attitude" --listener "shieldpose/v1/pc$i/event" --reactive)
-        else
-            args=()
-        fi
+        case "$PROFILE" in
+        default) args=() ;;
+        poll10) args=(--poll 10) ;;
+        # Only this PC's attitude service; woken by the daemon's event after each publish (no
+        # polling delay), and by the carrier when peers change (--reactive).
+        *) args=(--allow "shieldpose/v1/pc$i/attitude" --listener "shieldpose/v1/pc$i/event" --reactive) ;;
+        esac
         "$NETNS" exec "pc$i" "$PEER" --zenoh-config "$OUT/zenoh-pc$i.json5" "${args[@]}" \
             >"$OUT/tunnel-pc$i.log" 2>&1 &
         PID[tunnel-pc$i]=$!
@@ -267,12 +299,16 @@ rx_ns=surface
 [ "$RUN_PEER" = 1 ] || rx_ns=pc1
 log "measuring for $SECONDS_WINDOW s (waiting up to 90 s for the services to reach the surface)"
 if ! "$NETNS" exec "$rx_ns" "$IOX_LATENCY" "${svc_args[@]}" --seconds "$SECONDS_WINDOW" \
-    --wait 90 "${cpu_args[@]}" >"$OUT/peer.json" 2>"$OUT/iox_latency.log"; then
+    --wait 90 --poll-us "${RX_POLL_US:-200}" "${cpu_args[@]}" >"$OUT/peer.json" 2>"$OUT/iox_latency.log"; then
     log "iox_latency failed:"; cat "$OUT/iox_latency.log" >&2
     for f in "$OUT"/tunnel-*.log; do [ -f "$f" ] && { echo "== $f" >&2; tail -20 "$f" >&2; }; done
     exit 1
 fi
-[ "$RUN_PEER" = 1 ] || echo '{"note":"no peer in this run"}' >"$OUT/peer-note.json"
+if [ "$RUN_PEER" = 1 ]; then
+    # What the tunnel created on the surface (the static service configs), for the record.
+    mkdir -p "$OUT/surface-services"
+    cp "$("$NETNS" root surface)"/tmp/iceoryx2/services/*.service "$OUT/surface-services/" 2>/dev/null || true
+fi
 if [ "$BRIDGE_RAN" = 1 ]; then
     bridge_collect || log "bridge half: collecting /api/metrics failed"
 fi
