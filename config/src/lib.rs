@@ -7,12 +7,15 @@
 #![deny(missing_docs)]
 
 pub mod alarm;
+pub mod bridge;
 pub mod control;
 pub mod daemon;
 pub mod face;
 pub mod log;
 pub mod support;
+pub mod surface;
 pub mod twin;
+pub mod zenoh;
 
 pub use daemon::DaemonConfig;
 pub use support::{SensorConfig, SupportConfig};

@@ -7,6 +7,7 @@
 //! not converged, or a batch with bad rows); 2 usage or configuration error.
 
 mod bench;
+mod bridge_cmd;
 mod control_cmd;
 mod diagnose_cmd;
 mod output;
@@ -60,6 +61,8 @@ enum Command {
     Control(control_cmd::ControlArgs),
     /// Set (or clear) a support's target for a running control loop.
     Target(control_cmd::TargetArgs),
+    /// Support PC to surface: carry attitudes, alarms and statistics over Zenoh; targets back.
+    Bridge(bridge_cmd::BridgeArgs),
 }
 
 /// A failure that decides the exit code.
@@ -96,6 +99,7 @@ fn main() -> ExitCode {
         Command::Status(a) => subscribe_cmd::run_status(a),
         Command::Control(a) => control_cmd::run_control(a),
         Command::Target(a) => control_cmd::run_target(a),
+        Command::Bridge(a) => bridge_cmd::run_bridge(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
