@@ -253,26 +253,89 @@ fi
 
 # ================================================================================================
 # BRIDGE HALF: shieldpose's direct Zenoh bridge, side by side with the tunnel, same samples.
-#   pc1, pc2:  shieldpose bridge --config $OUT/bridge-pcN.toml   (reads shieldpose/v1/pcN/*)
-#   surface:   shieldpose face --config $OUT/face.toml           (/api/metrics: per-PC latency
-#              p50/p99 and lost counts, measured over the same window)
-# bridge_start starts them (add their pids to PID[bridge-pcN] / PID[face] for the CPU figures);
-# bridge_collect writes $OUT/bridge.json after the window as
+#   pc1, pc2:  shieldpose bridge --config $OUT/bridge-pcN.toml   (reads shieldpose/v1/pcN/*,
+#              every attitude: rate_hz = 0; mutual TLS as deployed, certificates from
+#              security/gen-certs.sh)
+#   surface:   shieldpose face --config $OUT/face.toml           (router on port 7448 beside the
+#              tunnel's 7447; /api/metrics: per-PC attitude latency p50/p99/max and counters)
+# bridge_start starts them (pids in PID[bridge-pcN] / PID[face]: their CPU is read over the same
+# window by iox_latency --cpu); bridge_snapshot NAME saves /api/metrics as $OUT/metrics-NAME.json
+# (at the window's start and end); bridge_collect writes $OUT/bridge.json as
 #   {"pcs":{"pc1":{"count":..,"lost":..,"p50_us":..,"p99_us":..,"max_us":..},"pc2":{..}}}
-# (CPU % comes from iox_latency's --cpu over the same window, see below).
+# count and lost are differences over the window; the face's own latency percentiles cover its
+# last 1-2 minutes (shieldpose_face::state::LATENCY_WINDOW_NS), i.e. the window and the warm-up.
+BRIDGE_PORT=7448
 bridge_available() { "$BIN/shieldpose" bridge --help >/dev/null 2>&1 && "$BIN/shieldpose" face --help >/dev/null 2>&1; }
 bridge_start() {
-    # TODO(bridge): write $OUT/bridge-pc{1,2}.toml and $OUT/face.toml, then e.g.
-    #   "$NETNS" exec pc1 "$BIN/shieldpose" bridge --config "$OUT/bridge-pc1.toml" >"$OUT/bridge-pc1.log" 2>&1 &
-    #   PID[bridge-pc1]=$!; PIDS+=($!)       (same for pc2)
-    #   "$NETNS" exec surface "$BIN/shieldpose" face --config "$OUT/face.toml" >"$OUT/face.log" 2>&1 &
-    #   PID[face]=$!; PIDS+=($!)
-    return 1
+    command -v openssl >/dev/null || { log "bridge half: openssl missing (security/gen-certs.sh)"; return 1; }
+    bash "$ROOT/security/gen-certs.sh" "$OUT/tls" --surface surface --surface-san "IP:10.77.1.1,IP:10.77.2.1" \
+        --pcs "pc1 pc2" >"$OUT/gen-certs.log" 2>&1 || { cat "$OUT/gen-certs.log" >&2; return 1; }
+    cat >"$OUT/face.toml" <<EOF
+[face]
+name = "bench"
+[web]
+listen = "127.0.0.1:8080"
+[store]
+path = "$OUT/face-history.sqlite"
+[zenoh]
+mode = "router"
+listen = ["tls/10.77.1.1:$BRIDGE_PORT", "tls/10.77.2.1:$BRIDGE_PORT"]
+[zenoh.tls]
+ca = "$OUT/tls/ca.pem"
+cert = "$OUT/tls/surface.pem"
+key = "$OUT/tls/surface.key"
+[zenoh.access]
+commanders = []
+pcs = ["pc1", "pc2"]
+EOF
+    "$NETNS" exec surface "$BIN/shieldpose" face --config "$OUT/face.toml" --log warn >"$OUT/face.log" 2>&1 &
+    PID[face]=$!
+    PIDS+=($!)
+    for _ in $(seq 100); do
+        [ "$(ip netns exec "${NETNS_PREFIX:-}surface" ss -Hltn "sport = :$BRIDGE_PORT" | wc -l)" -ge 2 ] && break
+        sleep 0.1
+    done
+    for i in 1 2; do
+        cat >"$OUT/bridge-pc$i.toml" <<EOF
+[bridge]
+face = "bench"
+pc = "pc$i"
+[ipc]
+instance = "pc$i"
+[attitude]
+rate_hz = 0.0
+[zenoh]
+mode = "client"
+connect = ["tls/10.77.$i.1:$BRIDGE_PORT"]
+[zenoh.tls]
+ca = "$OUT/tls/ca.pem"
+cert = "$OUT/tls/pc$i.pem"
+key = "$OUT/tls/pc$i.key"
+EOF
+        "$NETNS" exec "pc$i" "$BIN/shieldpose" bridge --config "$OUT/bridge-pc$i.toml" --log warn \
+            >"$OUT/bridge-pc$i.log" 2>&1 &
+        PID[bridge-pc$i]=$!
+        PIDS+=($!)
+    done
+}
+bridge_snapshot() {
+    "$NETNS" exec surface curl -sf --max-time 5 http://127.0.0.1:8080/api/metrics >"$OUT/metrics-$1.json"
 }
 bridge_collect() {
-    # TODO(bridge): "$NETNS" exec surface curl -s http://127.0.0.1:<port>/api/metrics, reduced
-    # to the shape above, into $OUT/bridge.json.
-    return 1
+    python3 - "$OUT" <<'PY'
+import json, os, sys
+out = sys.argv[1]
+a = {p["pc"]: p for p in json.load(open(os.path.join(out, "metrics-start.json")))["pcs"]}
+b = {p["pc"]: p for p in json.load(open(os.path.join(out, "metrics-end.json")))["pcs"]}
+pcs = {}
+for pc, e in sorted(b.items()):
+    s = a.get(pc, {"streams": {"attitude": {"received": 0, "lost": 0}}})
+    ea, sa, lat = e["streams"]["attitude"], s["streams"]["attitude"], e["latency_us"]
+    pcs[pc] = {"count": ea["received"] - sa["received"], "lost": ea["lost"] - sa["lost"],
+               "p50_us": lat["p50_us"], "p99_us": lat["p99_us"], "max_us": lat["max_us"],
+               "latency_samples": lat["samples"], "online": e["online"]}
+json.dump({"pcs": pcs}, open(os.path.join(out, "bridge.json"), "w"), indent=1)
+PY
 }
 BRIDGE_RAN=0
 if [ "$RUN_BRIDGE" = 1 ]; then
@@ -298,8 +361,16 @@ fi
 rx_ns=surface
 [ "$RUN_PEER" = 1 ] || rx_ns=pc1
 log "measuring for $SECONDS_WINDOW s (waiting up to 90 s for the services to reach the surface)"
-if ! "$NETNS" exec "$rx_ns" "$IOX_LATENCY" "${svc_args[@]}" --seconds "$SECONDS_WINDOW" \
-    --wait 90 --poll-us "${RX_POLL_US:-200}" "${cpu_args[@]}" >"$OUT/peer.json" 2>"$OUT/iox_latency.log"; then
+"$NETNS" exec "$rx_ns" "$IOX_LATENCY" "${svc_args[@]}" --seconds "$SECONDS_WINDOW" --wait 90 \
+    --poll-us "${RX_POLL_US:-200}" --series "$OUT/peer-series.csv" "${cpu_args[@]}" \
+    >"$OUT/peer.json" 2>"$OUT/iox_latency.log" &
+RX=$!
+if [ "$BRIDGE_RAN" = 1 ]; then
+    # The window starts when iox_latency says so: the bridge's counters are taken then too.
+    while kill -0 "$RX" 2>/dev/null && ! grep -q measuring "$OUT/iox_latency.log"; do sleep 0.05; done
+    bridge_snapshot start || log "bridge half: /api/metrics at the window's start failed"
+fi
+if ! wait "$RX"; then
     log "iox_latency failed:"; cat "$OUT/iox_latency.log" >&2
     for f in "$OUT"/tunnel-*.log; do [ -f "$f" ] && { echo "== $f" >&2; tail -20 "$f" >&2; }; done
     exit 1
@@ -310,7 +381,7 @@ if [ "$RUN_PEER" = 1 ]; then
     cp "$("$NETNS" root surface)"/tmp/iceoryx2/services/*.service "$OUT/surface-services/" 2>/dev/null || true
 fi
 if [ "$BRIDGE_RAN" = 1 ]; then
-    bridge_collect || log "bridge half: collecting /api/metrics failed"
+    { bridge_snapshot end && bridge_collect; } || log "bridge half: collecting /api/metrics failed"
 fi
 LOAD_END=$(cut -d' ' -f1-3 /proc/loadavg)
 

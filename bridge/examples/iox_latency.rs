@@ -25,6 +25,9 @@
 //! takes itself; the iceoryx2 link tunnel needs a publisher of its own on every service it
 //! bridges, so the benchmark lets this create the service first and the daemon opens it.
 //!
+//! `--series FILE.csv` also writes every measured sample (service, cycle, receive time in unix
+//! ns, latency in us), to see when outliers happened.
+//!
 //! iceoryx2 subscribers cannot block, so the receiver polls every `--poll-us` microseconds
 //! (default 200): a latency reads late by at most that, by half of it on average. A benchmark
 //! tool, not a service: no histogram crate, the latencies are kept and sorted.
@@ -51,12 +54,13 @@ struct Args {
     max_publishers: usize,
     max_subscribers: usize,
     history: usize,
+    series: Option<String>,
 }
 
 fn usage() -> ! {
     eprintln!(
         "usage: iox_latency --service NAME [--service NAME ..] [--seconds 60] [--wait 60] \
-         [--poll-us 200] [--buffer 128] [--cpu LABEL=PID ..]\n       \
+         [--poll-us 200] [--buffer 128] [--cpu LABEL=PID ..] [--series FILE.csv]\n       \
          iox_latency --provide NAME [--max-publishers 2] [--max-subscribers 8] [--buffer 128] \
          [--history 1]"
     );
@@ -75,6 +79,7 @@ fn parse() -> Args {
         max_publishers: 2,
         max_subscribers: 8,
         history: 1,
+        series: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
@@ -89,6 +94,7 @@ fn parse() -> Args {
             "--max-publishers" => a.max_publishers = v().parse().unwrap_or_else(|_| usage()),
             "--max-subscribers" => a.max_subscribers = v().parse().unwrap_or_else(|_| usage()),
             "--history" => a.history = v().parse().unwrap_or_else(|_| usage()),
+            "--series" => a.series = Some(v()),
             "--cpu" => {
                 let s = v();
                 let (l, p) = s.split_once('=').unwrap_or_else(|| usage());
@@ -121,6 +127,7 @@ struct Track {
     name: String,
     sub: Subscriber<ipc::Service, FaceAttitude, ()>,
     lat_us: Vec<f64>,
+    series: Vec<(u64, u64, f64)>,
     last_cycle: Option<u64>,
     lost: u64,
     reordered: u64,
@@ -215,7 +222,15 @@ fn main() -> ExitCode {
             }
         };
         eprintln!("iox_latency: subscribed to {name} (buffer {buffer})");
-        tracks.push(Track { name: name.clone(), sub, lat_us: Vec::new(), last_cycle: None, lost: 0, reordered: 0 });
+        tracks.push(Track {
+            name: name.clone(),
+            sub,
+            lat_us: Vec::new(),
+            series: Vec::new(),
+            last_cycle: None,
+            lost: 0,
+            reordered: 0,
+        });
     }
 
     // Wait for a first sample on every service; it and everything before the window (the
@@ -252,7 +267,11 @@ fn main() -> ExitCode {
             while let Ok(Some(s)) = t.sub.receive() {
                 let now = now_ns();
                 let f = s.payload();
-                t.lat_us.push((now as i64 - f.wall_clock_ns as i64) as f64 / 1000.0);
+                let lat = (now as i64 - f.wall_clock_ns as i64) as f64 / 1000.0;
+                t.lat_us.push(lat);
+                if args.series.is_some() {
+                    t.series.push((f.cycle, now, lat));
+                }
                 match t.last_cycle {
                     Some(prev) if f.cycle > prev => t.lost += f.cycle - prev - 1,
                     Some(_) => t.reordered += 1,
@@ -267,6 +286,17 @@ fn main() -> ExitCode {
     }
     let elapsed = start.elapsed().as_secs_f64();
     let cpu1: Vec<Option<u64>> = args.cpu.iter().map(|(_, p)| cpu_ticks(*p)).collect();
+    if let Some(path) = &args.series {
+        let mut csv = String::from("service,cycle,recv_unix_ns,latency_us\n");
+        for t in &tracks {
+            for (cycle, now, lat) in &t.series {
+                csv += &format!("{},{cycle},{now},{lat:.1}\n", t.name);
+            }
+        }
+        if let Err(e) = std::fs::write(path, csv) {
+            eprintln!("iox_latency: {path}: {e}");
+        }
+    }
 
     let mut out = format!("{{\"window_s\":{elapsed:.2},\"poll_us\":{},\"services\":[", args.poll_us);
     for (i, t) in tracks.iter_mut().enumerate() {
