@@ -120,7 +120,10 @@ impl SurfaceConfig {
         let listen: SocketAddr = raw.web.listen.parse().map_err(|_| {
             invalid(
                 "web.listen",
-                format!("`{}`: expected an IP address and port, e.g. \"127.0.0.1:8080\" or \"0.0.0.0:8080\"", raw.web.listen),
+                format!(
+                    "`{}`: expected an IP address and port, e.g. \"127.0.0.1:8080\" or \"0.0.0.0:8080\"",
+                    raw.web.listen
+                ),
             )
         })?;
         if raw.store.path.as_os_str().is_empty() {
@@ -191,7 +194,17 @@ mod tests {
         let cfg = SurfaceConfig::from_toml_str(&format!("{head}{ZENOH}"), "example", None).unwrap();
         let defaults = parse(&format!("[face]\nname = \"{}\"\n{ZENOH}", cfg.face)).unwrap();
         assert_eq!(cfg, SurfaceConfig { origin: "example".into(), ..defaults });
-        for key in ["name", "stale_ms", "listen", "path", "history_interval_s", "retention_h", "lease_ms", "[zenoh.tls]", "[zenoh.access]"] {
+        for key in [
+            "name",
+            "stale_ms",
+            "listen",
+            "path",
+            "history_interval_s",
+            "retention_h",
+            "lease_ms",
+            "[zenoh.tls]",
+            "[zenoh.access]",
+        ] {
             assert!(text.contains(key), "example lacks {key}");
         }
     }
