@@ -5,6 +5,7 @@
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::event::EventOpenError;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use shieldpose_shm_types::{FaceAttitude, ServiceNames};
@@ -98,8 +99,13 @@ pub fn wait_for_daemon(
     loop {
         let attitude = node.service_builder(&attitude_name).publish_subscribe::<FaceAttitude>().open();
         if let Ok(attitude) = attitude {
-            let event = node.service_builder(&event_name).event().open().map_err(ipc(&names.event))?;
-            return Ok(Some(DaemonServices { attitude, event }));
+            // The daemon creates the attitude service first and the event service right after:
+            // between the two, "does not exist" only means "not yet".
+            match node.service_builder(&event_name).event().open() {
+                Ok(event) => return Ok(Some(DaemonServices { attitude, event })),
+                Err(EventOpenError::DoesNotExist) => {}
+                Err(e) => return Err(ipc(&names.event)(e)),
+            }
         }
         if !said {
             info!(service = %names.attitude, "waiting for shieldposed's services");
