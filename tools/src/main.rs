@@ -10,6 +10,7 @@ mod bench;
 mod bridge_cmd;
 mod control_cmd;
 mod diagnose_cmd;
+mod face_cmd;
 mod output;
 mod solve;
 mod statics_cmd;
@@ -63,6 +64,12 @@ enum Command {
     Target(control_cmd::TargetArgs),
     /// Support PC to surface: carry attitudes, alarms and statistics over Zenoh; targets back.
     Bridge(bridge_cmd::BridgeArgs),
+    /// Surface service: every PC's attitudes over Zenoh, history in SQLite, the live face web page.
+    Face(face_cmd::FaceArgs),
+    /// Send (or clear) a support's target through the surface to its support PC's control loop.
+    FaceTarget(face_cmd::FaceTargetArgs),
+    /// What an identity can see and do on the face network (connection, samples, a target).
+    FaceProbe(face_cmd::FaceProbeArgs),
 }
 
 /// A failure that decides the exit code.
@@ -100,6 +107,9 @@ fn main() -> ExitCode {
         Command::Control(a) => control_cmd::run_control(a),
         Command::Target(a) => control_cmd::run_target(a),
         Command::Bridge(a) => bridge_cmd::run_bridge(a),
+        Command::Face(a) => face_cmd::run_face(a),
+        Command::FaceTarget(a) => face_cmd::run_face_target(a),
+        Command::FaceProbe(a) => face_cmd::run_face_probe(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
