@@ -4,8 +4,9 @@
 Every support of the face gets a hold attitude of its own (height, pitch, pressures); its log
 ramps the column lengths linearly from a lowered pose (2000 mm, pitch 0) to the hold lengths
 over --ramp seconds, then HOLDS them constant for --hold seconds, frames every 10 ms. The
-pressures are the hold pressures from the first frame on (a pressure ramp would raise and
-clear not_set on every support). Constant inputs give constant published attitudes, so the values the surface page
+pressures are the normal setting pressures (26 / 25 MPa) during the ramp and the hold
+pressures after it (a pressure ramp from zero would raise and clear not_set on every support),
+so the alarm-worthy states below begin at the end of the ramp. Constant inputs give constant published attitudes, so the values the surface page
 shows can be compared with what the daemons published deterministically.
 
 Hold targets (support n = 1..24): height 2150.02 + 17.3 (n - 1) mm, pitch -1.198 + 0.11 (n - 1)
@@ -108,6 +109,9 @@ def main() -> int:
             _, _, pf, pr = target(n)
             hold[n] = (um(s1 + 1.0) + um(s1 - 1.0), um(s2 + 1.0) + um(s2 - 1.0),
                        cp(pf) + cp(pf) + cp(pr) + cp(pr))
+        # Normal setting pressures during the ramp, so that every alarm is raised after the ramp,
+        # when the bridges are surely carrying alarm records.
+        ramp_pressures = cp(26.0) * 2 + cp(25.0) * 2
         path = os.path.join(args.out, f"{pc}.log")
         with open(path, "w") as f:
             for k in range(steps):
@@ -116,7 +120,7 @@ def main() -> int:
                         a = k / ramp_steps
                         s1 = low[0] + (lengths[n][0] - low[0]) * a
                         s2 = low[1] + (lengths[n][1] - low[1]) * a
-                        frames = (um(s1 + 1.0) + um(s1 - 1.0), um(s2 + 1.0) + um(s2 - 1.0), hold[n][2])
+                        frames = (um(s1 + 1.0) + um(s1 - 1.0), um(s2 + 1.0) + um(s2 - 1.0), ramp_pressures)
                     else:
                         frames = hold[n]
                     ts = T0 + k * DT_S + j * 0.0002

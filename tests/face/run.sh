@@ -149,7 +149,7 @@ say "candump logs generated in $(since "$T_GEN") s"
 "${NETNS[@]}" up || die "netns.sh up failed"
 say "namespaces ${NETNS_PREFIX}pc1 ${NETNS_PREFIX}pc2 ${NETNS_PREFIX}surface up"
 
-# ---- support PCs: daemon, alarm service ----------------------------------------------------
+# ---- support PCs: configs, alarm service ---------------------------------------------------
 declare -A SUPPORTS=([pc1]=1-12 [pc2]=13-24)
 for pc in pc1 pc2; do
     mkdir -p "$OUT/$pc"
@@ -166,11 +166,6 @@ loop = false
 EOF
     start "$pc-alarm" "$pc" "$SP" alarm
 done
-T_DAEMONS=$EPOCHREALTIME
-for pc in pc1 pc2; do
-    start "$pc-shieldposed" "$pc" "$BIN/shieldposed" --config "$OUT/$pc/shieldposed.toml" --no-view
-done
-say "shieldposed and shieldpose alarm started in pc1 and pc2"
 
 # ---- the surface and the bridges ---------------------------------------------------------
 FACE_NAME=panel1
@@ -191,7 +186,7 @@ if ((!STUB)); then
         'zenoh.listen=["tls/10.77.1.1:7447", "tls/10.77.2.1:7447"]' \
         "zenoh.tls.ca=\"$OUT/certs/ca.pem\"" "zenoh.tls.cert=\"$OUT/certs/surface.pem\"" \
         "zenoh.tls.key=\"$OUT/certs/surface.key\"" \
-        'zenoh.access.pcs=["pc1", "pc2"]' 'zenoh.access.commanders=[]' || die "surface.toml"
+        'zenoh.access.pcs=["pc1", "pc2"]' 'zenoh.access.commanders=["surface"]' || die "surface.toml"
     i=0
     for pc in pc1 pc2; do
         i=$((i + 1))
@@ -210,8 +205,15 @@ if ((!STUB)); then
     ((up)) || { tail -n 30 "$OUT/logs/surface-face.log" >&2; die "shieldpose face did not serve http://$WEB/ (out/logs/surface-face.log)"; }
     say "shieldpose face serving http://$WEB/ in the surface namespace, Zenoh router on tls/10.77.1.1:7447 and tls/10.77.2.1:7447"
     for pc in pc1 pc2; do start_bridge "$pc"; done
-    say "shieldpose bridge started in pc1 and pc2"
+    say "shieldpose bridge started in pc1 and pc2 (they wait for shieldposed)"
 fi
+
+# ---- the daemons: last, so that the bridges see every sample and alarm record from the start --
+T_DAEMONS=$EPOCHREALTIME
+for pc in pc1 pc2; do
+    start "$pc-shieldposed" "$pc" "$BIN/shieldposed" --config "$OUT/$pc/shieldposed.toml" --no-view
+done
+say "shieldposed started in pc1 and pc2 (shieldpose alarm beside each)"
 
 # ---- isolation: nothing of the PCs' iceoryx2 is visible outside them ------------------------
 if "${NETNS[@]}" exec surface "$SP" status --once --timeout 1 >"$OUT/logs/surface-status.log" 2>&1; then
@@ -290,8 +292,72 @@ count_results "$OUT/browser.txt"
 ((BR_RC == 0 || BR_RC == 1)) || result FAIL browser "check.mjs exited $BR_RC (see out/logs/browser.stderr)"
 
 # ---- unauthenticated peer ----------------------------------------------------------------
+# `shieldpose face-probe` connects to the surface's router like any peer on a PC's network,
+# subscribes to shieldpose/<face>/** and (--send-target) puts a target for pc2's support 13.
+# Refused for reading: no connection, or not one sample. Refused for commanding: pc2's bridge,
+# which logs every target that reaches it (handed on or refused), sees none. Positive controls
+# with the surface's (commanding) identity show that both paths work when permitted.
+# probe NAME NS ARGS..: out/logs/probe-NAME.json (the probe's JSON line) and .stderr.
+probe() {
+    local name=$1 ns=$2
+    shift 2
+    timeout 30 "${NETNS[@]}" exec "$ns" "$SP" face-probe --face "$FACE_NAME" "$@" \
+        >"$OUT/logs/probe-$name.json" 2>"$OUT/logs/probe-$name.stderr" || true
+}
+# probe_summary NAME: "connected=<bool> samples=<n> keys=<k1,k2,..>" from the probe's JSON.
+probe_summary() { python3 "$HERE/probe_summary.py" "$OUT/logs/probe-$1.json"; }
+# targets_at PC: targets that reached PC's bridge so far (handed on or refused).
+targets_at() { sed 's/\x1b\[[0-9;]*m//g' "$OUT/logs/$1-bridge.log" | grep -cE 'target from the surface handed|target refused' || true; }
+
 if ((STUB)); then
     result SKIP unauthenticated "no bridge/face (stub run)"
+else
+    CERTS=$OUT/certs
+    n0=$(targets_at pc2)
+    probe nocert pc2 --connect tls/10.77.2.1:7447 --ca "$CERTS/ca.pem" --seconds 2 --send-target pc2:13:2300
+    sum=$(probe_summary nocert)
+    if [[ $sum == connected=false* || $sum == *" samples=0 "* ]]; then
+        result PASS unauthenticated-read "no client certificate, from pc2's network: $sum"
+    else
+        result FAIL unauthenticated-read "no client certificate, from pc2's network: $sum"
+    fi
+    # A genuine PC certificate may publish its own streams only: pc1 reading pc2, commanding pc2
+    # (two probes: a probe's own put comes back to its own subscriber locally).
+    probe pc1-read pc1 --connect tls/10.77.1.1:7447 --ca "$CERTS/ca.pem" --cert "$CERTS/pc1.pem" \
+        --key "$CERTS/pc1.key" --seconds 2
+    probe pc1-command pc1 --connect tls/10.77.1.1:7447 --ca "$CERTS/ca.pem" --cert "$CERTS/pc1.pem" \
+        --key "$CERTS/pc1.key" --seconds 0.5 --send-target pc2:13:2300
+    sum=$(probe_summary pc1-read)
+    if [[ $sum == connected=true* && $sum != *"/pc2/"* ]]; then
+        result PASS pc-cross-read "pc1's certificate sees nothing of pc2: $sum"
+    else
+        result FAIL pc-cross-read "pc1's certificate received pc2's data: $sum"
+    fi
+    sleep 1
+    n1=$(targets_at pc2)
+    if ((n1 == n0)); then
+        result PASS unauthenticated-command "no target reached pc2's bridge from the peer without certificate nor from pc1's certificate"
+    else
+        result FAIL unauthenticated-command "$((n1 - n0)) target(s) reached pc2's bridge from a peer not allowed to command (out/logs/pc2-bridge.log)"
+    fi
+    # Positive controls: the surface identity reads the whole face and its target arrives.
+    probe surface pc2 --connect tls/10.77.2.1:7447 --ca "$CERTS/ca.pem" --cert "$CERTS/surface.pem" \
+        --key "$CERTS/surface.key" --seconds 2
+    sum=$(probe_summary surface)
+    if [[ $sum == *"panel1/pc1/attitude"* && $sum == *"panel1/pc2/attitude"* ]]; then
+        result PASS commander-read "control: the surface's certificate reads both PCs: $sum"
+    else
+        result FAIL commander-read "control: the surface's certificate should read both PCs: $sum"
+    fi
+    "${NETNS[@]}" exec surface "$SP" face-target --config "$OUT/surface/surface.toml" --pc pc2 --support 13 \
+        --height 2300 >"$OUT/logs/face-target.log" 2>&1 || true
+    for _ in $(seq 30); do (($(targets_at pc2) > n1)) && break; sleep 0.1; done
+    n2=$(targets_at pc2)
+    if ((n2 == n1 + 1)); then
+        result PASS commander-command "control: shieldpose face-target (surface certificate) reached pc2's bridge"
+    else
+        result FAIL commander-command "control: the surface's target should reach pc2's bridge once, got $((n2 - n1)) (out/logs/face-target.log)"
+    fi
 fi
 
 # ---- end ---------------------------------------------------------------------------------
