@@ -9,6 +9,9 @@
 //!   and does not drift), encoded straight from shared memory ([`crate::wire`]);
 //! - statistics: every sample (or decimated the same way);
 //! - alarms: every record, with congestion control `Block`, priority real-time and no batching;
+//!   the bridge keeps the set of active alarms and sends it again whenever a subscriber appears
+//!   on the surface (a surface that starts or reconnects after an alarm was raised still shows
+//!   it; the surface takes a repeated raise as a refresh);
 //! - targets from Zenoh: checked (wire layout, kind, support id, finite values, age), given this
 //!   bridge's own sequence numbers (the control loop orders records per publisher) and published
 //!   on the local target service. The control loop keeps all its interlocks: the bridge only
@@ -26,8 +29,9 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use shieldpose_config::bridge::{BridgeConfig, Congestion, StreamPolicy};
-use shieldpose_shm_types::{AlarmRecord, DaemonStats, LAYOUT_VERSION, ServiceNames, TargetCommand};
+use shieldpose_shm_types::{AlarmRecord, AlarmTransition, DaemonStats, LAYOUT_VERSION, ServiceNames, TargetCommand};
 use shieldpose_subscribers::conn;
+use std::collections::BTreeMap;
 use std::time::{Duration, Instant, SystemTime};
 use tracing::{info, warn};
 use zenoh::Wait as _;
@@ -68,8 +72,10 @@ pub struct BridgeSummary {
     pub attitudes_sent: u64,
     /// Statistics samples sent.
     pub stats_sent: u64,
-    /// Alarm records sent.
+    /// Alarm records sent (replays of active alarms included).
     pub alarms_sent: u64,
+    /// Times the active alarms were sent again because a surface subscriber appeared.
+    pub alarm_replays: u64,
     /// Zenoh puts that failed (logged each).
     pub put_errors: u64,
     /// Targets handed to the local control loop.
@@ -168,6 +174,36 @@ impl Outbound {
             *errors += 1;
             warn!(key = %self.publisher.key_expr(), "put failed: {e}");
         }
+    }
+}
+
+/// The alarms active on this PC, from the raise and clear records seen, keyed by (rule, support).
+#[derive(Debug, Default)]
+pub struct ActiveAlarms {
+    active: BTreeMap<(u16, u16), AlarmRecord>,
+}
+
+impl ActiveAlarms {
+    /// Applies one record: a raise makes (or refreshes) the alarm active, a clear removes it, and
+    /// a record saying no alarm is active anymore removes every one.
+    pub fn apply(&mut self, r: &AlarmRecord) {
+        match r.transition() {
+            Some(AlarmTransition::Raise) => {
+                self.active.insert((r.rule, r.support_id), *r);
+            }
+            Some(AlarmTransition::Clear) => {
+                self.active.remove(&(r.rule, r.support_id));
+            }
+            None => {}
+        }
+        if r.active_alarms == 0 {
+            self.active.clear();
+        }
+    }
+
+    /// The active alarms' raise records.
+    pub fn records(&self) -> impl Iterator<Item = &AlarmRecord> {
+        self.active.values()
     }
 }
 
@@ -321,6 +357,8 @@ pub fn run(cfg: &BridgeConfig) -> Result<BridgeSummary, BridgeError> {
     let mut attitude_rate = Decimator::new(cfg.attitude.min_interval);
     let mut stats_rate = Decimator::new(cfg.stats.min_interval);
     let mut target_sequence = 0u64;
+    let mut active_alarms = ActiveAlarms::default();
+    let mut surface_listening = false;
     let mut last_report = Instant::now();
     let mut last_reopen = Instant::now();
     info!(service = %names.attitude, "carrying");
@@ -350,12 +388,30 @@ pub fn run(cfg: &BridgeConfig) -> Result<BridgeSummary, BridgeError> {
         }
         if let Some(sub) = &alarms {
             while let Some(record) = sub.receive().map_err(conn::ipc("receiving an alarm record"))? {
+                active_alarms.apply(&record);
                 let stamp = alarm_out.stamp(session_id);
                 wire::encode_alarm(stamp, &record, &mut alarm_out.buffer);
                 alarm_out.put(&mut summary.put_errors);
                 summary.alarms_sent += 1;
             }
         }
+        // A surface subscriber appeared (start, restart, reconnect): it has not seen the alarms
+        // raised before; send the active ones again.
+        let listening = alarm_out.publisher.matching_status().wait().is_ok_and(|m| m.matching());
+        if listening && !surface_listening {
+            let replay: Vec<AlarmRecord> = active_alarms.records().copied().collect();
+            if !replay.is_empty() {
+                info!(alarms = replay.len(), "surface subscribed: sending the active alarms again");
+                summary.alarm_replays += 1;
+            }
+            for record in replay {
+                let stamp = alarm_out.stamp(session_id);
+                wire::encode_alarm(stamp, &record, &mut alarm_out.buffer);
+                alarm_out.put(&mut summary.put_errors);
+                summary.alarms_sent += 1;
+            }
+        }
+        surface_listening = listening;
         if let (Some(sub), Some(publisher)) = (&targets_in, &target_pub) {
             while let Ok(Some(sample)) = sub.try_recv() {
                 let bytes = sample.payload().to_bytes();
@@ -451,6 +507,36 @@ mod tests {
             flags: 0,
             layout_version: LAYOUT_VERSION,
         }
+    }
+
+    fn alarm(rule: u16, support_id: u16, transition: AlarmTransition, active: u32) -> AlarmRecord {
+        AlarmRecord {
+            sequence: 0,
+            wall_clock_ns: 0,
+            cycle: 0,
+            value: 1.0,
+            limit: 0.5,
+            rule,
+            support_id,
+            transition: transition.code(),
+            reserved0: 0,
+            reserved1: 0,
+            active_alarms: active,
+            layout_version: LAYOUT_VERSION,
+        }
+    }
+
+    #[test]
+    fn active_alarms_follow_raise_and_clear() {
+        let mut a = ActiveAlarms::default();
+        a.apply(&alarm(1, 5, AlarmTransition::Raise, 1));
+        a.apply(&alarm(2, 5, AlarmTransition::Raise, 2));
+        a.apply(&alarm(1, 5, AlarmTransition::Raise, 2));
+        assert_eq!(a.records().count(), 2);
+        a.apply(&alarm(1, 5, AlarmTransition::Clear, 1));
+        assert_eq!(a.records().map(|r| r.rule).collect::<Vec<_>>(), [2]);
+        a.apply(&alarm(9, 0, AlarmTransition::Clear, 0));
+        assert_eq!(a.records().count(), 0, "no alarm active anymore");
     }
 
     #[test]

@@ -38,7 +38,7 @@ pub fn run_bridge(a: BridgeArgs) -> Result<(), Failure> {
     }
     let s = shieldpose_bridge::run::run(&cfg).map_err(|e| Failure::Usage(e.into()))?;
     println!(
-        "attitudes in {} sent {} stats sent {} alarms sent {} put errors {} targets forwarded {} refused {}",
+        "attitudes in {} sent {} stats sent {} alarms sent {} (replays {}) put errors {} targets forwarded {} refused {}",
         s.attitudes_in,
         s.attitudes_sent,
         s.stats_sent,
