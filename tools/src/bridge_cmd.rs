@@ -43,6 +43,7 @@ pub fn run_bridge(a: BridgeArgs) -> Result<(), Failure> {
         s.attitudes_sent,
         s.stats_sent,
         s.alarms_sent,
+        s.alarm_replays,
         s.put_errors,
         s.targets_forwarded,
         s.targets_refused
