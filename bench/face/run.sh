@@ -9,8 +9,9 @@
 #   surface: tunnel re-publishes shieldpose/v1/pc{1,2}/attitude locally -> iox_latency measures
 #            shieldpose face (bridge half) reports its own per-PC latency in /api/metrics
 #
-# The three hosts are network namespaces with private /dev/shm and /tmp (tests/face/netns.sh),
-# so iceoryx2 cannot shortcut the network. Latency = CLOCK_REALTIME at the receiver minus
+# The three hosts are network namespaces with private /dev/shm and /tmp (tests/face/netns.sh,
+# named bench-pc1, bench-pc2, bench-surface: NETNS_PREFIX, default "bench-"), so iceoryx2 cannot
+# shortcut the network. Latency = CLOCK_REALTIME at the receiver minus
 # FaceAttitude.wall_clock_ns (the daemon's publish time); the namespaces share the host clock.
 #
 # Usage (as root, from anywhere):
@@ -42,6 +43,9 @@ set -euo pipefail
 
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 NETNS="$ROOT/tests/face/netns.sh"
+# Namespaces bench-pc1, bench-pc2, bench-surface: tests/face/run.sh (the browser test) uses the
+# plain names with the same script, and its `up`/`down` would kill a benchmark running beside it.
+export NETNS_PREFIX=${NETNS_PREFIX-bench-}
 BIN="$ROOT/target/release"
 IOX_LATENCY=${IOX_LATENCY:-$BIN/examples/iox_latency}
 SECONDS_WINDOW=60
@@ -367,7 +371,7 @@ log "measuring for $SECONDS_WINDOW s (waiting up to 90 s for the services to rea
 RX=$!
 if [ "$BRIDGE_RAN" = 1 ]; then
     # The window starts when iox_latency says so: the bridge's counters are taken then too.
-    while kill -0 "$RX" 2>/dev/null && ! grep -q measuring "$OUT/iox_latency.log"; do sleep 0.05; done
+    while kill -0 "$RX" 2>/dev/null && ! grep -qs measuring "$OUT/iox_latency.log"; do sleep 0.05; done
     bridge_snapshot start || log "bridge half: /api/metrics at the window's start failed"
 fi
 if ! wait "$RX"; then
