@@ -5,11 +5,8 @@
 # Debian's headless Chromium (playwright-core) reading the surface page inside the surface
 # namespace. See tests/face/README.md.
 #
-# Usage: bash tests/face/run.sh [--no-build] [--stub] [--keep-out]
+# Usage: bash tests/face/run.sh [--no-build] [--keep-out]
 #   --no-build  do not run cargo build; use target/release/shieldposed and shieldpose as they are
-#   --stub      no bridge/face: serve a static page made from the published values from pc1
-#               (python3 -m http.server on 10.77.1.2) and read it from the surface namespace
-#               (proves namespaces, daemons, published values and the browser path only)
 # Environment: NETNS_PREFIX (default "face-": namespaces face-pc1, face-pc2, face-surface, so a
 # benchmark on the plain names can run beside it), FACE_HOLD_S (hold part of the logs, default
 # 150 s), CARGO_TARGET_DIR.
@@ -27,14 +24,11 @@ HOLD_S=${FACE_HOLD_S:-150}
 RAMP_S=3
 # The page's detection limit: a killed bridge shows offline within this many seconds.
 LIMIT_S=3
-STUB_PORT=8099
 
 NO_BUILD=0
-STUB=0
 while (($#)); do
     case $1 in
         --no-build) NO_BUILD=1 ;;
-        --stub) STUB=1 ;;
         -h | --help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
         *) echo "face: unknown option $1" >&2; exit 2 ;;
     esac
@@ -49,14 +43,12 @@ die() { printf 'face: error: %s\n' "$*" >&2; exit 2; }
 
 PASSED=0
 FAILED=0
-SKIPPED=0
 SUMMARY=0
-# result PASS|FAIL|SKIP NAME DETAIL
+# result PASS|FAIL NAME DETAIL
 result() {
     case $1 in
         PASS) PASSED=$((PASSED + 1)) ;;
         FAIL) FAILED=$((FAILED + 1)) ;;
-        SKIP) SKIPPED=$((SKIPPED + 1)) ;;
     esac
     printf '%s %s %s\n' "$1" "$2" "${*:3}"
     printf '%s %s %s\n' "$1" "$2" "${*:3}" >>"$OUT/results.txt"
@@ -126,19 +118,16 @@ if ((!NO_BUILD)); then
 fi
 for b in shieldposed shieldpose; do [[ -x $BIN/$b ]] || die "$BIN/$b missing (cargo build --release -p shieldposed -p shieldpose-tools)"; done
 SP=$BIN/shieldpose
+# The real bridge and surface service are required: without them this test has nothing to test.
+for c in bridge face; do
+    "$SP" "$c" --help >/dev/null 2>&1 ||
+        die "'$SP $c --help' failed: this shieldpose has no working '$c' command (cargo build --release -p shieldpose-tools)"
+done
 
 if [[ ! -d $HERE/browser/node_modules/playwright-core ]]; then
     say "npm ci in tests/face/browser"
     (cd "$HERE/browser" && npm ci --no-audit --no-fund --loglevel=error) >"$OUT/logs/npm-ci.log" 2>&1 ||
         { tail -n 20 "$OUT/logs/npm-ci.log" >&2; die "npm ci failed"; }
-fi
-
-HAVE_BRIDGE=0
-if "$SP" bridge --help >/dev/null 2>&1 && "$SP" face --help >/dev/null 2>&1; then HAVE_BRIDGE=1; fi
-if ((!STUB && !HAVE_BRIDGE)); then
-    say "this shieldpose has no 'bridge'/'face' commands yet: running the browser path against the static stub (--stub)"
-    STUB=1
-    result SKIP bridge-face "shieldpose has no bridge/face commands: the page is a static stub made from the published values"
 fi
 
 T_GEN=$EPOCHREALTIME
@@ -172,41 +161,39 @@ FACE_NAME=panel1
 WEB=10.77.1.1:8080
 # start_bridge PC: the PC's bridge in its namespace (appends to out/logs/PC-bridge.log).
 start_bridge() { start "$1-bridge" "$1" "$SP" bridge --config "$OUT/$1/bridge.toml"; }
-if ((!STUB)); then
-    command -v openssl >/dev/null || die "openssl not found (security/gen-certs.sh needs it)"
-    # Certificates at test time: the face's CA, the surface (SANs: the addresses the bridges
-    # connect to) and one per PC.
-    bash "$REPO/security/gen-certs.sh" "$OUT/certs" --surface surface \
-        --surface-san "IP:10.77.1.1,IP:10.77.2.1" --pcs "pc1 pc2" >"$OUT/logs/gen-certs.log" 2>&1 ||
-        { cat "$OUT/logs/gen-certs.log" >&2; die "security/gen-certs.sh failed"; }
-    mkdir -p "$OUT/surface"
-    python3 "$HERE/toml_set.py" "$REPO/config/examples/surface.toml" "$OUT/surface/surface.toml" \
-        "face.name=\"$FACE_NAME\"" "web.listen=\"$WEB\"" \
-        "store.path=\"$OUT/surface/face-history.sqlite\"" \
-        'zenoh.listen=["tls/10.77.1.1:7447", "tls/10.77.2.1:7447"]' \
-        "zenoh.tls.ca=\"$OUT/certs/ca.pem\"" "zenoh.tls.cert=\"$OUT/certs/surface.pem\"" \
-        "zenoh.tls.key=\"$OUT/certs/surface.key\"" \
-        'zenoh.access.pcs=["pc1", "pc2"]' 'zenoh.access.commanders=["surface"]' || die "surface.toml"
-    i=0
-    for pc in pc1 pc2; do
-        i=$((i + 1))
-        python3 "$HERE/toml_set.py" "$REPO/config/examples/bridge.toml" "$OUT/$pc/bridge.toml" \
-            "bridge.face=\"$FACE_NAME\"" "bridge.pc=\"$pc\"" "zenoh.connect=[\"tls/10.77.$i.1:7447\"]" \
-            "zenoh.tls.ca=\"$OUT/certs/ca.pem\"" "zenoh.tls.cert=\"$OUT/certs/$pc.pem\"" \
-            "zenoh.tls.key=\"$OUT/certs/$pc.key\"" || die "$pc bridge.toml"
-    done
-    start surface-face surface "$SP" face --config "$OUT/surface/surface.toml"
-    up=0
-    for _ in $(seq 100); do
-        if "${NETNS[@]}" exec surface python3 -c "import urllib.request as u; u.urlopen('http://$WEB/api/pcs', timeout=1)" 2>/dev/null; then up=1; break; fi
-        kill -0 "${PIDS[surface-face]}" 2>/dev/null || break
-        sleep 0.1
-    done
-    ((up)) || { tail -n 30 "$OUT/logs/surface-face.log" >&2; die "shieldpose face did not serve http://$WEB/ (out/logs/surface-face.log)"; }
-    say "shieldpose face serving http://$WEB/ in the surface namespace, Zenoh router on tls/10.77.1.1:7447 and tls/10.77.2.1:7447"
-    for pc in pc1 pc2; do start_bridge "$pc"; done
-    say "shieldpose bridge started in pc1 and pc2 (they wait for shieldposed)"
-fi
+command -v openssl >/dev/null || die "openssl not found (security/gen-certs.sh needs it)"
+# Certificates at test time: the face's CA, the surface (SANs: the addresses the bridges
+# connect to) and one per PC.
+bash "$REPO/security/gen-certs.sh" "$OUT/certs" --surface surface \
+    --surface-san "IP:10.77.1.1,IP:10.77.2.1" --pcs "pc1 pc2" >"$OUT/logs/gen-certs.log" 2>&1 ||
+    { cat "$OUT/logs/gen-certs.log" >&2; die "security/gen-certs.sh failed"; }
+mkdir -p "$OUT/surface"
+python3 "$HERE/toml_set.py" "$REPO/config/examples/surface.toml" "$OUT/surface/surface.toml" \
+    "face.name=\"$FACE_NAME\"" "web.listen=\"$WEB\"" \
+    "store.path=\"$OUT/surface/face-history.sqlite\"" \
+    'zenoh.listen=["tls/10.77.1.1:7447", "tls/10.77.2.1:7447"]' \
+    "zenoh.tls.ca=\"$OUT/certs/ca.pem\"" "zenoh.tls.cert=\"$OUT/certs/surface.pem\"" \
+    "zenoh.tls.key=\"$OUT/certs/surface.key\"" \
+    'zenoh.access.pcs=["pc1", "pc2"]' 'zenoh.access.commanders=["surface"]' || die "surface.toml"
+i=0
+for pc in pc1 pc2; do
+    i=$((i + 1))
+    python3 "$HERE/toml_set.py" "$REPO/config/examples/bridge.toml" "$OUT/$pc/bridge.toml" \
+        "bridge.face=\"$FACE_NAME\"" "bridge.pc=\"$pc\"" "zenoh.connect=[\"tls/10.77.$i.1:7447\"]" \
+        "zenoh.tls.ca=\"$OUT/certs/ca.pem\"" "zenoh.tls.cert=\"$OUT/certs/$pc.pem\"" \
+        "zenoh.tls.key=\"$OUT/certs/$pc.key\"" || die "$pc bridge.toml"
+done
+start surface-face surface "$SP" face --config "$OUT/surface/surface.toml"
+up=0
+for _ in $(seq 100); do
+    if "${NETNS[@]}" exec surface python3 -c "import urllib.request as u; u.urlopen('http://$WEB/api/pcs', timeout=1)" 2>/dev/null; then up=1; break; fi
+    kill -0 "${PIDS[surface-face]}" 2>/dev/null || break
+    sleep 0.1
+done
+((up)) || { tail -n 30 "$OUT/logs/surface-face.log" >&2; die "shieldpose face did not serve http://$WEB/ (out/logs/surface-face.log)"; }
+say "shieldpose face serving http://$WEB/ in the surface namespace, Zenoh router on tls/10.77.1.1:7447 and tls/10.77.2.1:7447"
+for pc in pc1 pc2; do start_bridge "$pc"; done
+say "shieldpose bridge started in pc1 and pc2 (they wait for shieldposed)"
 
 # ---- the daemons: last, so that the bridges see every sample and alarm record from the start --
 T_DAEMONS=$EPOCHREALTIME
@@ -243,20 +230,9 @@ count_results "$OUT/published.txt"
 [[ -s $OUT/published.json ]] || die "no published values"
 
 # ---- the browser in the surface namespace ----------------------------------------------------
-BROWSER_ARGS=(--expect "$OUT/published.json" --out "$OUT" --limit-s "$LIMIT_S")
-if ((STUB)); then
-    python3 "$HERE/stub_page.py" --published "$OUT/published.json" --out "$OUT/stub" | sed 's/^/face: /'
-    start stub-http pc1 python3 -m http.server "$STUB_PORT" --bind 10.77.1.2 --directory "$OUT/stub"
-    URL=http://10.77.1.2:$STUB_PORT
-    for _ in $(seq 50); do
-        "${NETNS[@]}" exec surface python3 -c "import urllib.request as u; u.urlopen('$URL/', timeout=1)" 2>/dev/null && break
-        sleep 0.1
-    done
-    BROWSER_ARGS+=(--url "$URL" --stub)
-else
-    BROWSER_ARGS+=(--url "http://$WEB" --offline-pc pc1 --support-page pc1/7 --support-page pc2/18)
-    URL=http://$WEB
-fi
+URL=http://$WEB
+BROWSER_ARGS=(--expect "$OUT/published.json" --out "$OUT" --limit-s "$LIMIT_S" --url "$URL"
+    --offline-pc pc1 --support-page pc1/7 --support-page pc2/18)
 
 say "headless chromium in the surface namespace: $URL"
 coproc BROWSER { exec "${NETNS[@]}" exec surface node "$HERE/browser/check.mjs" "${BROWSER_ARGS[@]}" 2>>"$OUT/logs/browser.stderr"; }
@@ -309,55 +285,51 @@ probe_summary() { python3 "$HERE/probe_summary.py" "$OUT/logs/probe-$1.json"; }
 # targets_at PC: targets that reached PC's bridge so far (handed on or refused).
 targets_at() { sed 's/\x1b\[[0-9;]*m//g' "$OUT/logs/$1-bridge.log" | grep -cE 'target from the surface handed|target refused' || true; }
 
-if ((STUB)); then
-    result SKIP unauthenticated "no bridge/face (stub run)"
+CERTS=$OUT/certs
+n0=$(targets_at pc2)
+probe nocert pc2 --connect tls/10.77.2.1:7447 --ca "$CERTS/ca.pem" --seconds 2 --send-target pc2:13:2300
+sum=$(probe_summary nocert)
+if [[ $sum == connected=false* || $sum == *" samples=0 "* ]]; then
+    result PASS unauthenticated-read "no client certificate, from pc2's network: $sum"
 else
-    CERTS=$OUT/certs
-    n0=$(targets_at pc2)
-    probe nocert pc2 --connect tls/10.77.2.1:7447 --ca "$CERTS/ca.pem" --seconds 2 --send-target pc2:13:2300
-    sum=$(probe_summary nocert)
-    if [[ $sum == connected=false* || $sum == *" samples=0 "* ]]; then
-        result PASS unauthenticated-read "no client certificate, from pc2's network: $sum"
-    else
-        result FAIL unauthenticated-read "no client certificate, from pc2's network: $sum"
-    fi
-    # A genuine PC certificate may publish its own streams only: pc1 reading pc2, commanding pc2
-    # (two probes: a probe's own put comes back to its own subscriber locally).
-    probe pc1-read pc1 --connect tls/10.77.1.1:7447 --ca "$CERTS/ca.pem" --cert "$CERTS/pc1.pem" \
-        --key "$CERTS/pc1.key" --seconds 2
-    probe pc1-command pc1 --connect tls/10.77.1.1:7447 --ca "$CERTS/ca.pem" --cert "$CERTS/pc1.pem" \
-        --key "$CERTS/pc1.key" --seconds 0.5 --send-target pc2:13:2300
-    sum=$(probe_summary pc1-read)
-    if [[ $sum == connected=true* && $sum != *"/pc2/"* ]]; then
-        result PASS pc-cross-read "pc1's certificate sees nothing of pc2: $sum"
-    else
-        result FAIL pc-cross-read "pc1's certificate received pc2's data: $sum"
-    fi
-    sleep 1
-    n1=$(targets_at pc2)
-    if ((n1 == n0)); then
-        result PASS unauthenticated-command "no target reached pc2's bridge from the peer without certificate nor from pc1's certificate"
-    else
-        result FAIL unauthenticated-command "$((n1 - n0)) target(s) reached pc2's bridge from a peer not allowed to command (out/logs/pc2-bridge.log)"
-    fi
-    # Positive controls: the surface identity reads the whole face and its target arrives.
-    probe surface pc2 --connect tls/10.77.2.1:7447 --ca "$CERTS/ca.pem" --cert "$CERTS/surface.pem" \
-        --key "$CERTS/surface.key" --seconds 2
-    sum=$(probe_summary surface)
-    if [[ $sum == *"panel1/pc1/attitude"* && $sum == *"panel1/pc2/attitude"* ]]; then
-        result PASS commander-read "control: the surface's certificate reads both PCs: $sum"
-    else
-        result FAIL commander-read "control: the surface's certificate should read both PCs: $sum"
-    fi
-    "${NETNS[@]}" exec surface "$SP" face-target --config "$OUT/surface/surface.toml" --pc pc2 --support 13 \
-        --height 2300 >"$OUT/logs/face-target.log" 2>&1 || true
-    for _ in $(seq 30); do (($(targets_at pc2) > n1)) && break; sleep 0.1; done
-    n2=$(targets_at pc2)
-    if ((n2 == n1 + 1)); then
-        result PASS commander-command "control: shieldpose face-target (surface certificate) reached pc2's bridge"
-    else
-        result FAIL commander-command "control: the surface's target should reach pc2's bridge once, got $((n2 - n1)) (out/logs/face-target.log)"
-    fi
+    result FAIL unauthenticated-read "no client certificate, from pc2's network: $sum"
+fi
+# A genuine PC certificate may publish its own streams only: pc1 reading pc2, commanding pc2
+# (two probes: a probe's own put comes back to its own subscriber locally).
+probe pc1-read pc1 --connect tls/10.77.1.1:7447 --ca "$CERTS/ca.pem" --cert "$CERTS/pc1.pem" \
+    --key "$CERTS/pc1.key" --seconds 2
+probe pc1-command pc1 --connect tls/10.77.1.1:7447 --ca "$CERTS/ca.pem" --cert "$CERTS/pc1.pem" \
+    --key "$CERTS/pc1.key" --seconds 0.5 --send-target pc2:13:2300
+sum=$(probe_summary pc1-read)
+if [[ $sum == connected=true* && $sum != *"/pc2/"* ]]; then
+    result PASS pc-cross-read "pc1's certificate sees nothing of pc2: $sum"
+else
+    result FAIL pc-cross-read "pc1's certificate received pc2's data: $sum"
+fi
+sleep 1
+n1=$(targets_at pc2)
+if ((n1 == n0)); then
+    result PASS unauthenticated-command "no target reached pc2's bridge from the peer without certificate nor from pc1's certificate"
+else
+    result FAIL unauthenticated-command "$((n1 - n0)) target(s) reached pc2's bridge from a peer not allowed to command (out/logs/pc2-bridge.log)"
+fi
+# Positive controls: the surface identity reads the whole face and its target arrives.
+probe surface pc2 --connect tls/10.77.2.1:7447 --ca "$CERTS/ca.pem" --cert "$CERTS/surface.pem" \
+    --key "$CERTS/surface.key" --seconds 2
+sum=$(probe_summary surface)
+if [[ $sum == *"panel1/pc1/attitude"* && $sum == *"panel1/pc2/attitude"* ]]; then
+    result PASS commander-read "control: the surface's certificate reads both PCs: $sum"
+else
+    result FAIL commander-read "control: the surface's certificate should read both PCs: $sum"
+fi
+"${NETNS[@]}" exec surface "$SP" face-target --config "$OUT/surface/surface.toml" --pc pc2 --support 13 \
+    --height 2300 >"$OUT/logs/face-target.log" 2>&1 || true
+for _ in $(seq 30); do (($(targets_at pc2) > n1)) && break; sleep 0.1; done
+n2=$(targets_at pc2)
+if ((n2 == n1 + 1)); then
+    result PASS commander-command "control: shieldpose face-target (surface certificate) reached pc2's bridge"
+else
+    result FAIL commander-command "control: the surface's target should reach pc2's bridge once, got $((n2 - n1)) (out/logs/face-target.log)"
 fi
 
 # ---- end ---------------------------------------------------------------------------------
@@ -365,9 +337,5 @@ for n in "${!PIDS[@]}"; do stop "$n"; done
 "${NETNS[@]}" down
 say "whole run $(since "$T_START") s; artefacts in $OUT (face.png, logs/, results.txt)"
 SUMMARY=1
-if ((SKIPPED)); then
-    printf '%d passed, %d failed, %d skipped\n' "$PASSED" "$FAILED" "$SKIPPED"
-else
-    printf '%d passed, %d failed\n' "$PASSED" "$FAILED"
-fi
+printf '%d passed, %d failed\n' "$PASSED" "$FAILED"
 ((FAILED == 0)) || exit 1

@@ -57,7 +57,7 @@ const CHROMIUM_FLAGS = [
 ];
 
 function parseArgs(argv) {
-    const a = { supportPages: [], limitS: 3, api: true, stub: false };
+    const a = { supportPages: [], limitS: 3, api: true };
     for (let i = 0; i < argv.length; i++) {
         const k = argv[i];
         const v = () => {
@@ -71,7 +71,6 @@ function parseArgs(argv) {
         else if (k === "--limit-s") a.limitS = Number(v());
         else if (k === "--support-page") a.supportPages.push(v());
         else if (k === "--no-api") a.api = false;
-        else if (k === "--stub") a.stub = true; // static stand-in page: no per-support page, no API
         else usage(`unknown argument ${k}`);
     }
     if (!a.url || !a.expect || !a.out) usage("--url, --expect and --out are required");
@@ -81,7 +80,7 @@ function parseArgs(argv) {
 
 function usage(msg) {
     console.error(`check.mjs: ${msg}`);
-    console.error("usage: node check.mjs --url URL --expect published.json --out DIR [--offline-pc PC] [--limit-s S] [--support-page PC/ID]... [--no-api] [--stub]");
+    console.error("usage: node check.mjs --url URL --expect published.json --out DIR [--offline-pc PC] [--limit-s S] [--support-page PC/ID]... [--no-api]");
     process.exit(2);
 }
 
@@ -201,9 +200,7 @@ async function main() {
         await waitFor(page, (ids) => ids.every((id) => document.querySelector(`[data-support-id="${id}"][data-height-mm]`)), supports.map((s) => s.id), 10_000);
         // Alarms are debounced (500 ms) on the PCs: give the expected rows time to arrive.
         const wantAlarms = supports.filter((s) => s.alarm);
-        if (!args.stub) {
-            await waitFor(page, (want) => want.every((w) => document.querySelector(`#alarms [data-alarm-rule="${w.alarm}"][data-support-id="${w.id}"][data-pc="${w.pc}"]`)), wantAlarms, 10_000);
-        }
+        await waitFor(page, (want) => want.every((w) => document.querySelector(`#alarms [data-alarm-rule="${w.alarm}"][data-support-id="${w.id}"][data-pc="${w.pc}"]`)), wantAlarms, 10_000);
         const face = await readFace(page);
         const offPcs = pcs.filter((pc) => face.pcs[pc] !== "true");
         result(offPcs.length === 0, "pcs-online", offPcs.length === 0 ? `${pcs.map((pc) => `${pc}=${face.pcs[pc]}`).join(" ")}` : `not online: ${offPcs.map((pc) => `${pc}=${face.pcs[pc] ?? "missing"}`).join(" ")}`);
@@ -219,25 +216,23 @@ async function main() {
         await page.screenshot({ path: join(args.out, "face.png"), fullPage: true });
         log(`screenshot ${join(args.out, "face.png")}`);
 
-        if (!args.stub) {
-            for (const sp of args.supportPages) {
-                const [pc, id] = sp.split("/");
-                const want = expect.supports[id];
-                const sub = await context.newPage();
-                await sub.goto(`${args.url}/support/${pc}/${id}`, { waitUntil: "domcontentloaded", timeout: 15_000 });
-                const seen = await waitFor(sub, () => !Number.isNaN(parseFloat(document.querySelector("#height-mm")?.textContent)) && !Number.isNaN(parseFloat(document.querySelector("#pitch-deg")?.textContent)), null, 10_000);
-                const texts = await sub.evaluate(() => [document.querySelector("#height-mm")?.textContent, document.querySelector("#pitch-deg")?.textContent]);
-                const h = numberIn(texts[0]);
-                const p = numberIn(texts[1]);
-                const ok = seen !== null && want && Math.abs(h - want.height_mm) <= TOL_HEIGHT_MM + REPR_EPS && Math.abs(p - want.pitch_deg) <= TOL_PITCH_DEG + REPR_EPS;
-                result(ok, `support-page-${pc}-${id}`, `#height-mm '${texts[0]?.trim()}' (published ${want?.height_mm.toFixed(4)}) #pitch-deg '${texts[1]?.trim()}' (published ${want?.pitch_deg.toFixed(5)})`);
-                await sub.screenshot({ path: join(args.out, `support-${pc}-${id}.png`), fullPage: true });
-                log(`screenshot ${join(args.out, `support-${pc}-${id}.png`)}`);
-                await sub.close();
-            }
+        for (const sp of args.supportPages) {
+            const [pc, id] = sp.split("/");
+            const want = expect.supports[id];
+            const sub = await context.newPage();
+            await sub.goto(`${args.url}/support/${pc}/${id}`, { waitUntil: "domcontentloaded", timeout: 15_000 });
+            const seen = await waitFor(sub, () => !Number.isNaN(parseFloat(document.querySelector("#height-mm")?.textContent)) && !Number.isNaN(parseFloat(document.querySelector("#pitch-deg")?.textContent)), null, 10_000);
+            const texts = await sub.evaluate(() => [document.querySelector("#height-mm")?.textContent, document.querySelector("#pitch-deg")?.textContent]);
+            const h = numberIn(texts[0]);
+            const p = numberIn(texts[1]);
+            const ok = seen !== null && want && Math.abs(h - want.height_mm) <= TOL_HEIGHT_MM + REPR_EPS && Math.abs(p - want.pitch_deg) <= TOL_PITCH_DEG + REPR_EPS;
+            result(ok, `support-page-${pc}-${id}`, `#height-mm '${texts[0]?.trim()}' (published ${want?.height_mm.toFixed(4)}) #pitch-deg '${texts[1]?.trim()}' (published ${want?.pitch_deg.toFixed(5)})`);
+            await sub.screenshot({ path: join(args.out, `support-${pc}-${id}.png`), fullPage: true });
+            log(`screenshot ${join(args.out, `support-${pc}-${id}.png`)}`);
+            await sub.close();
         }
 
-        if (args.api && !args.stub) {
+        if (args.api) {
             for (const path of ["/api/face", "/api/pcs", "/api/metrics"]) {
                 const r = await context.request.get(`${args.url}${path}`, { timeout: 10_000 });
                 let body = null;
@@ -246,7 +241,7 @@ async function main() {
             }
         }
 
-        if (args.offlinePc && !args.stub) {
+        if (args.offlinePc) {
             const pc = args.offlinePc;
             const others = pcs.filter((p) => p !== pc);
             const mine = supports.filter((s) => s.pc === pc).map((s) => s.id);
