@@ -2,10 +2,11 @@
 # Offline checks of systemd/: needs systemd-analyze (252 here) and python3, not a
 # running systemd, and touches nothing outside a temporary directory.
 #
-#   1. install.sh --root TMP with stub binaries (twice: the second run must change
-#      nothing), and a --dry-run that must leave TMP as it was;
-#   2. systemd-analyze verify on every unit as installed (with the can0 drop-ins):
-#      any diagnostic at all fails, since verify exits 0 on unknown keys;
+#   1. install.sh --root TMP with stub binaries, for a support PC (twice: the second
+#      run must change nothing), and a --dry-run that must leave TMP as it was; the
+#      same for --role surface in a second root, then both roles in one root;
+#   2. systemd-analyze verify on every unit as installed (with the can0 and TLS key
+#      drop-ins): any diagnostic at all fails, since verify exits 0 on unknown keys;
 #   3. systemd-analyze security --offline=true on every unit: prints the exposure
 #      and fails above the recorded maximum (README.md, "Exposure");
 #   4. every key of iceoryx2.toml is one iceoryx2 0.10 knows (it ignores unknown keys);
@@ -26,9 +27,15 @@ declare -A max_exposure=(
     [shieldpose-log.service]=0.6
     [shieldpose-alarm.service]=0.6
     [shieldpose-control.service]=1.4
+    [shieldpose-bridge.service]=1.3
+    [shieldpose-face.service]=1.0
 )
+# A support PC's units (install.sh), and the surface host's (install.sh --role surface).
 units=(shieldposed.service shieldpose-log.service shieldpose-alarm.service
-    shieldpose-control.service shieldpose.target)
+    shieldpose-control.service shieldpose-bridge.service shieldpose.target)
+surface_units=(shieldpose-face.service shieldpose-surface.target)
+# The bridge's TLS key as bridge.toml must name it: the credential of its drop-in.
+cred_key=/run/credentials/shieldpose-bridge.service/pc.key
 
 for tool in systemd-analyze python3; do
     command -v "$tool" >/dev/null || { echo "check.sh: $tool not found" >&2; exit 2; }
@@ -40,7 +47,8 @@ fail() { echo "FAIL: $*"; failed=1; }
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 root=$tmp/root
-mkdir -p "$root/usr/lib/systemd" "$tmp/bin"
+surface=$tmp/surface
+mkdir -p "$root/usr/lib/systemd" "$surface/usr/lib/systemd" "$tmp/bin"
 
 # The targets and services our units refer to (sysinit.target, multi-user.target,
 # systemd-networkd-wait-online@.service, ...) are looked up inside --root: give the
@@ -51,6 +59,7 @@ for dir in /usr/lib/systemd/system /lib/systemd/system; do
 done
 [ -n "$host_units" ] || { echo "check.sh: no systemd unit directory on this host" >&2; exit 2; }
 cp -a "$host_units" "$root/usr/lib/systemd/system"
+cp -a "$host_units" "$surface/usr/lib/systemd/system"
 
 # Stub binaries at the ExecStart paths (verify checks that they are executable).
 for bin in shieldposed shieldpose; do
@@ -60,45 +69,120 @@ done
 
 echo "== install.sh --root (staging root, stub binaries)"
 failed_before=$failed
+# The first run names no PC (the bridge's name comes from the example: pc1), the
+# next ones --pc pc1: the same result, so the third run must change nothing.
 install_args=(--root "$root" --bin-dir "$tmp/bin" --enable --can-if can0)
 "$here/install.sh" "${install_args[@]}" --network can0 >"$tmp/install1.log" 2>&1 \
     || { cat "$tmp/install1.log"; fail "install.sh --root"; }
-"$here/install.sh" "${install_args[@]}" --network vcan0 >"$tmp/install2.log" 2>&1 \
-    || { cat "$tmp/install2.log"; fail "install.sh --root --network vcan0"; }
-snapshot() { (cd "$root" && find . -path ./usr/lib/systemd/system -prune -o -printf '%p %m %s\n' | sort
+"$here/install.sh" "${install_args[@]}" --network vcan0 --pc pc1 >"$tmp/install2.log" 2>&1 \
+    || { cat "$tmp/install2.log"; fail "install.sh --root --network vcan0 --pc pc1"; }
+snapshot() { (cd "$1" && find . -path ./usr/lib/systemd/system -prune -o -printf '%p %m %s\n' | sort
     find etc usr/local -type f -exec md5sum {} + | sort); }
-snapshot >"$tmp/before"
-"$here/install.sh" "${install_args[@]}" --network vcan0 >"$tmp/install3.log" 2>&1 \
+snapshot "$root" >"$tmp/before"
+"$here/install.sh" "${install_args[@]}" --network vcan0 --pc pc1 >"$tmp/install3.log" 2>&1 \
     || { cat "$tmp/install3.log"; fail "install.sh, second identical run"; }
 grep -q '^== nothing to change' "$tmp/install3.log" \
     || { cat "$tmp/install3.log"; fail "install.sh is not idempotent (second run changed something)"; }
-"$here/install.sh" "${install_args[@]}" --network can0 --can-if vcan0 --dry-run >"$tmp/dry.log" 2>&1 \
+"$here/install.sh" "${install_args[@]}" --network can0 --can-if vcan0 --pc pc2 --dry-run >"$tmp/dry.log" 2>&1 \
     || { cat "$tmp/dry.log"; fail "install.sh --dry-run"; }
-snapshot >"$tmp/after"
+snapshot "$root" >"$tmp/after"
 cmp -s "$tmp/before" "$tmp/after" || fail "install.sh: a second run or --dry-run changed the staging root"
 getent_root() { grep -q "^shieldpose:" "$root/etc/passwd" && [ -d "$root/run/shieldpose/iceoryx2" ] \
-    && [ -d "$root/var/log/shieldpose" ]; }
+    && [ -d "$root/var/log/shieldpose" ] && [ -d "$root/etc/shieldpose/tls" ]; }
 getent_root || fail "install.sh: sysusers/tmpfiles did not create the user and directories"
 [ -L "$root/etc/systemd/system/shieldpose.target.wants/shieldposed.service" ] \
     || fail "install.sh --enable: shieldposed.service is not wanted by shieldpose.target"
 [ ! -e "$root/etc/systemd/system/shieldpose.target.wants/shieldpose-control.service" ] \
     || fail "install.sh --enable must not enable shieldpose-control.service"
-[ "$failed" != "$failed_before" ] || echo "   ok (installed, idempotent, dry run inert)"
+[ ! -e "$root/etc/systemd/system/shieldpose.target.wants/shieldpose-bridge.service" ] \
+    || fail "install.sh --enable must not enable shieldpose-bridge.service"
+# bridge.toml must name the key where the drop-in's LoadCredential= puts it
+# (/run/credentials/<unit>/<id>), with this PC's name and certificate, and the drop-in
+# must load /etc/shieldpose/tls/<pc>.key.
+python3 - "$root" "$cred_key" <<'EOF' || fail "install.sh: bridge.toml and 10-tls-key.conf disagree"
+import re, sys, tomllib
+root, cred_key = sys.argv[1], sys.argv[2]
+cfg = tomllib.load(open(f"{root}/etc/shieldpose/bridge.toml", "rb"))
+dropin = open(f"{root}/etc/systemd/system/shieldpose-bridge.service.d/10-tls-key.conf").read()
+creds = re.findall(r"^LoadCredential=([^:\n]+):(\S+)$", dropin, re.M)
+pc, tls = cfg["bridge"]["pc"], cfg["zenoh"]["tls"]
+errors = []
+if creds != [("pc.key", f"/etc/shieldpose/tls/{pc}.key")]:
+    errors.append(f"10-tls-key.conf loads {creds}, expected pc.key from /etc/shieldpose/tls/{pc}.key")
+elif tls["key"] != f"/run/credentials/shieldpose-bridge.service/{creds[0][0]}" or tls["key"] != cred_key:
+    errors.append(f"bridge.toml zenoh.tls.key = {tls['key']!r}, not the credential {cred_key}")
+if (pc, tls["cert"]) != ("pc1", "/etc/shieldpose/tls/pc1.pem"):
+    errors.append(f"bridge.toml pc = {pc!r}, cert = {tls['cert']!r}: expected pc1 and its certificate")
+if cfg.get("ipc", {}).get("iceoryx2_config") != "/etc/shieldpose/iceoryx2.toml":
+    errors.append("bridge.toml: ipc.iceoryx2_config is not switched on")
+for e in errors:
+    print("   " + e)
+sys.exit(1 if errors else 0)
+EOF
+[ "$failed" != "$failed_before" ] || echo "   ok (installed, idempotent, dry run inert, bridge key credential wired)"
+
+echo "== install.sh --role surface --root (second staging root)"
+failed_before=$failed
+surface_args=(--role surface --root "$surface" --bin-dir "$tmp/bin" --enable)
+"$here/install.sh" "${surface_args[@]}" >"$tmp/surface1.log" 2>&1 \
+    || { cat "$tmp/surface1.log"; fail "install.sh --role surface"; }
+snapshot "$surface" >"$tmp/surface-before"
+"$here/install.sh" "${surface_args[@]}" >"$tmp/surface2.log" 2>&1 \
+    || { cat "$tmp/surface2.log"; fail "install.sh --role surface, second identical run"; }
+grep -q '^== nothing to change' "$tmp/surface2.log" \
+    || { cat "$tmp/surface2.log"; fail "install.sh --role surface is not idempotent"; }
+"$here/install.sh" "${surface_args[@]}" --dry-run >"$tmp/surface-dry.log" 2>&1 \
+    || { cat "$tmp/surface-dry.log"; fail "install.sh --role surface --dry-run"; }
+snapshot "$surface" >"$tmp/surface-after"
+cmp -s "$tmp/surface-before" "$tmp/surface-after" \
+    || fail "install.sh --role surface: a second run or --dry-run changed the staging root"
+{ grep -q "^shieldpose:" "$surface/etc/passwd" && [ -d "$surface/etc/shieldpose/tls" ] \
+    && [ -f "$surface/etc/shieldpose/surface.toml" ]; } \
+    || fail "install.sh --role surface: no user, /etc/shieldpose/tls or surface.toml"
+{ [ -L "$surface/etc/systemd/system/shieldpose-surface.target.wants/shieldpose-face.service" ] \
+    && [ -L "$surface/etc/systemd/system/multi-user.target.wants/shieldpose-surface.target" ]; } \
+    || fail "install.sh --role surface --enable: shieldpose-face is not wanted by shieldpose-surface.target"
+for f in usr/local/bin/shieldposed etc/systemd/system/shieldposed.service \
+    etc/systemd/system/shieldpose.target etc/shieldpose/iceoryx2.toml run/shieldpose; do
+    [ ! -e "$surface/$f" ] || fail "install.sh --role surface installed a support PC's /$f"
+done
+if "$here/install.sh" --role surface --root "$surface" --bin-dir "$tmp/bin" --can-if can0 --dry-run \
+    >"$tmp/surface-bad.log" 2>&1; then
+    fail "install.sh --role surface accepted --can-if"
+fi
+# One machine with both roles (bench): each target keeps to its own units.
+"$here/install.sh" --role surface --root "$root" --bin-dir "$tmp/bin" --enable >"$tmp/both.log" 2>&1 \
+    || { cat "$tmp/both.log"; fail "install.sh --role surface on the support PC's root"; }
+{ [ ! -e "$root/etc/systemd/system/shieldpose.target.wants/shieldpose-face.service" ] \
+    && [ -L "$root/etc/systemd/system/shieldpose-surface.target.wants/shieldpose-face.service" ] \
+    && [ "$(ls "$root/etc/systemd/system/shieldpose-surface.target.wants")" = shieldpose-face.service ]; } \
+    || fail "both roles on one machine: shieldpose.target and shieldpose-surface.target share units"
+[ "$failed" != "$failed_before" ] \
+    || echo "   ok (installed, idempotent, dry run inert, no support PC units, roles apart)"
 
 echo "== systemd-analyze verify"
 cd "$tmp"
-if ! systemd-analyze verify --root="$root" --man=no --generators=no --recursive-errors=no \
-    "${units[@]}" >"$tmp/verify.log" 2>&1 || [ -s "$tmp/verify.log" ]; then
-    cat "$tmp/verify.log"
-    fail "systemd-analyze verify"
-else
-    echo "   ok: ${units[*]}"
-fi
+verify() {
+    local dir=$1
+    shift
+    if ! systemd-analyze verify --root="$dir" --man=no --generators=no --recursive-errors=no \
+        "$@" >"$tmp/verify.log" 2>&1 || [ -s "$tmp/verify.log" ]; then
+        cat "$tmp/verify.log"
+        fail "systemd-analyze verify $*"
+    else
+        echo "   ok: $*"
+    fi
+}
+verify "$root" "${units[@]}"
+verify "$surface" "${surface_units[@]}"
 
 echo "== systemd-analyze security --offline=true (exposure, lower is better)"
-for unit in "${units[@]}"; do
+declare -A unit_root=()
+for unit in "${units[@]}"; do unit_root[$unit]=$root; done
+for unit in "${surface_units[@]}"; do unit_root[$unit]=$surface; done
+for unit in "${units[@]}" "${surface_units[@]}"; do
     [ -n "${max_exposure[$unit]:-}" ] || continue
-    out=$(systemd-analyze security --offline=true --root="$root" --no-pager "$unit" 2>&1 || true)
+    out=$(systemd-analyze security --offline=true --root="${unit_root[$unit]}" --no-pager "$unit" 2>&1 || true)
     score=$(printf '%s\n' "$out" | sed -n 's/^→ Overall exposure level for [^:]*: \([0-9.]*\).*/\1/p')
     if [ -z "$score" ]; then
         printf '%s\n' "$out"; fail "no exposure score for $unit"; continue
