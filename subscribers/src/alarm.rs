@@ -13,6 +13,7 @@ use crate::conn::{self, SubscriberError};
 use crate::rules::{AlarmEvent, RuleEngine};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::update_connections::UpdateConnections as _;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
@@ -184,6 +185,10 @@ pub fn run(cfg: &AlarmConfig) -> Result<AlarmSummary, SubscriberError> {
             last_retry = Instant::now();
         }
         engine.on_tick(now(), &mut events);
+        // iceoryx2 0.10 hands the service's history to a subscriber that joined late only when
+        // the publisher updates its connections (otherwise at its next send): do it each tick, so
+        // a bridge, status view or logger started after a raise sees the active alarms at once.
+        outlet.publisher.update_connections().map_err(conn::ipc("connecting late alarm subscribers"))?;
         // The engine's count is after the whole batch; step it back to give each record the
         // count after its own transition.
         let batch: i64 = events.iter().map(|e| if e.transition == AlarmTransition::Raise { 1 } else { -1 }).sum();
