@@ -3,8 +3,8 @@
 //!
 //! Fixed here, whatever the file says: multicast scouting is off (peers are the configured
 //! endpoints and nothing else; a mine network is not a place for discovery), the link lease is
-//! the configured one with four keep-alives per lease, and a listener requires client
-//! certificates (mutual TLS).
+//! the configured one with four keep-alives per lease, a droppable sample waits up to 20 ms for
+//! room before it is dropped, and a listener requires client certificates (mutual TLS).
 //!
 //! # Access control (router, default deny)
 //!
@@ -34,7 +34,15 @@ pub fn zenoh_config(section: &ZenohSection, face: &str) -> Result<zenoh::Config,
 
 /// The JSON of [`zenoh_config`] (exposed for tests and for `--print-zenoh-config`).
 pub fn config_json(section: &ZenohSection, face: &str) -> Value {
-    let mut link = json!({ "tx": { "lease": section.lease_ms, "keep_alive": 4 } });
+    let mut link = json!({ "tx": {
+        "lease": section.lease_ms,
+        "keep_alive": 4,
+        // A droppable sample (an attitude) waits up to 20 ms for a free batch before it is
+        // dropped (Zenoh's default: 1 ms). At 10 Hz that is a fifth of the period: a real
+        // congestion still drops, a tx task that was not scheduled for a millisecond on a busy
+        // support PC does not (the face benchmark lost 1 of 600 attitudes with the default).
+        "queue": { "congestion_control": { "drop": { "wait_before_drop": 20_000 } } },
+    } });
     if let Some(tls) = &section.tls {
         link["tls"] = json!({
             "root_ca_certificate": tls.ca,
