@@ -274,15 +274,13 @@ fn target_publisher(
 
 /// Opens the Zenoh session, retrying (0.5 s doubling to 8 s) while no surface endpoint answers
 /// or the handshake is refused: a support PC keeps working while the surface or the link is down,
-/// and its bridge connects when they come back. `None` when a termination signal came first.
-///
-/// # Errors
-/// [`BridgeError::Zenoh`] never for an unreachable surface; only for what retrying cannot fix.
+/// and its bridge connects when they come back. Each failure is logged (the first three, then
+/// every tenth). `None` when a termination signal came first.
 pub fn open_retrying(
     node: &Node<ipc::Service>,
     config: &zenoh::Config,
     endpoints: &[String],
-) -> Result<Option<zenoh::Session>, BridgeError> {
+) -> Option<zenoh::Session> {
     let mut delay = Duration::from_millis(500);
     let mut failures = 0u64;
     loop {
@@ -291,7 +289,7 @@ pub fn open_retrying(
                 if failures > 0 {
                     info!(failures, "connected to the surface");
                 }
-                return Ok(Some(session));
+                return Some(session);
             }
             Err(e) => {
                 failures += 1;
@@ -302,7 +300,7 @@ pub fn open_retrying(
             }
         }
         if node.wait(delay).is_err() {
-            return Ok(None);
+            return None;
         }
         delay = (delay * 2).min(Duration::from_secs(8));
     }
@@ -318,7 +316,7 @@ pub fn run(cfg: &BridgeConfig) -> Result<BridgeSummary, BridgeError> {
     let node = conn::node("shieldpose-bridge")?;
     let zconfig = zconf::zenoh_config(&cfg.zenoh, &cfg.face)
         .map_err(|detail| BridgeError::Zenoh { what: "configuration", detail })?;
-    let Some(session) = open_retrying(&node, &zconfig, &cfg.zenoh.connect)? else {
+    let Some(session) = open_retrying(&node, &zconfig, &cfg.zenoh.connect) else {
         info!("termination requested before the surface answered");
         return Ok(BridgeSummary::default());
     };
