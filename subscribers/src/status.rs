@@ -83,6 +83,13 @@ fn alarm_subscriber(
     svc.subscriber_builder().buffer_size(max).create().ok()
 }
 
+/// With `once`: the longest the snapshot waits for statistics and alarm history after the start.
+const ONCE_SETTLE: Duration = Duration::from_millis(1500);
+
+/// With `once`: how long after subscribing the alarm history is given to arrive (the alarm tool
+/// updates its connections at least every 250 ms).
+const ALARM_SETTLE: Duration = Duration::from_millis(300);
+
 /// Runs the view until SIGTERM/SIGINT (or one snapshot with `once`). Returns `false` when
 /// `once` found no sample within the timeout.
 ///
@@ -105,6 +112,7 @@ pub fn run(opts: &StatusOptions) -> Result<bool, SubscriberError> {
         .ok()
         .and_then(|s| s.subscriber_builder().create().ok());
     let mut alarms_sub = alarm_subscriber(&node, &names);
+    let mut alarms_since = alarms_sub.as_ref().map(|_| Instant::now());
     let mut alarms = ActiveAlarms::default();
     let mut face: Option<Box<FaceAttitude>> = None;
     let mut last_stats: Option<DaemonStats> = None;
@@ -124,13 +132,21 @@ pub fn run(opts: &StatusOptions) -> Result<bool, SubscriberError> {
         }
         if alarms_sub.is_none() {
             alarms_sub = alarm_subscriber(&node, &names);
+            alarms_since = alarms_sub.as_ref().map(|_| Instant::now());
         }
         if let Some(sub) = &alarms_sub {
             while let Some(r) = sub.receive().map_err(conn::ipc("receiving an alarm record"))? {
                 alarms.apply(&r);
             }
         }
+        // A single snapshot waits for what arrives a little after the first attitude: the
+        // daemon's statistics (once a second) and the alarm history (the alarm tool hands it to a
+        // new subscriber within one of its ticks), at most ONCE_SETTLE (or half the timeout) after the start.
+        let settled = !opts.once
+            || start.elapsed() >= ONCE_SETTLE.min(opts.timeout / 2)
+            || (last_stats.is_some() && alarms_since.is_none_or(|t| t.elapsed() >= ALARM_SETTLE));
         if let Some(f) = &face
+            && settled
             && last_draw.is_none_or(|t| t.elapsed() >= opts.refresh)
         {
             text.clear();
