@@ -3,7 +3,8 @@
 # as network namespaces (tests/face/netns.sh), each PC with its own /dev/shm and /tmp, daemons
 # replaying generated candump logs, bridges over Zenoh/TLS to the surface's face service, and
 # Debian's headless Chromium (playwright-core) reading the surface page inside the surface
-# namespace. See tests/face/README.md.
+# namespace; last, pc2's link is cut silently (nftables drops every packet on both ends) and
+# restored. See tests/face/README.md.
 #
 # Usage: bash tests/face/run.sh [--no-build] [--keep-out]
 #   --no-build  do not run cargo build; use target/release/shieldposed and shieldpose as they are
@@ -24,6 +25,17 @@ HOLD_S=${FACE_HOLD_S:-150}
 RAMP_S=3
 # The page's detection limit: a killed bridge shows offline within this many seconds.
 LIMIT_S=3
+# A cut cable (a silent link, no FIN/RST): the surface's Zenoh link lease (lease_ms = 1000, 4
+# keep-alives per lease) must show the PC offline within the same limit, never loosened.
+CUT_PC=pc2
+CUT_LIMIT_S=$LIMIT_S
+# The link stays silent this long from the cut: well past the lease on both ends, so that the
+# bridge's own Zenoh client has dropped the session too and its reconnect attempts (TCP SYNs)
+# vanish into the silence; the restore meets one of them under way.
+CUT_HOLD_S=6
+# Link back: the bridge's Zenoh client reconnects by itself (retry period 0.5 s doubling up to
+# 4 s, bridge/src/zconf.rs); the PC must be online with fresh attitudes within this.
+RECONNECT_LIMIT_S=15
 
 NO_BUILD=0
 while (($#)); do
@@ -87,10 +99,57 @@ stop() {
     wait "$pid" 2>/dev/null || true
     unset "PIDS[$1]"
 }
+# The cut: an nftables netdev table whose ingress chain drops (and counts) every packet that
+# arrives on the PC's veth, at both ends (surface: sp-<pc>, PC: sp-surf; tests/face/netns.sh).
+# Senders' transmissions succeed and vanish, as on a cut cable: no FIN, no RST, no ICMP, no
+# carrier change (`ip link set down` would error or reset the sockets at once). (tc netem would
+# do the same; this kernel has no sch_netem.)
+CUT_TABLE=shieldpose_face_cut
+CUT_ON=""
+# cut_ends PC: "NAMESPACE:DEVICE" for both ends of PC's link.
+cut_ends() { echo "${NETNS_PREFIX}surface:sp-$1 ${NETNS_PREFIX}$1:sp-surf"; }
+# cut_link PC: make PC's link silent.
+cut_link() {
+    local e
+    CUT_ON=$1
+    for e in $(cut_ends "$1"); do
+        printf 'table netdev %s {\n\tchain ingress {\n\t\ttype filter hook ingress device "%s" priority -500; policy accept;\n\t\tcounter drop\n\t}\n}\n' \
+            "$CUT_TABLE" "${e#*:}" | ip netns exec "${e%%:*}" nft -f - || return 1
+    done
+}
+# cut_dropped PC: "<surface end> <PC end>" packets dropped so far.
+cut_dropped() {
+    local e n out=()
+    for e in $(cut_ends "$1"); do
+        n=$(ip netns exec "${e%%:*}" nft list table netdev "$CUT_TABLE" 2>/dev/null |
+            sed -n 's/.*counter packets \([0-9]*\) .*/\1/p')
+        out+=("${n:-?}")
+    done
+    echo "${out[*]}"
+}
+# restore_link PC: remove the cut (idempotent: also the trap's, after a failure).
+restore_link() {
+    local e rc=0
+    for e in $(cut_ends "$1"); do
+        if ip netns exec "${e%%:*}" nft list table netdev "$CUT_TABLE" >/dev/null 2>&1; then
+            ip netns exec "${e%%:*}" nft delete table netdev "$CUT_TABLE" || rc=1
+        fi
+    done
+    ((rc)) || CUT_ON=""
+    return "$rc"
+}
 cleanup() {
     local rc=$? n
     trap - EXIT INT TERM
     if [[ -n $BR_PID ]]; then kill -TERM "$BR_PID" 2>/dev/null || true; fi
+    if [[ -n $CUT_ON ]]; then
+        n=$CUT_ON
+        if restore_link "$n" 2>/dev/null; then
+            printf 'face: cleanup: removed the cut of %s'"'"'s link\n' "$n" >&2
+        else
+            printf 'face: cleanup: could not remove the cut of %s'"'"'s link (netns.sh down removes it with the namespaces)\n' "$n" >&2
+        fi
+    fi
     for n in "${!PIDS[@]}"; do stop "$n"; done
     "${NETNS[@]}" down >/dev/null 2>&1 || true
     if ((!SUMMARY)); then
@@ -107,6 +166,7 @@ trap 'exit 143' TERM
 # ---- set-up ------------------------------------------------------------------------------
 ((EUID == 0)) || die "needs root (network and mount namespaces)"
 for t in ip unshare mount python3 node; do command -v "$t" >/dev/null || die "$t not found"; done
+command -v nft >/dev/null || die "nft not found (apt-get install nftables: the cut-cable step)"
 [[ -x /usr/bin/chromium ]] || die "/usr/bin/chromium not found (apt-get install chromium)"
 rm -rf "$OUT"
 mkdir -p "$OUT/logs"
@@ -330,6 +390,53 @@ if ((n2 == n1 + 1)); then
     result PASS commander-command "control: shieldpose face-target (surface certificate) reached pc2's bridge"
 else
     result FAIL commander-command "control: the surface's target should reach pc2's bridge once, got $((n2 - n1)) (out/logs/face-target.log)"
+fi
+
+# ---- cut cable: pc2's link goes silent, then comes back ------------------------------------
+# No FIN, no RST: only the Zenoh link lease can tell the surface (it marks the PC offline when
+# the lease expires and the PC's liveliness token goes with the session). pc2's bridge is left
+# alone: once the link is back its Zenoh client must reconnect by itself.
+# linkcut PHASE SINCE LIMIT MAX [ARG..]: tests/face/linkcut.py in the surface namespace.
+linkcut() {
+    local phase=$1 since=$2 limit=$3 max=$4
+    shift 4
+    "${NETNS[@]}" exec surface python3 "$HERE/linkcut.py" --url "$URL" --phase "$phase" \
+        --pc "$CUT_PC" --others pc1 --since "$since" --limit "$limit" --max "$max" \
+        --trace "$OUT/logs/linkcut-trace.jsonl" "$@" >"$OUT/linkcut-$phase.txt" 2>>"$OUT/logs/linkcut.stderr" || true
+    grep -v '^TIMING ' "$OUT/linkcut-$phase.txt" || true
+    grep '^TIMING ' "$OUT/linkcut-$phase.txt" | sed 's/^/face: /' || true
+    count_results "$OUT/linkcut-$phase.txt"
+}
+CUT_BRIDGE=${PIDS[$CUT_PC-bridge]:-none}
+T_CUT=$EPOCHREALTIME
+if cut_link "$CUT_PC"; then
+    say "$CUT_PC's link cut: nftables drops every packet arriving on the surface's sp-$CUT_PC and $CUT_PC's sp-surf"
+    linkcut cut "$T_CUT" "$CUT_LIMIT_S" "$((CUT_LIMIT_S + 7 > CUT_HOLD_S ? CUT_LIMIT_S + 7 : CUT_HOLD_S))" --hold "$CUT_HOLD_S"
+    ip netns exec "${NETNS_PREFIX}$CUT_PC" ss -tnoi >"$OUT/logs/cut-ss-$CUT_PC.txt" 2>&1 || true
+    ip netns exec "${NETNS_PREFIX}surface" ss -tnoi >"$OUT/logs/cut-ss-surface.txt" 2>&1 || true
+    dropped=$(cut_dropped "$CUT_PC")
+    T_RESTORE=$EPOCHREALTIME
+    if restore_link "$CUT_PC"; then
+        say "$CUT_PC's link restored after $(awk -v a="$T_CUT" -v b="$T_RESTORE" 'BEGIN { printf "%.2f", b - a }') s of silence"
+        read -r d_surf d_pc <<<"$dropped"
+        if [[ $d_surf =~ ^[0-9]+$ && $d_pc =~ ^[0-9]+$ ]] && ((d_surf > 0 && d_pc > 0)) &&
+            kill -0 "$CUT_BRIDGE" 2>/dev/null; then
+            result PASS cut-silent "packets dropped during the cut: $d_surf arriving at the surface, $d_pc arriving at $CUT_PC (dropped on arrival: every send succeeded, nothing was refused or reset); $CUT_PC's bridge (pid $CUT_BRIDGE) ran throughout"
+        else
+            result FAIL cut-silent "packets dropped during the cut: surface '$d_surf', $CUT_PC '$d_pc' (both must be > 0); bridge pid $CUT_BRIDGE $(kill -0 "$CUT_BRIDGE" 2>/dev/null && echo running || echo gone)"
+        fi
+        linkcut restore "$T_RESTORE" "$RECONNECT_LIMIT_S" 30 --expect "$OUT/published.json"
+        if kill -0 "$CUT_BRIDGE" 2>/dev/null; then
+            say "$CUT_PC's bridge (pid $CUT_BRIDGE) still the one started at the beginning"
+        else
+            result FAIL cut-bridge "$CUT_PC's bridge (pid $CUT_BRIDGE) is gone (out/logs/$CUT_PC-bridge.log)"
+        fi
+    else
+        result FAIL cut-restore "could not remove the nftables table $CUT_TABLE"
+    fi
+else
+    result FAIL cut "could not install the nftables drop at both ends of $CUT_PC's link"
+    restore_link "$CUT_PC" || true
 fi
 
 # ---- end ---------------------------------------------------------------------------------
