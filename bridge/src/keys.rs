@@ -53,18 +53,13 @@ impl fmt::Display for Stream {
     }
 }
 
-/// Checks that `name` can be a face or PC name: 1..=32 characters of `[A-Za-z0-9_-]`.
+/// Checks that `name` can be a face or PC name: 1..=32 characters of `[A-Za-z0-9_-]` (the
+/// config loader's own check, so a name the configs accept is always a valid key chunk).
 ///
 /// # Errors
 /// A sentence saying what is wrong with the name.
 pub fn validate_name(name: &str) -> Result<(), String> {
-    if name.is_empty() || name.len() > 32 {
-        return Err(format!("`{name}`: a name must have 1 to 32 characters"));
-    }
-    if let Some(c) = name.chars().find(|c| !(c.is_ascii_alphanumeric() || *c == '_' || *c == '-')) {
-        return Err(format!("`{name}`: `{c}` is not allowed in a name (letters, digits, `_` and `-` only)"));
-    }
-    Ok(())
+    shieldpose_config::zenoh::check_name(name)
 }
 
 /// `shieldpose/<face>/<pc>/<stream>`. The names must have passed [`validate_name`].

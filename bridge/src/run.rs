@@ -29,9 +29,9 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use shieldpose_config::bridge::{BridgeConfig, Congestion, StreamPolicy};
-use shieldpose_shm_types::{AlarmRecord, AlarmTransition, DaemonStats, LAYOUT_VERSION, ServiceNames, TargetCommand};
+use shieldpose_shm_types::{AlarmRecord, DaemonStats, LAYOUT_VERSION, ServiceNames, TargetCommand};
 use shieldpose_subscribers::conn;
-use std::collections::BTreeMap;
+use shieldpose_subscribers::status::ActiveAlarms;
 use std::time::{Duration, Instant, SystemTime};
 use tracing::{info, warn};
 use zenoh::Wait as _;
@@ -177,36 +177,6 @@ impl Outbound {
     }
 }
 
-/// The alarms active on this PC, from the raise and clear records seen, keyed by (rule, support).
-#[derive(Debug, Default)]
-pub struct ActiveAlarms {
-    active: BTreeMap<(u16, u16), AlarmRecord>,
-}
-
-impl ActiveAlarms {
-    /// Applies one record: a raise makes (or refreshes) the alarm active, a clear removes it, and
-    /// a record saying no alarm is active anymore removes every one.
-    pub fn apply(&mut self, r: &AlarmRecord) {
-        match r.transition() {
-            Some(AlarmTransition::Raise) => {
-                self.active.insert((r.rule, r.support_id), *r);
-            }
-            Some(AlarmTransition::Clear) => {
-                self.active.remove(&(r.rule, r.support_id));
-            }
-            None => {}
-        }
-        if r.active_alarms == 0 {
-            self.active.clear();
-        }
-    }
-
-    /// The active alarms' raise records.
-    pub fn records(&self) -> impl Iterator<Item = &AlarmRecord> {
-        self.active.values()
-    }
-}
-
 /// Checks a target from the surface before it may reach the control loop.
 ///
 /// # Errors
@@ -242,10 +212,7 @@ pub fn check_target(t: &TargetCommand, now_ns: u64, max_age: Option<Duration>) -
 }
 
 fn open_alarms(node: &Node<ipc::Service>, names: &ServiceNames) -> Option<Subscriber<ipc::Service, AlarmRecord, ()>> {
-    let name = conn::service_name(&names.alarm).ok()?;
-    let svc = node.service_builder(&name).publish_subscribe::<AlarmRecord>().open().ok()?;
-    let max = svc.static_config().subscriber_max_buffer_size();
-    let sub = svc.subscriber_builder().buffer_size(max).create().ok()?;
+    let sub = conn::alarm_subscriber(node, names)?;
     info!(service = %names.alarm, "carrying alarm records");
     Some(sub)
 }
@@ -505,36 +472,6 @@ mod tests {
             flags: 0,
             layout_version: LAYOUT_VERSION,
         }
-    }
-
-    fn alarm(rule: u16, support_id: u16, transition: AlarmTransition, active: u32) -> AlarmRecord {
-        AlarmRecord {
-            sequence: 0,
-            wall_clock_ns: 0,
-            cycle: 0,
-            value: 1.0,
-            limit: 0.5,
-            rule,
-            support_id,
-            transition: transition.code(),
-            reserved0: 0,
-            reserved1: 0,
-            active_alarms: active,
-            layout_version: LAYOUT_VERSION,
-        }
-    }
-
-    #[test]
-    fn active_alarms_follow_raise_and_clear() {
-        let mut a = ActiveAlarms::default();
-        a.apply(&alarm(1, 5, AlarmTransition::Raise, 1));
-        a.apply(&alarm(2, 5, AlarmTransition::Raise, 2));
-        a.apply(&alarm(1, 5, AlarmTransition::Raise, 2));
-        assert_eq!(a.records().count(), 2);
-        a.apply(&alarm(1, 5, AlarmTransition::Clear, 1));
-        assert_eq!(a.records().map(|r| r.rule).collect::<Vec<_>>(), [2]);
-        a.apply(&alarm(9, 0, AlarmTransition::Clear, 0));
-        assert_eq!(a.records().count(), 0, "no alarm active anymore");
     }
 
     #[test]

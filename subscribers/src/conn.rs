@@ -8,7 +8,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::builder::event::EventOpenError;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
-use shieldpose_shm_types::{FaceAttitude, ServiceNames};
+use shieldpose_shm_types::{AlarmRecord, FaceAttitude, ServiceNames};
 use std::path::Path;
 use std::time::Duration;
 use tracing::info;
@@ -141,4 +141,17 @@ pub fn attitude_subscriber(
 /// [`SubscriberError::Ipc`].
 pub fn listener(services: &DaemonServices) -> Result<Listener<ipc::Service>, SubscriberError> {
     services.event.listener_builder().create().map_err(ipc("event listener"))
+}
+
+/// A subscriber on the alarm service with the largest buffer it admits (so its history, the
+/// active alarms, fits); `None` while `shieldpose alarm` has not created the service (callers
+/// retry).
+pub fn alarm_subscriber(
+    node: &Node<ipc::Service>,
+    names: &ServiceNames,
+) -> Option<Subscriber<ipc::Service, AlarmRecord, ()>> {
+    let name = service_name(&names.alarm).ok()?;
+    let svc = node.service_builder(&name).publish_subscribe::<AlarmRecord>().open().ok()?;
+    let max = svc.static_config().subscriber_max_buffer_size();
+    svc.subscriber_builder().buffer_size(max).create().ok()
 }

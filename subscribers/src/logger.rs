@@ -371,10 +371,7 @@ impl Logger {
 }
 
 fn open_alarms(node: &Node<ipc::Service>, names: &ServiceNames) -> Option<Subscriber<ipc::Service, AlarmRecord, ()>> {
-    let name = conn::service_name(&names.alarm).ok()?;
-    let svc = node.service_builder(&name).publish_subscribe::<AlarmRecord>().open().ok()?;
-    let max = svc.static_config().subscriber_max_buffer_size();
-    let sub = svc.subscriber_builder().buffer_size(max).create().ok()?;
+    let sub = conn::alarm_subscriber(node, names)?;
     info!(service = %names.alarm, "logging alarm records");
     Some(sub)
 }

@@ -8,8 +8,6 @@
 //! raised long before the view started and not in the history is not shown.
 
 use crate::conn::{self, SubscriberError};
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::*;
 use shieldpose_shm_types::{AlarmRecord, AlarmTransition, DaemonStats, FaceAttitude, NO_CYCLE, ServiceNames};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -38,7 +36,8 @@ pub struct ActiveAlarms {
 }
 
 impl ActiveAlarms {
-    /// Applies one record.
+    /// Applies one record: a raise makes (or refreshes) the alarm active, a clear removes it, and
+    /// a record saying no alarm is active anymore removes every one.
     pub fn apply(&mut self, r: &AlarmRecord) {
         match r.transition() {
             Some(AlarmTransition::Raise) => {
@@ -49,6 +48,14 @@ impl ActiveAlarms {
             }
             None => {}
         }
+        if r.active_alarms == 0 {
+            self.active.clear();
+        }
+    }
+
+    /// The active alarms' (latest) raise records, by rule and support.
+    pub fn records(&self) -> impl Iterator<Item = &AlarmRecord> {
+        self.active.values()
     }
 
     /// Number of active alarms.
@@ -71,16 +78,6 @@ impl ActiveAlarms {
             let _ = writeln!(out, "  ALARM {rule:<15} {support:<12} value {:.2} limit {:.2}{cycle}", r.value, r.limit);
         }
     }
-}
-
-fn alarm_subscriber(
-    node: &Node<ipc::Service>,
-    names: &ServiceNames,
-) -> Option<Subscriber<ipc::Service, AlarmRecord, ()>> {
-    let name = conn::service_name(&names.alarm).ok()?;
-    let svc = node.service_builder(&name).publish_subscribe::<AlarmRecord>().open().ok()?;
-    let max = svc.static_config().subscriber_max_buffer_size();
-    svc.subscriber_builder().buffer_size(max).create().ok()
 }
 
 /// With `once`: the longest the snapshot waits for statistics and alarm history after the start.
@@ -111,7 +108,7 @@ pub fn run(opts: &StatusOptions) -> Result<bool, SubscriberError> {
         .open()
         .ok()
         .and_then(|s| s.subscriber_builder().create().ok());
-    let mut alarms_sub = alarm_subscriber(&node, &names);
+    let mut alarms_sub = conn::alarm_subscriber(&node, &names);
     let mut alarms_since = alarms_sub.as_ref().map(|_| Instant::now());
     let mut alarms = ActiveAlarms::default();
     let mut face: Option<Box<FaceAttitude>> = None;
@@ -131,7 +128,7 @@ pub fn run(opts: &StatusOptions) -> Result<bool, SubscriberError> {
             }
         }
         if alarms_sub.is_none() {
-            alarms_sub = alarm_subscriber(&node, &names);
+            alarms_sub = conn::alarm_subscriber(&node, &names);
             alarms_since = alarms_sub.as_ref().map(|_| Instant::now());
         }
         if let Some(sub) = &alarms_sub {
@@ -182,7 +179,8 @@ mod tests {
     use super::*;
     use shieldpose_shm_types::AlarmRule;
 
-    fn record(rule: AlarmRule, support_id: u16, transition: AlarmTransition) -> AlarmRecord {
+    /// A record as `shieldpose alarm` writes it: `active` is the count after this transition.
+    fn record(rule: AlarmRule, support_id: u16, transition: AlarmTransition, active: u32) -> AlarmRecord {
         AlarmRecord {
             sequence: 0,
             wall_clock_ns: 0,
@@ -194,7 +192,7 @@ mod tests {
             transition: transition.code(),
             reserved0: 0,
             reserved1: 0,
-            active_alarms: 0,
+            active_alarms: active,
             layout_version: 1,
         }
     }
@@ -202,15 +200,19 @@ mod tests {
     #[test]
     fn active_alarms_follow_raise_and_clear() {
         let mut a = ActiveAlarms::default();
-        a.apply(&record(AlarmRule::NotSet, 3, AlarmTransition::Raise));
-        a.apply(&record(AlarmRule::DaemonGone, 0, AlarmTransition::Raise));
-        a.apply(&record(AlarmRule::NotSet, 4, AlarmTransition::Raise));
-        a.apply(&record(AlarmRule::NotSet, 4, AlarmTransition::Clear));
+        a.apply(&record(AlarmRule::NotSet, 3, AlarmTransition::Raise, 1));
+        a.apply(&record(AlarmRule::DaemonGone, 0, AlarmTransition::Raise, 2));
+        a.apply(&record(AlarmRule::NotSet, 4, AlarmTransition::Raise, 3));
+        a.apply(&record(AlarmRule::NotSet, 4, AlarmTransition::Clear, 2));
         assert_eq!(a.len(), 2);
+        assert_eq!(a.records().map(|r| r.support_id).collect::<Vec<_>>(), [3, 0]);
         let mut text = String::new();
         a.render(&mut text);
         assert!(text.contains("2 active"));
         assert!(text.contains("not_set") && text.contains("support 3") && text.contains("daemon_gone"));
         assert!(!text.contains("support 4"));
+        // A record saying no alarm is active anymore ends every leftover (e.g. after a missed clear).
+        a.apply(&record(AlarmRule::NotSet, 3, AlarmTransition::Clear, 0));
+        assert!(a.is_empty());
     }
 }
