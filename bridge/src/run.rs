@@ -29,7 +29,9 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use shieldpose_config::bridge::{BridgeConfig, Congestion, StreamPolicy};
-use shieldpose_shm_types::{AlarmRecord, DaemonStats, LAYOUT_VERSION, ServiceNames, TargetCommand};
+use shieldpose_shm_types::{
+    AlarmRecord, DaemonStats, LAYOUT_VERSION, ServiceNames, TargetCommand, open_target_service,
+};
 use shieldpose_subscribers::conn;
 use shieldpose_subscribers::status::ActiveAlarms;
 use std::time::{Duration, Instant, SystemTime};
@@ -224,18 +226,12 @@ fn open_stats(node: &Node<ipc::Service>, names: &ServiceNames) -> Option<Subscri
     svc.subscriber_builder().buffer_size(max.min(16)).create().ok()
 }
 
-/// The local target service, created like `shieldpose control` and `shieldpose target` do.
+/// A publisher on the local target service (its parameters: [`open_target_service`]).
 fn target_publisher(
     node: &Node<ipc::Service>,
     names: &ServiceNames,
 ) -> Result<Publisher<ipc::Service, TargetCommand, ()>, BridgeError> {
-    let svc = node
-        .service_builder(&conn::service_name(&names.target)?)
-        .publish_subscribe::<TargetCommand>()
-        .subscriber_max_buffer_size(256)
-        .max_publishers(16)
-        .open_or_create()
-        .map_err(conn::ipc("target service"))?;
+    let svc = open_target_service(node, &conn::service_name(&names.target)?).map_err(conn::ipc("target service"))?;
     Ok(svc.publisher_builder().create().map_err(conn::ipc("target publisher"))?)
 }
 

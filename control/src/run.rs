@@ -15,6 +15,7 @@ use shieldpose_adapters::{CanFrame, CanId, Sink};
 use shieldpose_config::control::ControlConfig;
 use shieldpose_shm_types::{
     AlarmRecord, FaceAttitude, MAX_SUPPORTS, PublishEvent, ServiceNames, TargetCommand, TargetSource, ValveCommands,
+    open_target_service,
 };
 use std::time::{Duration, Instant, SystemTime};
 use tracing::{info, warn};
@@ -100,12 +101,7 @@ impl ControlLoop {
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
             .create::<ipc::Service>()
             .map_err(ipc("creating the node"))?;
-        let tsvc = node
-            .service_builder(&names.target.as_str().try_into().map_err(ipc("target service name"))?)
-            .publish_subscribe::<TargetCommand>()
-            .subscriber_max_buffer_size(256)
-            .max_publishers(16)
-            .open_or_create()
+        let tsvc = open_target_service(&node, &names.target.as_str().try_into().map_err(ipc("target service name"))?)
             .map_err(ipc("target service"))?;
         let target = tsvc.subscriber_builder().buffer_size(256).create().map_err(ipc("target subscriber"))?;
         let vsvc = node
@@ -374,12 +370,7 @@ pub fn publish_target(
         .name(&"shieldpose-target".try_into().map_err(ipc("node name"))?)
         .create::<ipc::Service>()
         .map_err(ipc("creating the node"))?;
-    let svc = node
-        .service_builder(&names.target.as_str().try_into().map_err(ipc("target service name"))?)
-        .publish_subscribe::<TargetCommand>()
-        .subscriber_max_buffer_size(256)
-        .max_publishers(16)
-        .open_or_create()
+    let svc = open_target_service(&node, &names.target.as_str().try_into().map_err(ipc("target service name"))?)
         .map_err(ipc("target service"))?;
     let publisher = svc.publisher_builder().create().map_err(ipc("target publisher"))?;
     let start = Instant::now();

@@ -139,6 +139,28 @@ pub const ALARM_SERVICE: &str = service_name!("alarm");
 /// `shieldpose control` (published by `shieldpose target` or a face planner).
 pub const TARGET_SERVICE: &str = service_name!("target");
 
+/// Opens (or creates) the target service `name` ([`ServiceNames::target`]) with the one set of
+/// parameters every party uses: `shieldpose control` subscribes, `shieldpose target` and the
+/// surface bridge publish, and whichever starts first creates it. iceoryx2 refuses to open a
+/// service with attributes other than its creator's, so they are defined here only: a subscriber
+/// buffer of up to 256 records and up to 16 publishers.
+///
+/// # Errors
+/// iceoryx2's error (e.g. a service of that name with another payload type).
+pub fn open_target_service(
+    node: &iceoryx2::node::Node<iceoryx2::service::ipc::Service>,
+    name: &iceoryx2::service::service_name::ServiceName,
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<iceoryx2::service::ipc::Service, TargetCommand, ()>,
+    iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError,
+> {
+    node.service_builder(name)
+        .publish_subscribe::<TargetCommand>()
+        .subscriber_max_buffer_size(256)
+        .max_publishers(16)
+        .open_or_create()
+}
+
 /// iceoryx2 publish-subscribe service carrying one [`ValveCommands`] per control cycle, published
 /// by `shieldpose control`, which then notifies [`PublishEvent::Valve`] on [`EVENT_SERVICE`].
 pub const VALVE_SERVICE: &str = service_name!("valve");
