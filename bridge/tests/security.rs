@@ -150,14 +150,18 @@ fn only_the_surface_commands_and_only_the_face_reads() {
     let spy = pc2_spy.declare_subscriber(keys::face_selector(FACE)).wait().unwrap();
     let spy_pc1 = pc2_spy.declare_subscriber(keys::key(FACE, "pc1", Stream::Attitude)).wait().unwrap();
 
-    // Wait until the PC is connected (the router sees its liveliness token).
+    // Wait until the PC is connected (the router sees its liveliness token) and the commander's
+    // subscription is in place: the commander's own liveliness query travels the same link after
+    // its subscriber declaration, so its answer means the router has that declaration too.
     let start = Instant::now();
-    loop {
-        let tokens = router.liveliness().get(keys::alive_selector(FACE)).wait().unwrap();
-        if tokens.recv_timeout(Duration::from_millis(500)).ok().flatten().is_some() {
-            break;
+    for (who, session) in [("router", &router), ("commander", &commander)] {
+        loop {
+            let tokens = session.liveliness().get(keys::alive_selector(FACE)).wait().unwrap();
+            if tokens.recv_timeout(Duration::from_millis(500)).ok().flatten().is_some() {
+                break;
+            }
+            assert!(start.elapsed() < Duration::from_secs(10), "{who} never saw pc1's token over TLS");
         }
-        assert!(start.elapsed() < Duration::from_secs(10), "pc1 never connected over TLS");
     }
     std::thread::sleep(Duration::from_millis(500));
 
