@@ -124,14 +124,13 @@ pub fn circle_intersection(
     if dist2 <= 0.0 || !dist2.is_finite() {
         return None;
     }
-    let dist = sqrt(dist2);
-    let a = (rp * rp - rq * rq + dist2) / (2.0 * dist);
+    let inv = 1.0 / sqrt(dist2);
+    let a = (rp * rp - rq * rq + dist2) * (0.5 * inv);
     let h2 = rp * rp - a * a;
     if h2.is_nan() || h2 < 0.0 {
         return None;
     }
     let h = sqrt(h2);
-    let inv = 1.0 / dist;
     let x = p + d * (a * inv) + perp(d) * (branch * h * inv);
     Some((x, h))
 }
@@ -139,10 +138,18 @@ pub fn circle_intersection(
 /// Steps below this (rad) are taken by rotation with truncated Taylor series (error below 1e-25).
 const SMALL_RAD: f64 = 0.02;
 
+/// Steps below this (rad) use the series to two terms (error below 2e-21).
+const TINY_RAD: f64 = 1e-3;
+
 /// `(sin d, cos d)` for |d| < [`SMALL_RAD`] from their Taylor series, to below 1e-25.
 #[inline(always)]
 fn small_sin_cos(d: f64) -> (f64, f64) {
     let d2 = d * d;
+    if d2 < TINY_RAD * TINY_RAD {
+        // Warm Newton steps are mostly this small: two terms each leave errors below
+        // d^7/5040 and d^6/720 (< 2e-25 and < 2e-21 at 1e-3 rad), far below an ulp of 1.
+        return (d * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0))), 1.0 - d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0)));
+    }
     let s = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
     let c = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))));
     (s, c)
@@ -153,6 +160,10 @@ fn small_sin_cos(d: f64) -> (f64, f64) {
 #[inline(always)]
 fn small_asin(y: f64) -> f64 {
     let y2 = y * y;
+    if y2 < TINY_RAD * TINY_RAD {
+        // Error below 5 y^7 / 112 (< 5e-23 at 1e-3).
+        return y * (1.0 + y2 * (1.0 / 6.0 + y2 * (3.0 / 40.0)));
+    }
     y * (1.0 + y2 * (1.0 / 6.0 + y2 * (3.0 / 40.0 + y2 * (5.0 / 112.0 + y2 * (35.0 / 1152.0 + y2 * (63.0 / 2816.0))))))
 }
 

@@ -191,6 +191,7 @@ impl WarmStart {
 
     /// The previous solution moved to first order toward the new lengths:
     /// q0 = q + (dr/dq)^-1 (S - S_prev).
+    #[inline(always)]
     fn predict(&mut self, s1: f64, s2: f64) -> Option<[Angle; 2]> {
         let mut q = self.q?;
         self.since_exact += 1;
@@ -206,13 +207,15 @@ impl WarmStart {
         Some([q[0].add(m[0] * d1 + m[1] * d2), q[1].add(m[2] * d1 + m[3] * d2)])
     }
 
+    #[inline(always)]
     fn store(&mut self, q: [Angle; 2], out: [Angle; 4], s1: f64, s2: f64, j: &Matrix2) {
         let det = j.m11 * j.m22 - j.m12 * j.m21;
         self.q = Some(q);
         self.out = out;
         self.s = [s1, s2];
         self.dq_ds = if det != 0.0 && det.is_finite() {
-            [j.m22 / det, -j.m12 / det, -j.m21 / det, j.m11 / det]
+            let inv = 1.0 / det;
+            [j.m22 * inv, -j.m12 * inv, -j.m21 * inv, j.m11 * inv]
         } else {
             [0.0; 4]
         };
@@ -321,8 +324,8 @@ impl Geometry {
     pub(crate) fn loop_jacobian(&self, s: &LoopState) -> Matrix2 {
         let dg_dt6 = perp(s.u5) * self.p.canopy_eg_mm;
         let df_dt6 = dg_dt6 - perp(s.u6) * self.p.canopy_fg_mm;
-        let eg = s.gi / s.lg;
-        let ef = s.fh / s.lf;
+        let eg = s.gi * (1.0 / s.lg);
+        let ef = s.fh * (1.0 / s.lf);
         Matrix2::new(eg.dot(&s.st.de), eg.dot(&dg_dt6), ef.dot(&s.st.de), ef.dot(&df_dt6))
     }
 
@@ -550,6 +553,7 @@ impl Geometry {
 
     /// Damped Newton on r(theta1, theta6) = 0 from `q0`. `Some` with the solution and iteration
     /// count only when it converged to `tolerance_mm` on the support's canopy branch.
+    #[inline(always)]
     pub(crate) fn newton(&self, s1: f64, s2: f64, q0: [Angle; 2]) -> Option<([Angle; 2], LoopState, u32)> {
         let tol = self.p.solver.tolerance_mm;
         let mut q = q0;
@@ -570,8 +574,9 @@ impl Geometry {
             if det == 0.0 || !det.is_finite() {
                 return None;
             }
-            let dq0 = -(j.m22 * r[0] - j.m12 * r[1]) / det;
-            let dq1 = -(-j.m21 * r[0] + j.m11 * r[1]) / det;
+            let inv = 1.0 / det;
+            let dq0 = -(j.m22 * r[0] - j.m12 * r[1]) * inv;
+            let dq1 = -(-j.m21 * r[0] + j.m11 * r[1]) * inv;
             let mut lambda = 1.0;
             let mut accepted = false;
             for _ in 0..12 {
@@ -607,6 +612,7 @@ impl Geometry {
 
     /// Builds the pose at a converged (theta1, theta6) with loop state `s`, classifies it, and
     /// returns the loop Jacobian there.
+    #[inline(always)]
     pub(crate) fn finish(
         &self,
         q: [Angle; 2],
@@ -622,7 +628,7 @@ impl Geometry {
         // length exactly at a stroke end must not flip with the last bit of the iteration.
         let status = if !(self.p.columns.in_stroke(s1) && self.p.columns.in_stroke(s2)) {
             Status::OutOfStroke
-        } else if pose.pitch_rad.abs() > self.p.solver.max_pitch_deg.to_radians() {
+        } else if pose.pitch_rad.abs() > self.recip.max_pitch_rad {
             Status::PitchLimit
         } else if pose.min_transmission < self.p.solver.toggle_min_sine {
             Status::Toggle
@@ -636,6 +642,7 @@ impl Geometry {
     ///
     /// With `prev` (the warm path) the link angles are continued from the previous solution's by
     /// their small offsets ([`Angle::follow`]) instead of four `atan2` calls.
+    #[inline(always)]
     pub(crate) fn pose_at(
         &self,
         s: &LoopState,
@@ -646,7 +653,7 @@ impl Geometry {
         let tip = s.g + s.u6 * p.tip_along_mm - perp(s.u6) * p.tip_up_mm;
         let (inv_lg, inv_lf) = (1.0 / s.lg, 1.0 / s.lf);
         let dirs = [
-            (s.st.d - self.b) * (1.0 / p.front_link_mm),
+            (s.st.d - self.b) * self.recip.front_link,
             (s.st.d - s.st.c) * self.inv_cd,
             s.fh * inv_lf,
             s.gi * inv_lg,
@@ -671,7 +678,7 @@ impl Geometry {
         let c1 = j.m11 * j.m11 + j.m21 * j.m21;
         let c2 = j.m12 * j.m12 + j.m22 * j.m22;
         let jdet = ((j.m11 * j.m22 - j.m12 * j.m21) / sqrt(c1 * c2)).abs();
-        let canopy_t = (cross(s.g - s.st.e, s.gi) * inv_lg / p.canopy_eg_mm).abs();
+        let canopy_t = (cross(s.g - s.st.e, s.gi) * (inv_lg * self.recip.canopy_eg)).abs();
         // E's direction of motion: the attitude map (S1, S2) -> (h, pitch) is singular where E
         // moves horizontally (the top of the coupler curve) and folds over beyond it.
         let rise_t = s.st.de.y / norm(s.st.de);

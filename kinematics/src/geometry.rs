@@ -140,6 +140,21 @@ pub(crate) struct ShieldState {
     pub transmission: f64,
 }
 
+/// Pre-computed reciprocals and limits of a [`Geometry`] for the warm solve path.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Recip {
+    /// 1 / L_BD.
+    pub front_link: f64,
+    /// 1 / L_EG.
+    pub canopy_eg: f64,
+    /// 1 / (L_BD L_CD), the four-bar's transmission-sine scale.
+    pub bd_cd: f64,
+    /// 1 / L_CD^2.
+    pub cd2: f64,
+    /// `solver.max_pitch_deg` in radians.
+    pub max_pitch_rad: f64,
+}
+
 /// Validated geometry with everything the solvers pre-compute: the four-bar's reachable arc of
 /// the rear-link angle, the shield tabulated along it for the cold start, the point of highest E
 /// (the end of the monotonic branch the inverse solves on).
@@ -159,6 +174,9 @@ pub struct Geometry {
     pub(crate) rot5: (f64, f64),
     /// 1 / L_CD (normalises C->D in the pose outputs).
     pub(crate) inv_cd: f64,
+    /// Reciprocals of the other lengths the warm path divides by (a multiply is a fraction of a
+    /// division's latency on the solver's dependency chain).
+    pub(crate) recip: Recip,
     /// Reachable arc of theta1 on the chosen link side.
     pub(crate) arc: (f64, f64),
     /// theta1 where E is highest; E_y increases monotonically on [arc.0, ey_peak_theta1].
@@ -186,6 +204,13 @@ impl Geometry {
             rot4: (c4, s4),
             rot5: (c5, s5),
             inv_cd: 1.0 / p.shield_cd_mm,
+            recip: Recip {
+                front_link: 1.0 / p.front_link_mm,
+                canopy_eg: 1.0 / p.canopy_eg_mm,
+                bd_cd: 1.0 / (p.front_link_mm * p.shield_cd_mm),
+                cd2: 1.0 / (p.shield_cd_mm * p.shield_cd_mm),
+                max_pitch_rad: p.solver.max_pitch_deg.to_radians(),
+            },
             arc: (0.0, 0.0),
             ey_peak_theta1: 0.0,
             samples: [ShieldSample::default(); COLD_SAMPLES],
@@ -280,7 +305,7 @@ impl Geometry {
         let c = self.a + u1 * p.rear_link_mm;
         let (d, _) = circle_intersection(c, p.shield_cd_mm, self.b, p.front_link_mm, p.shield_branch)?;
         let cd = d - c;
-        let u3 = cd / p.shield_cd_mm;
+        let u3 = cd * self.inv_cd;
         let u4 = crate::fmath::rotate(u3, self.rot4.0, self.rot4.1);
         let e = c + u4 * p.shield_ce_mm;
         let dc = perp(u1) * p.rear_link_mm;
@@ -290,10 +315,10 @@ impl Geometry {
         if den == 0.0 {
             return None;
         }
-        let transmission = (cross(bd, cd) / (p.front_link_mm * p.shield_cd_mm)).abs();
+        let transmission = (cross(bd, cd) * self.recip.bd_cd).abs();
         let w2 = dc.dot(&cd) / den;
         let dd = perp(bd) * w2;
-        let w3 = (dd - dc).dot(&perp(cd)) / (p.shield_cd_mm * p.shield_cd_mm);
+        let w3 = (dd - dc).dot(&perp(cd)) * self.recip.cd2;
         let de = dc + perp(e - c) * w3;
         Some(ShieldState { c, d, e, de, transmission })
     }
