@@ -87,16 +87,49 @@ pub struct CandumpRecord<'a> {
     pub frame: CanFrame,
 }
 
-fn hex_digit(byte: u8) -> Option<u8> {
-    match byte {
-        b'0'..=b'9' => Some(byte - b'0'),
-        b'a'..=b'f' => Some(byte - b'a' + 10),
-        b'A'..=b'F' => Some(byte - b'A' + 10),
-        _ => None,
+/// Value of every byte as a hex digit, or [`NOT_HEX`]: one load per digit in the parsers.
+const HEX_VALUE: [u8; 256] = {
+    let mut table = [NOT_HEX; 256];
+    let mut k = 0;
+    while k < 10 {
+        table[b'0' as usize + k] = k as u8;
+        k += 1;
     }
+    let mut k = 0;
+    while k < 6 {
+        table[b'a' as usize + k] = 10 + k as u8;
+        table[b'A' as usize + k] = 10 + k as u8;
+        k += 1;
+    }
+    table
+};
+
+/// Marks a byte that is not a hex digit in [`HEX_VALUE`].
+const NOT_HEX: u8 = 0xff;
+
+#[inline]
+fn hex_digit(byte: u8) -> Option<u8> {
+    let value = HEX_VALUE[usize::from(byte)];
+    (value != NOT_HEX).then_some(value)
 }
 
 fn parse_hex_u32(text: &[u8]) -> Option<u32> {
+    if text.len() > 8 {
+        // More than 8 digits fit only with leading zeros: the checked path decides.
+        return parse_hex_u32_checked(text);
+    }
+    let mut acc = 0_u32;
+    for byte in text {
+        let value = HEX_VALUE[usize::from(*byte)];
+        if value == NOT_HEX {
+            return None;
+        }
+        acc = (acc << 4) | u32::from(value);
+    }
+    Some(acc)
+}
+
+fn parse_hex_u32_checked(text: &[u8]) -> Option<u32> {
     text.iter().try_fold(0_u32, |acc, byte| Some(acc.checked_mul(16)? | u32::from(hex_digit(*byte)?)))
 }
 
@@ -107,11 +140,6 @@ fn parse_timestamp(text: &[u8]) -> Result<u64, MalformedLine> {
     if seconds.is_empty() || fraction.is_empty() || fraction.len() > 9 {
         return Err(bad);
     }
-    let decimal = |digits: &[u8]| {
-        digits.iter().try_fold(0_u64, |acc, byte| {
-            byte.is_ascii_digit().then(|| acc.checked_mul(10)?.checked_add(u64::from(byte - b'0'))).flatten()
-        })
-    };
     let seconds = decimal(seconds).ok_or(bad)?;
     let mut nanos = decimal(fraction).ok_or(bad)?;
     for _ in fraction.len()..9 {
@@ -120,16 +148,67 @@ fn parse_timestamp(text: &[u8]) -> Result<u64, MalformedLine> {
     seconds.checked_mul(1_000_000_000).and_then(|ns| ns.checked_add(nanos)).ok_or(bad)
 }
 
+/// The value of a run of decimal digits; `None` for any other byte or on overflow.
+#[inline]
+fn decimal(digits: &[u8]) -> Option<u64> {
+    if digits.len() > 19 {
+        return digits.iter().try_fold(0_u64, |acc, byte| {
+            byte.is_ascii_digit().then(|| acc.checked_mul(10)?.checked_add(u64::from(byte - b'0'))).flatten()
+        });
+    }
+    // Up to 19 digits: 18 stay below 10^18 < 2^64, so only the 19th step can overflow.
+    let mut acc = 0_u64;
+    for (k, byte) in digits.iter().enumerate() {
+        let digit = byte.wrapping_sub(b'0');
+        if digit > 9 {
+            return None;
+        }
+        if k == 18 {
+            return acc.checked_mul(10)?.checked_add(u64::from(digit));
+        }
+        acc = acc * 10 + u64::from(digit);
+    }
+    Some(acc)
+}
+
 /// Parses hex byte pairs (optionally `.`-separated) into `data`; the count.
 fn parse_data(text: &[u8], data: &mut [u8; FD_MAX_LEN]) -> Result<usize, MalformedLine> {
+    // Fast path, the form candump writes: an even number of digits and no separators.
+    if text.len().is_multiple_of(2) && text.len() <= 2 * FD_MAX_LEN {
+        let mut ok = true;
+        for (slot, pair) in data.iter_mut().zip(text.chunks_exact(2)) {
+            let (high, low) = (HEX_VALUE[usize::from(pair[0])], HEX_VALUE[usize::from(pair[1])]);
+            ok &= (high | low) < 16;
+            *slot = (high << 4) | (low & 0x0f);
+        }
+        if ok {
+            return Ok(text.len() / 2);
+        }
+        // A separator or a bad digit: the general path below decides, from a clean array.
+        *data = [0; FD_MAX_LEN];
+    }
     let mut count = 0;
-    let mut digits = text.iter().filter(|byte| **byte != b'.');
-    while let Some(high) = digits.next() {
-        let low = digits.next().ok_or(MalformedLine::BadData)?;
-        let value = hex_digit(*high).zip(hex_digit(*low)).ok_or(MalformedLine::BadData)?;
-        let slot = data.get_mut(count).ok_or(MalformedLine::BadLength)?;
-        *slot = (value.0 << 4) | value.1;
-        count += 1;
+    // The high nibble of a byte whose low nibble is still to come.
+    let mut high: Option<u8> = None;
+    for byte in text {
+        if *byte == b'.' {
+            continue;
+        }
+        let value = HEX_VALUE[usize::from(*byte)];
+        if value == NOT_HEX {
+            return Err(MalformedLine::BadData);
+        }
+        match high.take() {
+            None => high = Some(value),
+            Some(h) => {
+                let slot = data.get_mut(count).ok_or(MalformedLine::BadLength)?;
+                *slot = (h << 4) | value;
+                count += 1;
+            }
+        }
+    }
+    if high.is_some() {
+        return Err(MalformedLine::BadData);
     }
     Ok(count)
 }
@@ -182,12 +261,13 @@ pub fn parse_frame(token: &[u8]) -> Result<CanFrame, MalformedLine> {
             return Err(MalformedLine::BadData);
         }
     }
-    CanFrame::classic(id, &data[..count]).ok_or(MalformedLine::BadLength)
+    // `data` is zero after `count` and `count` <= 8: a valid classic frame as it stands.
+    Ok(CanFrame::from_array(id, FrameKind::Classic, 0, count as u8, data))
 }
 
 /// Parses one `candump -l` line (without or with its line ending).
 pub fn parse_line(line: &[u8]) -> Result<CandumpRecord<'_>, MalformedLine> {
-    let mut fields = line.split(|byte| byte.is_ascii_whitespace()).filter(|field| !field.is_empty());
+    let mut fields = Fields { line, at: 0 };
     let timestamp = fields
         .next()
         .and_then(|field| field.strip_prefix(b"("))
@@ -202,6 +282,41 @@ pub fn parse_line(line: &[u8]) -> Result<CandumpRecord<'_>, MalformedLine> {
         _ => return Err(MalformedLine::TrailingText),
     }
     Ok(CandumpRecord { timestamp_ns, interface, frame })
+}
+
+/// `u8::is_ascii_whitespace` with one compare for the common (printable) byte.
+#[inline(always)]
+fn is_space(byte: u8) -> bool {
+    byte <= b' ' && byte.is_ascii_whitespace()
+}
+
+/// The whitespace-separated fields of a line, by index (no per-byte closure calls).
+struct Fields<'a> {
+    line: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Iterator for Fields<'a> {
+    type Item = &'a [u8];
+
+    #[inline]
+    fn next(&mut self) -> Option<&'a [u8]> {
+        let line = self.line;
+        let mut start = self.at;
+        while start < line.len() && is_space(line[start]) {
+            start += 1;
+        }
+        if start == line.len() {
+            self.at = start;
+            return None;
+        }
+        let mut end = start + 1;
+        while end < line.len() && !is_space(line[end]) {
+            end += 1;
+        }
+        self.at = end;
+        Some(&line[start..end])
+    }
 }
 
 /// Writes `frame` as one `candump -l` line (microsecond timestamp, upper
@@ -812,7 +927,43 @@ garbage line
         assert_eq!(writer.into_inner(), b"(2000.000123) can0 201#10\n");
     }
 
+    /// The data parser as first written (filter separators, then pairs): the reference the
+    /// fast path of [`parse_data`] must agree with.
+    fn reference_parse_data(text: &[u8]) -> Result<Vec<u8>, MalformedLine> {
+        let mut out = Vec::new();
+        let mut digits = text.iter().filter(|byte| **byte != b'.');
+        while let Some(high) = digits.next() {
+            let low = digits.next().ok_or(MalformedLine::BadData)?;
+            let value = hex_digit(*high).zip(hex_digit(*low)).ok_or(MalformedLine::BadData)?;
+            if out.len() == FD_MAX_LEN {
+                return Err(MalformedLine::BadLength);
+            }
+            out.push((value.0 << 4) | value.1);
+        }
+        Ok(out)
+    }
+
+    #[test]
+    fn decimal_digits_at_the_overflow_boundary() {
+        assert_eq!(decimal(b"18446744073709551615"), Some(u64::MAX));
+        assert_eq!(decimal(b"18446744073709551616"), None);
+        assert_eq!(decimal(b"9999999999999999999"), Some(9_999_999_999_999_999_999));
+        assert_eq!(decimal(b"00000000000000000000001"), Some(1));
+        assert_eq!(decimal(b"12a"), None);
+        assert_eq!(decimal(b""), Some(0));
+    }
+
     proptest! {
+        #[test]
+        fn parse_data_agrees_with_the_reference(token in "[0-9A-Fa-fG.]{0,140}") {
+            let mut data = [0_u8; FD_MAX_LEN];
+            let fast = parse_data(token.as_bytes(), &mut data).map(|n| data[..n].to_vec());
+            prop_assert_eq!(&fast, &reference_parse_data(token.as_bytes()));
+            if let Ok(bytes) = &fast {
+                prop_assert!(data[bytes.len()..].iter().all(|b| *b == 0), "bytes after the data are zero");
+            }
+        }
+
         #[test]
         fn random_bytes_never_panic_the_parser(line in proptest::collection::vec(any::<u8>(), 0..200)) {
             let _ = parse_line(&line);

@@ -348,7 +348,12 @@ impl SignalLayout {
 
     /// The physical value (in [`Self::unit`], unchecked against the range).
     pub fn physical(&self, data: &[u8]) -> f64 {
-        let raw = self.raw_bits(data);
+        self.physical_from_raw(self.raw_bits(data))
+    }
+
+    /// The physical value of the raw bits `raw` (right-aligned, [`Self::raw_bits`]).
+    #[inline]
+    pub fn physical_from_raw(&self, raw: u64) -> f64 {
         let value = match self.value_type {
             ValueType::Unsigned => raw as f64,
             ValueType::Signed => {
@@ -436,6 +441,60 @@ struct CompiledSignal {
     layout: SignalLayout,
     output_unit: Unit,
     to_output: f64,
+    /// Where the signal's bits sit in the frame's zero-padded 64-byte data, worked out once.
+    window: Window,
+    /// `(1 << bit_length) - 1`.
+    mask: u64,
+}
+
+/// A signal's bits as a fixed 16-byte read of the zero-padded frame data (no per-frame span
+/// arithmetic or variable-length copy): bytes `start..start + 16` as a u128 in the layout's byte
+/// order, shifted right by `shift`.
+#[derive(Debug, Clone, Copy)]
+struct Window {
+    start: u8,
+    big_endian: bool,
+    shift: u32,
+}
+
+impl Window {
+    /// The window of `layout` (validated against its frame, so its span lies in 64 bytes).
+    fn of(layout: &SignalLayout) -> Self {
+        // The span ignoring the frame length (validated at build).
+        let span = layout.span(FD_MAX_LEN).unwrap_or(BitSpan { first_byte: 0, last_byte: 0, shift: 0 });
+        match layout.byte_order {
+            ByteOrder::LittleEndian => {
+                // Start at the first byte; bytes after the span are masked off. Near the end of
+                // the 64 bytes the window starts earlier and the shift grows accordingly.
+                let start = span.first_byte.min(FD_MAX_LEN - 16);
+                Window {
+                    start: start as u8,
+                    big_endian: false,
+                    shift: span.shift + 8 * (span.first_byte - start) as u32,
+                }
+            }
+            ByteOrder::BigEndian => {
+                // End at the last byte (its bits are the low ones); near the start the window
+                // ends later and the bytes after the span are shifted out.
+                let end = span.last_byte.max(15);
+                Window {
+                    start: (end - 15) as u8,
+                    big_endian: true,
+                    shift: span.shift + 8 * (end - span.last_byte) as u32,
+                }
+            }
+        }
+    }
+
+    /// The raw bits of the signal in `data` (masked by the caller).
+    #[inline]
+    fn read(&self, data: &[u8; FD_MAX_LEN]) -> u128 {
+        let start = usize::from(self.start);
+        let mut word = [0_u8; 16];
+        word.copy_from_slice(&data[start..start + 16]);
+        let value = if self.big_endian { u128::from_be_bytes(word) } else { u128::from_le_bytes(word) };
+        value >> self.shift
+    }
 }
 
 /// A compiled frame: its spec and its signals' slice in `FrameMap::signals`.
@@ -515,7 +574,16 @@ impl FrameMapBuilder {
                 let output_unit = signal.key.quantity.canonical_unit().unwrap_or(signal.layout.unit);
                 // Checked in `signal()`: the units share a dimension.
                 let to_output = signal.layout.unit.factor_to(output_unit).unwrap_or(1.0);
-                compiled.push(CompiledSignal { key: signal.key, layout: signal.layout, output_unit, to_output });
+                let window = Window::of(&signal.layout);
+                let mask = u64::MAX >> (64 - u32::from(signal.layout.bit_length.clamp(1, 64)));
+                compiled.push(CompiledSignal {
+                    key: signal.key,
+                    layout: signal.layout,
+                    output_unit,
+                    to_output,
+                    window,
+                    mask,
+                });
             }
             ids.push(id);
             entries.push(FrameEntry { spec, first_signal, signal_count: signals.len() });
@@ -565,11 +633,14 @@ impl FrameMap {
         if frame.len() != usize::from(entry.spec.length) {
             return Err(DecodeErrorKind::WrongLength);
         }
-        let data = frame.data();
+        let data = frame.padded_data();
         let mut out_of_range = 0;
         let compiled = &self.signals[entry.first_signal..entry.first_signal + entry.signal_count];
         for (slot, signal) in out.signals.iter_mut().zip(compiled) {
-            let physical = signal.layout.physical(data);
+            // The length matched the spec, against which every layout was validated: the span
+            // lies in the data, and the padding after it is zero.
+            let raw = (signal.window.read(data) as u64) & signal.mask;
+            let physical = signal.layout.physical_from_raw(raw);
             let reading = if signal.layout.in_range(physical) {
                 Reading::Value(physical * signal.to_output)
             } else {
@@ -952,6 +1023,54 @@ mod tests {
                     }
                 },
             )
+        }
+
+        proptest! {
+            // Some random lengths run past the frame and are rejected; allow for them at any
+            // PROPTEST_CASES.
+            #![proptest_config(ProptestConfig { max_global_rejects: u32::MAX, ..ProptestConfig::default() })]
+
+            /// The decoder's fixed windows over the padded data read exactly what the layout's
+            /// own span arithmetic reads from the frame's bytes, for any valid layout, classic
+            /// or FD, at any position (the 16-byte window slides inward at both ends).
+            #[test]
+            fn decode_windows_agree_with_the_layout(
+                layout in any_layout(),
+                data in proptest::collection::vec(any::<u8>(), 0..=64),
+                fd in any::<bool>(),
+            ) {
+                let mut len = if fd { data.len() } else { data.len().min(8) };
+                while fd && !is_valid_fd_len(len) {
+                    len -= 1;
+                }
+                // Start inside the frame (most random starts of 0..512 are not, and would exhaust
+                // proptest's rejects); lengths that run past its end are still rejected.
+                let layout = SignalLayout { start_bit: layout.start_bit % (8 * len.max(1)) as u16, ..layout };
+                prop_assume!(layout.validate(len).is_ok());
+                let id = CanId::standard(0x123).unwrap();
+                let frame = if fd {
+                    CanFrame::fd(id, &data[..len], 0).unwrap()
+                } else {
+                    CanFrame::classic(id, &data[..len]).unwrap()
+                };
+                let layout = SignalLayout { min: f64::NEG_INFINITY, max: f64::INFINITY, ..layout };
+                let mut builder = FrameMapBuilder::new();
+                builder.frame(FrameSpec { id, length: len as u8, fd }).unwrap();
+                let key = SignalKey {
+                    support: SupportId::new(1).unwrap(),
+                    quantity: Quantity::ColumnPressure(crate::signal::Column::FrontLeft),
+                };
+                let layout = SignalLayout { unit: Unit::MegaPascal, ..layout };
+                builder.signal(id, SignalSpec { key, layout }).unwrap();
+                let map = builder.build().unwrap();
+                let mut out = SignalBuffer::new();
+                let decoded = map.decode(&frame, &mut out).unwrap();
+                let expected = layout.physical(frame.data());
+                let got = match decoded.signals[0].reading {
+                    Reading::Value(v) | Reading::OutOfRange { physical: v } => v,
+                };
+                prop_assert!(got.to_bits() == expected.to_bits() || (got.is_nan() && expected.is_nan()), "{got} vs {expected}");
+            }
         }
 
         proptest! {

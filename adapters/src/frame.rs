@@ -146,6 +146,12 @@ impl CanFrame {
         }
     }
 
+    /// A frame from a data array that is already zero at and after `len` (the parsers fill one
+    /// in place). Callers check `len` against `kind` first.
+    pub(crate) const fn from_array(id: CanId, kind: FrameKind, fd_flags: u8, len: u8, data: [u8; FD_MAX_LEN]) -> Self {
+        Self { id, kind, fd_flags, len, data }
+    }
+
     /// A classic data frame; `None` for more than 8 bytes.
     pub const fn classic(id: CanId, bytes: &[u8]) -> Option<Self> {
         if bytes.len() > CLASSIC_MAX_LEN {
@@ -206,6 +212,12 @@ impl CanFrame {
     /// `true` for a frame without data bytes.
     pub const fn is_empty(&self) -> bool {
         self.len == 0
+    }
+
+    /// All 64 data bytes, zero at and after [`Self::len`] (for a remote frame: all zero). The
+    /// decoder reads fixed-size windows of it instead of slicing to the length.
+    pub const fn padded_data(&self) -> &[u8; FD_MAX_LEN] {
+        &self.data
     }
 
     /// The data bytes (empty for a remote frame).

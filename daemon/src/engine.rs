@@ -231,11 +231,18 @@ impl Engine {
     /// frames' timestamps), solving those whose inputs changed. `clock` measures solve times.
     pub fn write_face(&mut self, now_ns: u64, face: &mut FaceAttitude, clock: &impl Fn() -> u64) -> CycleSummary {
         let mut sum = CycleSummary::default();
+        // The clock read that ended the previous support's solve, when nothing ran since: a run of
+        // solves (every support changing) takes one clock read per support, not two.
+        let mut mark: Option<u64> = None;
         for (k, slot) in self.slots.iter_mut().enumerate() {
             let solved = slot.dirty;
             if solved {
                 slot.dirty = false;
-                solve_slot(&self.geometry, self.sigma_mm, &self.checks, slot, clock);
+                let t0 = mark.unwrap_or_else(clock);
+                solve_slot(&self.geometry, self.sigma_mm, &self.checks, slot);
+                let t1 = clock();
+                slot.last.solve_time_ns = t1.saturating_sub(t0);
+                mark = Some(t1);
                 self.counters.solves += 1;
                 sum.solved += 1;
                 if slot.last.status.intersects(SOLVE_FAILURE) {
@@ -245,6 +252,7 @@ impl Engine {
             }
             let mut out = slot.last;
             if !solved {
+                mark = None;
                 out.status.insert(SupportStatus::HELD);
                 out.solver_iterations = 0;
                 out.solve_time_ns = 0;
@@ -295,8 +303,8 @@ fn value(i: &Input) -> f64 {
 }
 
 /// Solves one support from its inputs into `slot.last` (flags from the solve and the checks;
-/// the caller adds freshness flags).
-fn solve_slot(g: &Geometry, sigma_mm: f64, checks: &CheckConfig, slot: &mut Slot, clock: &impl Fn() -> u64) {
+/// the caller adds freshness flags and the solve time).
+fn solve_slot(g: &Geometry, sigma_mm: f64, checks: &CheckConfig, slot: &mut Slot) {
     let mut a = SupportAttitude::unsolved(u16::from(slot.id));
     a.status = SupportStatus::EMPTY;
     a.newest_input_ns = slot.newest_ns;
@@ -342,7 +350,6 @@ fn solve_slot(g: &Geometry, sigma_mm: f64, checks: &CheckConfig, slot: &mut Slot
         slot.last = a;
         return;
     }
-    let t0 = clock();
     let sol = g.forward(a.front_column_mm, a.rear_column_mm, &mut slot.warm);
     a.solver_iterations = sol.iterations;
     let (flag, outcome) = match sol.status {
@@ -392,6 +399,5 @@ fn solve_slot(g: &Geometry, sigma_mm: f64, checks: &CheckConfig, slot: &mut Slot
         a.front_force_kn = g.group_force_n(a.front_pressure_mpa) / 1e3;
         a.rear_force_kn = g.group_force_n(a.rear_pressure_mpa) / 1e3;
     }
-    a.solve_time_ns = clock().saturating_sub(t0);
     slot.last = a;
 }

@@ -41,12 +41,13 @@
 //!   effective link by `c/2` at each end when it is in compression and lengthens it in tension:
 //!   `dL_AC = -c sgn(N_AC)`, `dL_BD = -c sgn(N_BD)`; at E the canopy sinks along its pin force:
 //!   `dE = -(c/2) P_E / |P_E|`. The sign follows the load; the size does not.
-//! - `elastic` (parameters: link compliance lambda and hinge/shield compliance kappa, mm/MN,
+//! - `elastic` (parameters: link compliance lambda and shield end compliance kappa, mm/MN,
 //!   and the canopy's flexural compliance `phi = 1 GN m^2 / EI`): the links shorten under their
-//!   axial force, `dL_AC = -lambda N_AC`, `dL_BD = -lambda N_BD`, and the shield-canopy hinge
-//!   region (shield bending, pin and lug deformation) yields along its force, `dE = -kappa P_E`
-//!   (like clearance in direction, but proportional to the force). The canopy bends as a beam
-//!   on its supports E, F, G under the column, pin and roof loads of the statics (the roof load
+//!   axial force, `dL_AC = -lambda N_AC`, `dL_BD = -lambda N_BD`, and the shield, a cantilever
+//!   from its link lugs at C, bends at E across its line C->E under the canopy's pin force and
+//!   its own weight: `dE = kappa P_t t`, `t = perp(u(theta4))`, `P_t` the transverse end load
+//!   ([`model::shield_bending_load_n`]), `kappa = L_CE^3 / (3 EI)` its end compliance. The
+//!   canopy bends as a beam on its supports E, F, G under the column, pin and roof loads of the statics (the roof load
 //!   spread over the canopy as on an elastic roof, resultant and line of action from the
 //!   statics): the tip sinks off the chord F-G, which enters the height directly, and the hinge
 //!   hole E moves off the chord, which enters through the loop closure (`dE_b`) and turns the

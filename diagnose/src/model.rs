@@ -27,7 +27,7 @@ pub enum Effect {
     Compression,
     /// Radial pin clearance, direction from the pin forces (parameter: diametral clearance).
     Clearance,
-    /// Compliance of the links and of the shield-canopy hinge (two compliances) and bending of
+    /// Compliance of the links and bending of the shield (two compliances) and bending of
     /// the canopy beam (one flexural compliance, see [`canopy_bending`]).
     Elastic,
     /// Constant offsets of the front and rear length sensors.
@@ -127,6 +127,13 @@ pub struct RowModel {
     pub link_n: [f64; 2],
     /// Pin force on the canopy at E in the canopy frame (along u(theta6), along perp), N.
     pub pin_e_local_n: [f64; 2],
+    /// The shield's transverse direction `perp(u(theta4))` in the canopy frame: the direction in
+    /// which the shield, a cantilever from its link lugs at C, bends at E (see
+    /// [`shield_bending_load_n`]).
+    pub shield_t_local: [f64; 2],
+    /// The shield's own weight as the equivalent transverse end load at E (N, along
+    /// `shield_t_local`), see [`shield_bending_load_n`].
+    pub shield_weight_t_n: f64,
     /// Roof-load resultant (N, down positive).
     pub roof_load_n: f64,
     /// Where it meets the canopy, measured from the tip (mm); `None` for a tiny load.
@@ -195,6 +202,42 @@ impl Sensitivity {
     }
 }
 
+/// The shield's transverse direction `perp(u(theta4))` in the canopy frame of `pose`.
+pub fn shield_t_local(pose: &Pose) -> [f64; 2] {
+    let (s, c) = pose.theta_rad[3].sin_cos();
+    to_canopy_frame(pose, [-s, c])
+}
+
+/// The shield's weight as an equivalent transverse load at E (N, along `perp(u(theta4))`).
+///
+/// A cantilever of length L (C to E) deflects at its end by `P L^3 / (3 EI)` under an end load P
+/// and by `w a^2 (3L - a) / (6 EI)` under a load w at `a` from the root; the weight's transverse
+/// component `w_t` at the centre of gravity (`a` = its distance along C->E, clamped to the
+/// shield) therefore acts like an end load `w_t a^2 (3L - a) / (2 L^3)`.
+pub fn shield_weight_t_n(g: &Geometry, pose: &Pose) -> f64 {
+    let p = g.params();
+    let m = &p.masses;
+    let len = p.shield_ce_mm;
+    let a = m.shield_cg_mm[0].clamp(0.0, len);
+    // Weight (0, -m g) on perp(u4) = (-sin theta4, cos theta4).
+    let w_t = -m.shield_kg * m.gravity_mps2 * pose.theta_rad[3].cos();
+    w_t * a * a * (3.0 * len - a) / (2.0 * len * len * len)
+}
+
+/// The transverse end load that bends the shield at E (N, along [`RowModel::shield_t_local`]):
+/// the canopy's pin force on the shield (`-P_E`, P_E on the canopy) across the shield line, plus
+/// the shield's weight as its equivalent end load.
+///
+/// The shield is a cantilever from its link lugs C-D (260 mm apart, a short root next to its
+/// 1175 mm reach to E): bending moves E across the shield line by `kappa` times this load, with
+/// `kappa = L_CE^3 / (3 EI_shield)` its end compliance (about 1.7 mm/MN for a welded box of
+/// EI = 0.3 GN m^2). Its axial stretch, `L / (EA)` ~ 0.1 mm/MN, is a twentieth of that and not
+/// modelled; a hinge (pin, lug) compliance along the pin force is folded into this direction.
+pub fn shield_bending_load_n(row: &RowModel) -> f64 {
+    let (pe, t) = (row.pin_e_local_n, row.shield_t_local);
+    -(pe[0] * t[0] + pe[1] * t[1]) + row.shield_weight_t_n
+}
+
 /// Canopy-frame components (along u(theta6), along perp(u(theta6))) of a world vector at `pose`.
 pub fn to_canopy_frame(pose: &Pose, v: [f64; 2]) -> [f64; 2] {
     let (s, c) = pose.theta_rad[5].sin_cos();
@@ -251,6 +294,8 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
         column_n: [f1, f2],
         link_n: [st.rear_link_n, st.front_link_n],
         pin_e_local_n: to_canopy_frame(&pose, [st.pin_e.x, st.pin_e.y]),
+        shield_t_local: shield_t_local(&pose),
+        shield_weight_t_n: shield_weight_t_n(g, &pose),
         roof_load_n: st.roof_load_n,
         load_from_tip_mm: st.load_from_tip_mm,
         canopy_unit,
@@ -450,11 +495,13 @@ pub fn perturbations(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> ([f64; 2]
     let pe = row.pin_e_local_n;
     let pe_norm = pe[0].hypot(pe[1]);
     let dir = if pe_norm > 0.0 { [pe[0] / pe_norm, pe[1] / pe_norm] } else { [0.0, 0.0] };
+    let t = row.shield_t_local;
+    let bend = kappa * per_mn * shield_bending_load_n(row);
     let dg = [
         -c * sgn(row.link_n[0]) - lambda * per_mn * row.link_n[0],
         -c * sgn(row.link_n[1]) - lambda * per_mn * row.link_n[1],
-        -0.5 * c * dir[0] - kappa * per_mn * pe[0],
-        -0.5 * c * dir[1] - kappa * per_mn * pe[1] - phi * row.canopy_unit.hinge_down_mm,
+        -0.5 * c * dir[0] + bend * t[0],
+        -0.5 * c * dir[1] + bend * t[1] - phi * row.canopy_unit.hinge_down_mm,
     ];
     (ds, dg)
 }
@@ -504,6 +551,7 @@ pub fn second_order(g: &Geometry, rows: &mut [RowModel], th: &Theta) {
         if let Some(st) = gp.statics(&pose, r.column_n[0], r.column_n[1]) {
             r.link_n = [st.rear_link_n, st.front_link_n];
             r.pin_e_local_n = to_canopy_frame(&pose, [st.pin_e.x, st.pin_e.y]);
+            r.shield_t_local = shield_t_local(&pose);
         }
         let lin = predict(cols, r, th);
         r.resid = [r.resid_rigid[0] - (exact[0] - lin[0]), r.resid_rigid[1] - (exact[1] - lin[1])];

@@ -56,7 +56,7 @@
 //!   compliance `L_CE^3 / (3 E I)` (mm/MN). There is **no 1:1 map** to the diagnosis's two
 //!   parameters: the twin bends the shield and the canopy as beams (the canopy under the column,
 //!   pin and distributed roof loads), where the diagnosis has one link compliance `lambda`, one
-//!   hinge compliance `kappa` along the pin force at E and one canopy flexural rigidity (its own
+//!   shield end compliance `kappa` across the shield line at E and one canopy flexural rigidity (its own
 //!   beam model, `model::canopy_bending`, derived from the statics, not from the twin). Only the verdict is scored; the
 //!   fitted `lambda` is reported next to the twin's link compliance as information.
 //! - **sensor_offset**, `offsets_mm = [o1, o2]` (reading minus true length): the twin has no

@@ -335,6 +335,7 @@ impl Geometry {
     ///
     /// No allocation, no I/O; bounded work (at most `max_iterations` Newton steps per attempt, a
     /// fixed-size table scan and a bounded bracketing for the cold start).
+    #[inline]
     pub fn forward(&self, front_mm: f64, rear_mm: f64, warm: &mut WarmStart) -> Solution {
         if !(front_mm.is_finite() && rear_mm.is_finite()) {
             warm.reset();
@@ -652,12 +653,8 @@ impl Geometry {
         let p = &self.p;
         let tip = s.g + s.u6 * p.tip_along_mm - perp(s.u6) * p.tip_up_mm;
         let (inv_lg, inv_lf) = (1.0 / s.lg, 1.0 / s.lf);
-        let dirs = [
-            (s.st.d - self.b) * self.recip.front_link,
-            (s.st.d - s.st.c) * self.inv_cd,
-            s.fh * inv_lf,
-            s.gi * inv_lg,
-        ];
+        let dirs =
+            [(s.st.d - self.b) * self.recip.front_link, (s.st.d - s.st.c) * self.inv_cd, s.fh * inv_lf, s.gi * inv_lg];
         let out = match prev {
             Some(pr) => [pr[0].follow(dirs[0]), pr[1].follow(dirs[1]), pr[2].follow(dirs[2]), pr[3].follow(dirs[3])],
             None => dirs.map(|d| Angle { rad: angle_of(d), u: d }),

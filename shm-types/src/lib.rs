@@ -418,7 +418,9 @@ pub struct SupportAttitude {
     pub solver_iterations: u32,
     /// Reserved, zero. Keeps the layout free of implicit padding.
     pub reserved1: u32,
-    /// Time spent in the solver for this support this cycle.
+    /// Work time of this support's solve this cycle (ns): its input checks, forward kinematics,
+    /// statics and derived values, from the clock read that ended the previous support's solve
+    /// (or one taken just before) to the one after this; 0 when the support was held.
     pub solve_time_ns: u64,
     /// Receive timestamp (unix ns) of the newest frame used for this support.
     pub newest_input_ns: u64,

@@ -1,18 +1,23 @@
 //! `shieldposed-bench`: the daemon's benchmark figures, printed (not a test: timings vary with
 //! the machine; the tests check behaviour).
 //!
-//! 1. Cycle work time (drain, decode, solve, statics, publish, notify) for 1, 64 and 256 supports
-//!    with every support's inputs changing every cycle (the worst case), p50/p99/max.
+//! 1. Cycle work time (drain, decode, solve, statics, publish, notify) for 1, 64 and 255 supports
+//!    with every support's inputs changing every cycle (the worst case), p50/p99/max, twice: with
+//!    binary frames handed over from memory (the engine's work for what a SocketCAN read loop
+//!    delivers; the reads themselves are not in it, this host has no CAN) and with the candump
+//!    text log replayed (every line parsed each cycle, as `cargo run` and the replay tests do).
 //! 2. Frame-to-subscriber latency with replay as fast as possible, measured in a subscriber
 //!    process woken by the event service, side by side in the same run with a bare iceoryx2
 //!    publish-to-subscribe of the same 64 KiB payload: the ratio is the daemon's overhead.
 //! 3. A paced run at 100 Hz with 256 supports changing every cycle: deadline misses, CPU use of
 //!    the process, and the frame rate that fits in 5 % of one core; peak RSS.
 //!
-//! `cargo run --release -p shieldposed --bin shieldposed-bench -- [--paced-cycles N] [--fifo PRIO]`
+//! `cargo run --release -p shieldposed --bin shieldposed-bench -- [--paced-cycles N] [--fifo PRIO]
+//! [--cycle-only]` (`--cycle-only`: the cycle work figures of 1 only).
 
 use iceoryx2::prelude::*;
-use shieldpose_adapters::{CandumpOptions, CandumpSource, Pace, Source};
+use shieldpose_adapters::candump::parse_line;
+use shieldpose_adapters::{CandumpOptions, CandumpSource, Pace, ReceivedFrame, Source};
 use shieldpose_config::DaemonConfig;
 use shieldpose_shm_types::{FaceAttitude, PublishEvent, ServiceNames};
 use shieldposed::histogram::Histogram;
@@ -45,7 +50,43 @@ fn log_for(supports: u32, steps: u32) -> &'static str {
     Box::leak(s.into_boxed_str())
 }
 
+/// Where the bench daemon's frames come from.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Feed {
+    /// The candump text log, replayed as fast as possible (parsing every line each cycle).
+    Candump,
+    /// The same frames parsed once at start and handed over from memory with a fresh receive
+    /// timestamp: binary frames, as a SocketCAN read loop hands them to the engine. The reads
+    /// themselves (one `recvmsg` per frame) are not in this figure; there is no CAN on the host.
+    Memory,
+}
+
+/// The frames of a log, parsed once, handed out in a loop (see [`Feed::Memory`]).
+struct MemoryFrames {
+    frames: Vec<shieldpose_adapters::CanFrame>,
+    next: usize,
+}
+
+impl Source for MemoryFrames {
+    fn poll(&mut self, out: &mut [ReceivedFrame]) -> Result<usize, shieldpose_adapters::Error> {
+        let now = wall_ns();
+        for slot in out.iter_mut() {
+            *slot = ReceivedFrame { timestamp_ns: now, frame: self.frames[self.next] };
+            self.next = (self.next + 1) % self.frames.len();
+        }
+        Ok(out.len())
+    }
+
+    fn name(&self) -> &str {
+        "memory"
+    }
+}
+
 fn daemon(supports: u32, period_ms: f64, instance: &str) -> Daemon {
+    daemon_fed(supports, period_ms, instance, Feed::Candump)
+}
+
+fn daemon_fed(supports: u32, period_ms: f64, instance: &str, feed: Feed) -> Daemon {
     let text = format!(
         "[face]\nsupports = \"1-{supports}\"\n[source]\nkind = \"socketcan\"\ninterface = \"unused0\"\n\
          [cycle]\nperiod_ms = {period_ms}\ndeadline_us = {}\nmax_frames_per_cycle = {}\n",
@@ -54,10 +95,17 @@ fn daemon(supports: u32, period_ms: f64, instance: &str) -> Daemon {
     );
     let cfg = DaemonConfig::from_toml_str(&text, "bench", None).expect("bench config");
     let log = log_for(supports, 200);
-    let opener: SourceOpener = Box::new(move || {
-        let opts = CandumpOptions { pace: Pace::AsFastAsPossible, looping: true, ..CandumpOptions::default() };
-        Ok(Box::new(CandumpSource::from_reader(std::io::Cursor::new(log.as_bytes()), "bench", opts)) as Box<dyn Source>)
-    });
+    let opener: SourceOpener = match feed {
+        Feed::Candump => Box::new(move || {
+            let opts = CandumpOptions { pace: Pace::AsFastAsPossible, looping: true, ..CandumpOptions::default() };
+            Ok(Box::new(CandumpSource::from_reader(std::io::Cursor::new(log.as_bytes()), "bench", opts))
+                as Box<dyn Source>)
+        }),
+        Feed::Memory => {
+            let frames: Vec<_> = log.lines().map(|l| parse_line(l.as_bytes()).expect("bench log line").frame).collect();
+            Box::new(move || Ok(Box::new(MemoryFrames { frames: frames.clone(), next: 0 }) as Box<dyn Source>))
+        }
+    };
     Daemon::new(&cfg, opener, Some(instance)).expect("daemon")
 }
 
@@ -65,8 +113,8 @@ fn us(ns: u64) -> f64 {
     ns as f64 / 1e3
 }
 
-fn cycle_work(supports: u32) {
-    let mut d = daemon(supports, 10.0, &format!("bw{}x{supports}", std::process::id()));
+fn cycle_work(supports: u32, feed: Feed) {
+    let mut d = daemon_fed(supports, 10.0, &format!("bw{}x{supports}", std::process::id()), feed);
     let mut h = Histogram::new();
     for _ in 0..300 {
         d.cycle().unwrap();
@@ -78,8 +126,12 @@ fn cycle_work(supports: u32) {
         assert_eq!(s.solved, supports, "every support changes every cycle");
     }
     let s = h.summary();
+    let fed = match feed {
+        Feed::Candump => "candump text",
+        Feed::Memory => "binary frames",
+    };
     println!(
-        "cycle work, {supports:>3} supports (all changing, 10 000 cycles): p50 {:7.1} us  p99 {:7.1} us  max {:7.1} us  ({:.2} us per support at p50)",
+        "cycle work, {supports:>3} supports, {fed:>13} (all changing, 10 000 cycles): p50 {:7.1} us  p99 {:7.1} us  max {:7.1} us  ({:.2} us per support at p50)",
         us(s.p50_ns),
         us(s.p99_ns),
         us(s.max_ns),
@@ -283,7 +335,11 @@ fn main() {
         println!("real-time set-up: {r:?}");
     }
     for n in [1, 64, 255] {
-        cycle_work(n);
+        cycle_work(n, Feed::Memory);
+        cycle_work(n, Feed::Candump);
+    }
+    if args.iter().any(|a| a == "--cycle-only") {
+        return;
     }
     latency(64);
     paced(255, paced_cycles);
