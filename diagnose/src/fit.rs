@@ -200,7 +200,7 @@ mod tests {
         let obs = design_rows(&g, &RowDesign::default(), 60, &mut rng).unwrap();
         let (mut rows, bad) = prepare(&g, &sens, &obs);
         assert!(bad.is_empty());
-        let th = [0.0, 0.0, 0.0, 0.0, 0.0, 1.5, -2.0];
+        let th = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.5, -2.0];
         for r in rows.iter_mut() {
             let d = predict(g.columns(), r, &th);
             r.resid = d;
@@ -209,7 +209,7 @@ mod tests {
         let w = Weights { sigma_h_mm: 0.3, sigma_pitch_deg: 0.03 };
         let f = fit(g.columns(), &refs, Effect::SensorOffset.bit(), w);
         assert!(f.converged);
-        assert!((f.theta[5] - 1.5).abs() < 1e-6 && (f.theta[6] + 2.0).abs() < 1e-6, "{:?}", f.theta);
+        assert!((f.theta[6] - 1.5).abs() < 1e-6 && (f.theta[7] + 2.0).abs() < 1e-6, "{:?}", f.theta);
         assert!(f.sse < 1e-10);
         let full = fit(g.columns(), &refs, 0b1111, w);
         assert!(full.sse < 1e-8, "{}", full.sse);

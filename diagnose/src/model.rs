@@ -35,12 +35,15 @@ pub enum Effect {
 }
 
 /// Number of entries of the full parameter vector [`Theta`].
-pub const N_THETA: usize = 7;
+pub const N_THETA: usize = 8;
 
 /// The full parameter vector, every effect's parameters in fitting units:
 /// `[x = beta_ref/beta_e, clearance c (mm), lambda (mm/MN), kappa (mm/MN), phi = EI_ref/EI,
-/// o1 (mm), o2 (mm)]` with `phi` the canopy's flexural compliance relative to
-/// [`CANOPY_EI_REF_NMM2`] (`phi = 1` is EI = 1 GN m^2).
+/// psi, o1 (mm), o2 (mm)]` with `phi` the canopy's flexural compliance relative to
+/// [`CANOPY_EI_REF_NMM2`] (`phi = 1` is EI = 1 GN m^2) and `psi = phi * dL` (dL in metres) the
+/// first-order effect of a roof contact `dL` longer than tip-to-E on that bending
+/// ([`RowModel::canopy_per_contact_m`]): the contact of the roof on the canopy is not measured,
+/// and its length changes the bending moments of the overhang and the span.
 /// An effect that is absent has its entries at zero.
 pub type Theta = [f64; N_THETA];
 
@@ -73,8 +76,8 @@ impl Effect {
         match self {
             Effect::Compression => 0..1,
             Effect::Clearance => 1..2,
-            Effect::Elastic => 2..5,
-            Effect::SensorOffset => 5..7,
+            Effect::Elastic => 2..6,
+            Effect::SensorOffset => 6..8,
         }
     }
 
@@ -84,7 +87,7 @@ impl Effect {
         match self {
             Effect::Compression => &[1.0],
             Effect::Clearance => &[1.0],
-            Effect::Elastic => &[0.0, 0.0, 0.0],
+            Effect::Elastic => &[0.0, 0.0, 0.0, 0.0],
             Effect::SensorOffset => &[0.0, 0.0],
         }
     }
@@ -139,9 +142,16 @@ pub struct RowModel {
     /// Where it meets the canopy, measured from the tip (mm); `None` for a tiny load.
     pub load_from_tip_mm: Option<f64>,
     /// Canopy bending of this row at unit flexural compliance (`phi = 1`, EI = 1 GN m^2), see
-    /// [`canopy_bending`].
+    /// [`canopy_bending`], with the roof in contact from the tip to the shield pin E.
     pub canopy_unit: CanopyBending,
+    /// Its change per metre of roof contact beyond E (central difference over
+    /// +-[`CONTACT_STEP_MM`]): the contact length is not known, so the fit carries its effect on
+    /// the bending as the parameter `psi` ([`Theta`]).
+    pub canopy_per_contact_m: CanopyBending,
 }
+
+/// Half-step of the contact-length difference of [`RowModel::canopy_per_contact_m`] (mm).
+pub const CONTACT_STEP_MM: f64 = 250.0;
 
 /// Step of the central differences for `J_g` (mm). The model is linear to ~1e-5 over it.
 const FD_STEP_MM: f64 = 0.5;
@@ -283,6 +293,7 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
     let st = g.statics(&pose, f1, f2).ok_or("singular statics")?;
     let j_g = sens.j_g(r.s_front_mm, r.s_rear_mm).ok_or("a perturbed geometry does not close at this pose")?;
     let canopy_unit = canopy_bending(g, &pose, &st, CANOPY_CONTACT_FROM_TIP_MM);
+    let canopy_per_contact_m = canopy_contact_sensitivity(g, &pose, &st);
     Ok(RowModel {
         index,
         s_mm: [r.s_front_mm, r.s_rear_mm],
@@ -299,17 +310,32 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
         roof_load_n: st.roof_load_n,
         load_from_tip_mm: st.load_from_tip_mm,
         canopy_unit,
+        canopy_per_contact_m,
     })
+}
+
+/// d([`canopy_bending`]) / d(contact length) per metre at the contact ending at E.
+pub fn canopy_contact_sensitivity(g: &Geometry, pose: &Pose, st: &Statics) -> CanopyBending {
+    let p = g.params();
+    let s_e = p.tip_along_mm + p.canopy_eg_mm * p.canopy_offset_rad.cos();
+    let plus = canopy_bending(g, pose, st, s_e + CONTACT_STEP_MM);
+    let minus = canopy_bending(g, pose, st, s_e - CONTACT_STEP_MM);
+    let k = 1000.0 / (2.0 * CONTACT_STEP_MM);
+    CanopyBending {
+        tip_dh_mm: (plus.tip_dh_mm - minus.tip_dh_mm) * k,
+        tip_slope_deg: (plus.tip_slope_deg - minus.tip_slope_deg) * k,
+        hinge_down_mm: (plus.hinge_down_mm - minus.hinge_down_mm) * k,
+    }
 }
 
 /// Reference flexural rigidity of the canopy (N mm^2): 1 GN m^2. The fitted parameter is
 /// `phi = CANOPY_EI_REF_NMM2 / EI`, so that "no bending" is `phi = 0`.
 pub const CANOPY_EI_REF_NMM2: f64 = 1e15;
 
-/// Assumed roof contact, measured from the canopy tip (mm): the canopy's whole length over its
-/// supports, tip to the shield pin E (`tip_along + L_EG` = 3787 mm for the paper's support). The
-/// roof pressure over it is the Winkler distribution of a rigid canopy on an elastic roof, see
-/// [`canopy_bending`].
+/// Reference roof contact, measured from the canopy tip (mm): `INFINITY` stands for the canopy's
+/// length over its supports, tip to the shield pin E (`tip_along + L_EG` = 3787 mm for the
+/// paper's support); the fit's `psi` moves it. The roof pressure over it is the Winkler
+/// distribution of a rigid canopy on an elastic roof, see [`canopy_bending`].
 pub const CANOPY_CONTACT_FROM_TIP_MM: f64 = f64::INFINITY;
 
 /// Steps of the numerical double integration of the canopy's bending moment, tip to E.
@@ -398,7 +424,10 @@ pub fn canopy_bending(g: &Geometry, pose: &Pose, st: &Statics, contact_from_tip_
     ];
     // Roof load: transverse component of the vertical resultant, distributed over the contact.
     let r = dot([0.0, -st.roof_load_n]);
-    let l = contact_from_tip_mm.min(s_e).max(1.0);
+    // The contact ends at E unless given; a longer one reaches onto the heel behind E, which the
+    // beam then includes (a short cantilever behind the hinge).
+    let l = if contact_from_tip_mm.is_finite() { contact_from_tip_mm.max(1.0) } else { s_e };
+    let s_end = s_e.max(l);
     let d = st.load_from_tip_mm.unwrap_or(0.5 * l).clamp(0.0, l);
     let q = |t: f64| -> f64 {
         if d < l / 3.0 {
@@ -414,7 +443,7 @@ pub fn canopy_bending(g: &Geometry, pose: &Pose, st: &Statics, contact_from_tip_
             0.0
         }
     };
-    let h = s_e / CANOPY_STEPS as f64;
+    let h = s_end / CANOPY_STEPS as f64;
     // Cumulative roof force Q and first moment Q1 (trapezoidal), then M, W' and W.
     let (mut big_q, mut q1) = (0.0, 0.0);
     let (mut slope, mut w) = (0.0, 0.0);
@@ -458,8 +487,8 @@ pub fn canopy_bending(g: &Geometry, pose: &Pose, st: &Statics, contact_from_tip_
 /// bending of `th`: the tip's deflection off the chord F-G ([`CanopyBending::tip_dh_mm`]); the
 /// pitch (of the chord, REFERENCE.md) has no direct part.
 pub fn canopy_direct(row: &RowModel, th: &Theta) -> [f64; 2] {
-    let phi = th[Effect::Elastic.theta_range().end - 1];
-    [phi * row.canopy_unit.tip_dh_mm, 0.0]
+    let (phi, psi) = (th[4], th[5]);
+    [phi * row.canopy_unit.tip_dh_mm + psi * row.canopy_per_contact_m.tip_dh_mm, 0.0]
 }
 
 /// Column compression (mm) of a group carrying `force_n` whose known length is `length_mm`, at
@@ -484,7 +513,7 @@ pub fn compression_mm(cols: &ColumnSpec, x: f64, force_n: f64, length_mm: f64) -
 
 /// The perturbations of one row: column length changes dS and link/hinge changes dg.
 pub fn perturbations(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> ([f64; 2], [f64; 4]) {
-    let [x, c, lambda, kappa, phi, o1, o2] = *th;
+    let [x, c, lambda, kappa, phi, psi, o1, o2] = *th;
     let o = [o1, o2];
     let mut ds = [0.0; 2];
     for i in 0..2 {
@@ -501,7 +530,9 @@ pub fn perturbations(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> ([f64; 2]
         -c * sgn(row.link_n[0]) - lambda * per_mn * row.link_n[0],
         -c * sgn(row.link_n[1]) - lambda * per_mn * row.link_n[1],
         -0.5 * c * dir[0] + bend * t[0],
-        -0.5 * c * dir[1] + bend * t[1] - phi * row.canopy_unit.hinge_down_mm,
+        -0.5 * c * dir[1] + bend * t[1]
+            - phi * row.canopy_unit.hinge_down_mm
+            - psi * row.canopy_per_contact_m.hinge_down_mm,
     ];
     (ds, dg)
 }

@@ -609,7 +609,7 @@ fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
         Effect::Clearance => lin("clearance_mm", 1, &mut p, &mut ci),
         Effect::Elastic => {
             lin("link_compliance_mm_per_mn", 2, &mut p, &mut ci);
-            lin("hinge_compliance_mm_per_mn", 3, &mut p, &mut ci);
+            lin("shield_compliance_mm_per_mn", 3, &mut p, &mut ci);
             // Canopy flexural compliance phi = EI_ref / EI; EI in GN m^2 (1 GN m^2 = 1e15 N mm^2).
             lin("canopy_compliance_per_gn_m2", 4, &mut p, &mut ci);
             let phi = th[4];
@@ -622,10 +622,14 @@ fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
                     s.and_then(|s| fin(1.0 / (phi - z * s)).filter(|v| *v > 0.0)),
                 ],
             );
+            // The roof contact beyond E that psi = phi dL stands for (metres -> mm); information.
+            if phi > 0.0 {
+                p.insert("roof_contact_beyond_hinge_mm", 1000.0 * th[5] / phi);
+            }
         }
         Effect::SensorOffset => {
-            lin("front_offset_mm", 5, &mut p, &mut ci);
-            lin("rear_offset_mm", 6, &mut p, &mut ci);
+            lin("front_offset_mm", 6, &mut p, &mut ci);
+            lin("rear_offset_mm", 7, &mut p, &mut ci);
         }
     }
     // JSON has no infinity: keep finite values only.

@@ -126,7 +126,8 @@ pub struct Truth {
     pub beta_e_mpa: Option<f64>,
     /// Diametral clearances of the 100 mm class (B, D, E) and the 139 mm class (A, C), mm.
     pub clearance_mm: Option<[f64; 2]>,
-    /// Compliances (mm/MN) of the rear link, the front link, and the shield-canopy hinge.
+    /// Compliances (mm/MN) of the rear link, the front link, and the shield's end compliance
+    /// (E across the shield line per MN of transverse end load, `L_CE^3 / (3 EI)`).
     pub elastic_mm_per_mn: Option<[f64; 3]>,
     /// Sensor offsets, reading minus true length (mm), front and rear.
     pub offsets_mm: Option<[f64; 2]>,
@@ -281,8 +282,19 @@ pub fn true_pose(g: &Geometry, truth: &Truth, s: [f64; 2], f: [f64; 2]) -> Optio
         if let Some([l_ac, l_bd, kappa]) = truth.elastic_mm_per_mn {
             p.rear_link_mm -= l_ac * 1e-6 * st.rear_link_n;
             p.front_link_mm -= l_bd * 1e-6 * st.front_link_n;
-            de[0] -= kappa * 1e-6 * st.pin_e.x;
-            de[1] -= kappa * 1e-6 * st.pin_e.y;
+            // The shield, a cantilever from C, bends at E across its line C->E (t = perp(u4))
+            // under the canopy's pin force on it (-P_E) and its own weight (as the equivalent
+            // end load of a load at its centre of gravity): written out here, independent of
+            // the fitting code's helper.
+            let (s4, c4) = pose.theta_rad[3].sin_cos();
+            let t = [-s4, c4];
+            let m = &p.masses;
+            let len = p.shield_ce_mm;
+            let a = m.shield_cg_mm[0].clamp(0.0, len);
+            let weight_t = -m.shield_kg * m.gravity_mps2 * c4 * a * a * (3.0 * len - a) / (2.0 * len.powi(3));
+            let load_t = -(st.pin_e.x * t[0] + st.pin_e.y * t[1]) + weight_t;
+            de[0] += kappa * 1e-6 * load_t * t[0];
+            de[1] += kappa * 1e-6 * load_t * t[1];
         }
         // Hinge hole shift in the canopy frame (u6 = u(theta6), perp(u6)), added to the canopy
         // vector E->G: written out here, independent of the fitting code's helper.

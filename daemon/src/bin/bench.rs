@@ -13,7 +13,8 @@
 //!    the process, and the frame rate that fits in 5 % of one core; peak RSS.
 //!
 //! `cargo run --release -p shieldposed --bin shieldposed-bench -- [--paced-cycles N] [--fifo PRIO]
-//! [--cycle-only]` (`--cycle-only`: the cycle work figures of 1 only).
+//! [--cpu N] [--cycle-only]` (`--cpu N` with `--fifo`: pinned to CPU N; `--cycle-only`: the
+//! cycle work figures of 1 only).
 
 use iceoryx2::prelude::*;
 use shieldpose_adapters::candump::parse_line;
@@ -327,10 +328,17 @@ fn main() {
     if let Some(prio) =
         args.iter().position(|a| a == "--fifo").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok())
     {
+        // `--cpu N`: also pin the process to CPU N (as `[realtime] cpu_affinity` does).
+        let cpus = args
+            .iter()
+            .position(|a| a == "--cpu")
+            .and_then(|i| args.get(i + 1))
+            .and_then(|v| v.parse().ok())
+            .map_or_else(Vec::new, |c: usize| vec![c]);
         let r = shieldposed::rt::apply(&shieldpose_config::daemon::RealtimeConfig {
             mlockall: true,
             fifo_priority: Some(prio),
-            cpu_affinity: Vec::new(),
+            cpu_affinity: cpus,
         });
         println!("real-time set-up: {r:?}");
     }
