@@ -485,8 +485,14 @@ impl Twin {
         if sim.last_inputs == Some(inputs) {
             return;
         }
-        sim.last_inputs = Some(inputs);
         self.apply_limits(i);
+        // Keyed on the state the solve left, not on its inputs: a capped group's flow length is
+        // moved back to its equilibrium, so with the inputs as the key the next raise step can
+        // land on the same flow again, skip the solve and leave the column above its cap (a
+        // bit-exact repeat, which only the rounding of the solve used to prevent).
+        let sim = &mut self.sims[i];
+        let st = &sim.state;
+        sim.last_inputs = Some((st.flow_mm, st.roof_height_mm, st.valves));
     }
 
     /// Solves support `i` at its flow lengths, capping pressures at the setting (raising) and
