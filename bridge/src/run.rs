@@ -61,6 +61,12 @@ pub enum BridgeError {
     },
 }
 
+impl From<shieldpose_shm_types::IpcError> for BridgeError {
+    fn from(e: shieldpose_shm_types::IpcError) -> Self {
+        BridgeError::Ipc(e.into())
+    }
+}
+
 fn zerr<E: core::fmt::Display>(what: &'static str) -> impl FnOnce(E) -> BridgeError {
     move |e| BridgeError::Zenoh { what, detail: e.to_string() }
 }

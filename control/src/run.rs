@@ -14,8 +14,8 @@ use shieldpose_adapters::layout::{VALVE_COMMAND_ID_BASE, VALVE_HOLD};
 use shieldpose_adapters::{CanFrame, CanId, Sink};
 use shieldpose_config::control::ControlConfig;
 use shieldpose_shm_types::{
-    AlarmRecord, FaceAttitude, MAX_SUPPORTS, PublishEvent, ServiceNames, TargetCommand, TargetSource, ValveCommands,
-    open_target_service,
+    AlarmRecord, FaceAttitude, IpcError, MAX_SUPPORTS, PublishEvent, ServiceNames, TargetCommand, TargetSource,
+    ValveCommands, ipc, open_target_service,
 };
 use std::time::{Duration, Instant, SystemTime};
 use tracing::{info, warn};
@@ -24,20 +24,11 @@ use tracing::{info, warn};
 #[derive(Debug, thiserror::Error)]
 pub enum ControlError {
     /// iceoryx2 could not set up or use a port.
-    #[error("iceoryx2: {what}: {detail}")]
-    Ipc {
-        /// What was being done.
-        what: &'static str,
-        /// iceoryx2's error.
-        detail: String,
-    },
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
     /// The valve frame sink failed (interface down, disk full); check the `[sink]` section.
     #[error("valve sink: {0}")]
     Sink(#[from] shieldpose_adapters::Error),
-}
-
-fn ipc<E: core::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> ControlError {
-    move |e| ControlError::Ipc { what, detail: format!("{e:?}") }
 }
 
 /// Counters of a run.

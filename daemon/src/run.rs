@@ -20,7 +20,7 @@ use shieldpose_adapters::{
 use shieldpose_config::DaemonConfig;
 use shieldpose_config::daemon::SourceConfig;
 use shieldpose_shm_types::{
-    DECODE_ERROR_SLOTS, DaemonStats, FaceAttitude, NO_CAN_ID, PublishEvent, ServiceNames, TimingSummary,
+    DECODE_ERROR_SLOTS, DaemonStats, FaceAttitude, IpcError, NO_CAN_ID, PublishEvent, ServiceNames, TimingSummary, ipc,
 };
 use std::time::{Duration, Instant};
 use tracing::{info, warn};
@@ -32,20 +32,11 @@ const FRAME_BUFFER: usize = 1024;
 #[derive(Debug, thiserror::Error)]
 pub enum DaemonError {
     /// iceoryx2 could not set up or use a port.
-    #[error("iceoryx2: {what}: {detail}")]
-    Ipc {
-        /// What was being done.
-        what: &'static str,
-        /// iceoryx2's error.
-        detail: String,
-    },
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
     /// The frame source cannot be opened and retrying will not help (e.g. a log file missing).
     #[error("frame source: {0}")]
     Source(#[from] shieldpose_adapters::Error),
-}
-
-fn ipc<E: core::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> DaemonError {
-    move |e| DaemonError::Ipc { what, detail: format!("{e:?}") }
 }
 
 /// How a source is (re)opened: once at start, and again with back-off after a retryable failure.

@@ -139,6 +139,32 @@ pub const ALARM_SERVICE: &str = service_name!("alarm");
 /// `shieldpose control` (published by `shieldpose target` or a face planner).
 pub const TARGET_SERVICE: &str = service_name!("target");
 
+/// An iceoryx2 call that failed: what was being done, and iceoryx2's error as text (each call
+/// has its own error type; the text is what an operator needs). It ends the loop that meets it,
+/// so building it may allocate. The daemon's, the control loop's and the subscribers' errors
+/// wrap it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct IpcError {
+    /// What was being done ("loaning an attitude sample").
+    pub what: String,
+    /// iceoryx2's error (its `Debug` text).
+    pub detail: String,
+}
+
+impl core::fmt::Display for IpcError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "iceoryx2: {}: {}", self.what, self.detail)
+    }
+}
+
+impl std::error::Error for IpcError {}
+
+/// Maps an iceoryx2 error to an [`IpcError`] saying what was being done:
+/// `sample.send().map_err(ipc("sending the attitude sample"))?`.
+pub fn ipc<E: core::fmt::Debug>(what: &str) -> impl FnOnce(E) -> IpcError + '_ {
+    move |e| IpcError { what: what.to_string(), detail: format!("{e:?}") }
+}
+
 /// Opens (or creates) the target service `name` ([`ServiceNames::target`]) with the one set of
 /// parameters every party uses: `shieldpose control` subscribes, `shieldpose target` and the
 /// surface bridge publish, and whichever starts first creates it. iceoryx2 refuses to open a

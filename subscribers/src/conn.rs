@@ -8,7 +8,8 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::builder::event::EventOpenError;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
-use shieldpose_shm_types::{AlarmRecord, FaceAttitude, ServiceNames};
+pub use shieldpose_shm_types::ipc;
+use shieldpose_shm_types::{AlarmRecord, FaceAttitude, IpcError, ServiceNames};
 use std::path::Path;
 use std::time::Duration;
 use tracing::info;
@@ -17,13 +18,8 @@ use tracing::info;
 #[derive(Debug, thiserror::Error)]
 pub enum SubscriberError {
     /// iceoryx2 could not set up or use a port.
-    #[error("iceoryx2: {what}: {detail}")]
-    Ipc {
-        /// What was being done.
-        what: String,
-        /// iceoryx2's error.
-        detail: String,
-    },
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
     /// A log file could not be created or written.
     #[error("{path}: {source}")]
     Io {
@@ -33,11 +29,6 @@ pub enum SubscriberError {
         #[source]
         source: std::io::Error,
     },
-}
-
-/// Maps an iceoryx2 error to [`SubscriberError::Ipc`].
-pub fn ipc<E: core::fmt::Debug>(what: &str) -> impl FnOnce(E) -> SubscriberError + '_ {
-    move |e| SubscriberError::Ipc { what: what.to_string(), detail: format!("{e:?}") }
 }
 
 /// Loads `path` as the process-wide iceoryx2 config (first thing, before any node exists).
@@ -63,7 +54,7 @@ pub fn node(name: &str) -> Result<Node<ipc::Service>, SubscriberError> {
         .name(&name.try_into().map_err(ipc("node name"))?)
         .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
         .create::<ipc::Service>()
-        .map_err(ipc("creating the node"))
+        .map_err(|e| ipc("creating the node")(e).into())
 }
 
 /// The daemon's attitude and event services, opened.
@@ -79,7 +70,7 @@ pub struct DaemonServices {
 /// # Errors
 /// [`SubscriberError::Ipc`] for a name iceoryx2 refuses.
 pub fn service_name(name: &str) -> Result<ServiceName, SubscriberError> {
-    name.try_into().map_err(ipc(name))
+    name.try_into().map_err(|e| ipc(name)(e).into())
 }
 
 /// Waits until the daemon's services exist and opens them; `None` when a termination signal
@@ -104,7 +95,7 @@ pub fn wait_for_daemon(
             match node.service_builder(&event_name).event().open() {
                 Ok(event) => return Ok(Some(DaemonServices { attitude, event })),
                 Err(EventOpenError::DoesNotExist) => {}
-                Err(e) => return Err(ipc(&names.event)(e)),
+                Err(e) => return Err(ipc(&names.event)(e).into()),
             }
         }
         if !said {
@@ -140,7 +131,7 @@ pub fn attitude_subscriber(
 /// # Errors
 /// [`SubscriberError::Ipc`].
 pub fn listener(services: &DaemonServices) -> Result<Listener<ipc::Service>, SubscriberError> {
-    services.event.listener_builder().create().map_err(ipc("event listener"))
+    services.event.listener_builder().create().map_err(|e| ipc("event listener")(e).into())
 }
 
 /// A subscriber on the alarm service with the largest buffer it admits (so its history, the
