@@ -443,8 +443,6 @@ struct CompiledSignal {
     to_output: f64,
     /// Where the signal's bits sit in the frame's zero-padded 64-byte data, worked out once.
     window: Window,
-    /// `(1 << bit_length) - 1`.
-    mask: u64,
 }
 
 /// A signal's bits as a fixed 16-byte read of the zero-padded frame data (no per-frame span
@@ -486,7 +484,8 @@ impl Window {
         }
     }
 
-    /// The raw bits of the signal in `data` (masked by the caller).
+    /// The signal's bits in `data`, right-aligned, with the bytes after it above them (the
+    /// caller masks to the bit length).
     #[inline]
     fn read(&self, data: &[u8; FD_MAX_LEN]) -> u128 {
         let start = usize::from(self.start);
@@ -575,14 +574,12 @@ impl FrameMapBuilder {
                 // Checked in `signal()`: the units share a dimension.
                 let to_output = signal.layout.unit.factor_to(output_unit).unwrap_or(1.0);
                 let window = Window::of(&signal.layout);
-                let mask = u64::MAX >> (64 - u32::from(signal.layout.bit_length.clamp(1, 64)));
                 compiled.push(CompiledSignal {
                     key: signal.key,
                     layout: signal.layout,
                     output_unit,
                     to_output,
                     window,
-                    mask,
                 });
             }
             ids.push(id);
@@ -639,7 +636,8 @@ impl FrameMap {
         for (slot, signal) in out.signals.iter_mut().zip(compiled) {
             // The length matched the spec, against which every layout was validated: the span
             // lies in the data, and the padding after it is zero.
-            let raw = (signal.window.read(data) as u64) & signal.mask;
+            // The mask keeps at most 64 bits, so the cast is lossless.
+            let raw = (signal.window.read(data) & signal.layout.mask()) as u64;
             let physical = signal.layout.physical_from_raw(raw);
             let reading = if signal.layout.in_range(physical) {
                 Reading::Value(physical * signal.to_output)

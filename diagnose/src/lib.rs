@@ -41,19 +41,24 @@
 //!   effective link by `c/2` at each end when it is in compression and lengthens it in tension:
 //!   `dL_AC = -c sgn(N_AC)`, `dL_BD = -c sgn(N_BD)`; at E the canopy sinks along its pin force:
 //!   `dE = -(c/2) P_E / |P_E|`. The sign follows the load; the size does not.
-//! - `elastic` (parameters: link compliance lambda and shield end compliance kappa, mm/MN,
-//!   and the canopy's flexural compliance `phi = 1 GN m^2 / EI`): the links shorten under their
-//!   axial force, `dL_AC = -lambda N_AC`, `dL_BD = -lambda N_BD`, and the shield, a cantilever
-//!   from its link lugs at C, bends at E across its line C->E under the canopy's pin force and
-//!   its own weight: `dE = kappa P_t t`, `t = perp(u(theta4))`, `P_t` the transverse end load
-//!   ([`model::shield_bending_load_n`]), `kappa = L_CE^3 / (3 EI)` its end compliance. The
-//!   canopy bends as a beam on its supports E, F, G under the column, pin and roof loads of the statics (the roof load
-//!   spread over the canopy as on an elastic roof, resultant and line of action from the
-//!   statics): the tip sinks off the chord F-G, which enters the height directly, and the hinge
-//!   hole E moves off the chord, which enters through the loop closure (`dE_b`) and turns the
-//!   chord F-G, whose direction is the pitch (`pi - theta6`, REFERENCE.md). Under MN roof loads the overhang ahead of G dominates: a few mm
-//!   at the tip for EI ~ 1 GN m^2 ([`model::canopy_bending`] has the derivation and the
-//!   assumptions). One effect, three parameters; reported as `canopy_ei_gn_m2` with its interval.
+//! - `elastic` (parameters: link compliance lambda and shield end compliance kappa, mm/MN, the
+//!   canopy's flexural compliance `phi = 1 GN m^2 / EI`, and `psi` for the unmeasured roof
+//!   contact): the links shorten under their axial force, `dL_AC = -lambda N_AC`,
+//!   `dL_BD = -lambda N_BD`, and the shield, a cantilever from its link lugs at C, bends at E
+//!   across its line C->E under the canopy's pin force and its own weight: `dE = kappa P_t t`,
+//!   `t = perp(u(theta4))`, `P_t` the transverse end load ([`model::shield_bending_load_n`]),
+//!   `kappa = L_CE^3 / (3 EI)` its end compliance. The canopy bends as a beam on its supports E,
+//!   F, G under the column, pin and roof loads of the statics (the roof load spread over the
+//!   canopy as on an elastic roof, resultant and line of action from the statics): the tip sinks
+//!   off the chord F-G, which enters the height directly, and the hinge hole E moves off the
+//!   chord, which enters through the loop closure (`dE_b`) and turns the chord F-G, whose
+//!   direction is the pitch (`pi - theta6`, REFERENCE.md). Under MN roof loads the overhang ahead
+//!   of G dominates: a few mm at the tip for EI ~ 1 GN m^2 ([`model::canopy_bending`] has the
+//!   derivation and the assumptions). How far the roof touches the canopy is not measured: the
+//!   reference contact ends at E, and `psi = phi dL` carries the first-order change of the
+//!   bending for a contact `dL` metres longer ([`model::RowModel::canopy_per_contact_m`]). One
+//!   effect, four parameters; reported as `canopy_ei_gn_m2` with its interval and
+//!   `roof_contact_beyond_hinge_mm`.
 //! - `sensor_offset` (parameters: o1, o2 mm, sensor reading minus true length): `dS_i = -o_i`.
 //!
 //! # Selection

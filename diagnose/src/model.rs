@@ -316,8 +316,7 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
 
 /// d([`canopy_bending`]) / d(contact length) per metre at the contact ending at E.
 pub fn canopy_contact_sensitivity(g: &Geometry, pose: &Pose, st: &Statics) -> CanopyBending {
-    let p = g.params();
-    let s_e = p.tip_along_mm + p.canopy_eg_mm * p.canopy_offset_rad.cos();
+    let s_e = hinge_from_tip_mm(g.params());
     let plus = canopy_bending(g, pose, st, s_e + CONTACT_STEP_MM);
     let minus = canopy_bending(g, pose, st, s_e - CONTACT_STEP_MM);
     let k = 1000.0 / (2.0 * CONTACT_STEP_MM);
@@ -326,6 +325,12 @@ pub fn canopy_contact_sensitivity(g: &Geometry, pose: &Pose, st: &Statics) -> Ca
         tip_slope_deg: (plus.tip_slope_deg - minus.tip_slope_deg) * k,
         hinge_down_mm: (plus.hinge_down_mm - minus.hinge_down_mm) * k,
     }
+}
+
+/// Distance along the canopy line from the tip to the shield pin E (mm): `tip_along + L_EG
+/// cos(offset)` (3787 mm for the paper's support), the end of the reference roof contact.
+pub fn hinge_from_tip_mm(p: &GeometryParams) -> f64 {
+    p.tip_along_mm + p.canopy_eg_mm * p.canopy_offset_rad.cos()
 }
 
 /// Reference flexural rigidity of the canopy (N mm^2): 1 GN m^2. The fitted parameter is
@@ -410,7 +415,7 @@ pub fn canopy_bending(g: &Geometry, pose: &Pose, st: &Statics, contact_from_tip_
     let dot = |v: [f64; 2]| v[0] * n[0] + v[1] * n[1];
     let s_g = p.tip_along_mm;
     let s_f = s_g + p.canopy_fg_mm;
-    let s_e = s_g + p.canopy_eg_mm * p.canopy_offset_rad.cos();
+    let s_e = hinge_from_tip_mm(p);
     let e1 = (pt.g - pt.i) / pose.front_mm;
     let e2 = (pt.f - pt.h) / pose.rear_mm;
     let m = &p.masses;

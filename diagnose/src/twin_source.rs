@@ -53,7 +53,7 @@
 //!   [`TwinDesign::elastic_multiplier`] (0.6..1.6 around the plausible steel sections: already at
 //!   `m = 1` the canopy's bending under a 5 MN roof load moves the tip by tens of mm). `elastic_mm_per_mn` records, for reference, the twin's
 //!   axial compliances `L / (E A)` of the rear and front links and the shield's cantilever
-//!   compliance `L_CE^3 / (3 E I)` (mm/MN). There is **no 1:1 map** to the diagnosis's two
+//!   compliance `L_CE^3 / (3 E I)` (mm/MN). There is **no 1:1 map** to the diagnosis's
 //!   parameters: the twin bends the shield and the canopy as beams (the canopy under the column,
 //!   pin and distributed roof loads), where the diagnosis has one link compliance `lambda`, one
 //!   shield end compliance `kappa` across the shield line at E and one canopy flexural rigidity (its own

@@ -653,8 +653,12 @@ impl Geometry {
         let p = &self.p;
         let tip = s.g + s.u6 * p.tip_along_mm - perp(s.u6) * p.tip_up_mm;
         let (inv_lg, inv_lf) = (1.0 / s.lg, 1.0 / s.lf);
-        let dirs =
-            [(s.st.d - self.b) * self.recip.front_link, (s.st.d - s.st.c) * self.inv_cd, s.fh * inv_lf, s.gi * inv_lg];
+        let dirs = [
+            (s.st.d - self.b) * self.recip.front_link,
+            (s.st.d - s.st.c) * self.recip.cd,
+            s.fh * inv_lf,
+            s.gi * inv_lg,
+        ];
         let out = match prev {
             Some(pr) => [pr[0].follow(dirs[0]), pr[1].follow(dirs[1]), pr[2].follow(dirs[2]), pr[3].follow(dirs[3])],
             None => dirs.map(|d| Angle { rad: angle_of(d), u: d }),

@@ -143,6 +143,8 @@ pub(crate) struct ShieldState {
 /// Pre-computed reciprocals and limits of a [`Geometry`] for the warm solve path.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Recip {
+    /// 1 / L_CD (normalises C->D).
+    pub cd: f64,
     /// 1 / L_BD.
     pub front_link: f64,
     /// 1 / L_EG.
@@ -172,9 +174,7 @@ pub struct Geometry {
     pub(crate) rot4: (f64, f64),
     /// cos/sin of +canopy_offset (theta5 = theta6 + offset).
     pub(crate) rot5: (f64, f64),
-    /// 1 / L_CD (normalises C->D in the pose outputs).
-    pub(crate) inv_cd: f64,
-    /// Reciprocals of the other lengths the warm path divides by (a multiply is a fraction of a
+    /// Reciprocals of the lengths the warm path divides by (a multiply is a fraction of a
     /// division's latency on the solver's dependency chain).
     pub(crate) recip: Recip,
     /// Reachable arc of theta1 on the chosen link side.
@@ -203,8 +203,8 @@ impl Geometry {
             b: Vec2::from(p.front_link_base),
             rot4: (c4, s4),
             rot5: (c5, s5),
-            inv_cd: 1.0 / p.shield_cd_mm,
             recip: Recip {
+                cd: 1.0 / p.shield_cd_mm,
                 front_link: 1.0 / p.front_link_mm,
                 canopy_eg: 1.0 / p.canopy_eg_mm,
                 bd_cd: 1.0 / (p.front_link_mm * p.shield_cd_mm),
@@ -305,7 +305,7 @@ impl Geometry {
         let c = self.a + u1 * p.rear_link_mm;
         let (d, _) = circle_intersection(c, p.shield_cd_mm, self.b, p.front_link_mm, p.shield_branch)?;
         let cd = d - c;
-        let u3 = cd * self.inv_cd;
+        let u3 = cd * self.recip.cd;
         let u4 = crate::fmath::rotate(u3, self.rot4.0, self.rot4.1);
         let e = c + u4 * p.shield_ce_mm;
         let dc = perp(u1) * p.rear_link_mm;

@@ -50,11 +50,11 @@ pub fn load_iceoryx2_config(path: Option<&Path>) -> Result<(), SubscriberError> 
 /// # Errors
 /// [`SubscriberError::Ipc`].
 pub fn node(name: &str) -> Result<Node<ipc::Service>, SubscriberError> {
-    NodeBuilder::new()
+    Ok(NodeBuilder::new()
         .name(&name.try_into().map_err(ipc("node name"))?)
         .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
         .create::<ipc::Service>()
-        .map_err(|e| ipc("creating the node")(e).into())
+        .map_err(ipc("creating the node"))?)
 }
 
 /// The daemon's attitude and event services, opened.
@@ -70,7 +70,7 @@ pub struct DaemonServices {
 /// # Errors
 /// [`SubscriberError::Ipc`] for a name iceoryx2 refuses.
 pub fn service_name(name: &str) -> Result<ServiceName, SubscriberError> {
-    name.try_into().map_err(|e| ipc(name)(e).into())
+    Ok(name.try_into().map_err(ipc(name))?)
 }
 
 /// Waits until the daemon's services exist and opens them; `None` when a termination signal
@@ -131,7 +131,7 @@ pub fn attitude_subscriber(
 /// # Errors
 /// [`SubscriberError::Ipc`].
 pub fn listener(services: &DaemonServices) -> Result<Listener<ipc::Service>, SubscriberError> {
-    services.event.listener_builder().create().map_err(|e| ipc("event listener")(e).into())
+    Ok(services.event.listener_builder().create().map_err(ipc("event listener"))?)
 }
 
 /// A subscriber on the alarm service with the largest buffer it admits (so its history, the
