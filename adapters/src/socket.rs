@@ -12,16 +12,18 @@
 
 use std::io;
 use std::os::fd::{AsRawFd, RawFd};
-use std::time::UNIX_EPOCH;
 
 use socketcan::id::FdFlags;
 use socketcan::{
-    CanAnyFrame, CanDataFrame, CanFdFrame, CanFdSocket, CanRemoteFrame, CanSocket, EmbeddedFrame, ExtendedId, Frame,
-    Id, Socket, SocketOptions, StandardId,
+    CanDataFrame, CanFdFrame, CanFdSocket, CanRemoteFrame, CanSocket, EmbeddedFrame, ExtendedId, Id, Socket,
+    SocketOptions, StandardId,
 };
 
 use crate::Error;
-use crate::frame::{CanFrame, CanId, FD_FLAG_BRS, FD_FLAG_ESI, FrameKind, ReceivedFrame};
+use crate::frame::{
+    CAN_ERR_FLAG, CAN_RTR_FLAG, CLASSIC_MAX_LEN, CanFrame, CanId, FD_FLAG_BRS, FD_FLAG_ESI, FD_MAX_LEN, FrameKind,
+    ReceivedFrame, is_valid_fd_len,
+};
 use crate::sink::Sink;
 use crate::source::{Clock, Source, SystemClock};
 
@@ -55,6 +57,8 @@ pub struct SocketCanStats {
     /// Frames that arrived without a kernel timestamp and were stamped with
     /// the read time instead.
     pub missing_timestamps: u64,
+    /// Messages whose size or length fits no CAN frame (dropped; the kernel produces none).
+    pub unparsable: u64,
 }
 
 enum RawSocket {
@@ -113,16 +117,105 @@ fn open_socket(interface: &str, options: &SocketCanOptions) -> Result<RawSocket,
     Ok(socket)
 }
 
-/// Our frame from a socketcan one (`None` for a frame it cannot be, which
-/// the kernel does not produce).
-fn from_socketcan(frame: &CanAnyFrame) -> Option<CanFrame> {
-    let id = CanId::from_canid_t(frame.id_word());
-    match frame {
-        CanAnyFrame::Normal(data) => CanFrame::classic(id, data.data()),
-        CanAnyFrame::Remote(remote) => CanFrame::remote(id, u8::try_from(remote.dlc()).ok()?),
-        CanAnyFrame::Error(error) => CanFrame::error(error.error_bits(), error.data()),
-        CanAnyFrame::Fd(fd) => CanFrame::fd(id, fd.data(), fd.flags().bits() & (FD_FLAG_BRS | FD_FLAG_ESI)),
+/// Size of a classic `struct can_frame` on the wire (`CAN_MTU`).
+const CAN_MTU: usize = 16;
+/// Size of a `struct canfd_frame` on the wire (`CANFD_MTU`).
+const CANFD_MTU: usize = 72;
+/// The error class bits of an error frame's `can_id` (`CAN_ERR_MASK`).
+const CAN_ERR_MASK: u32 = 0x1FFF_FFFF;
+
+/// Our frame from the bytes the kernel delivered for one message: a `struct can_frame`
+/// (16 bytes: `can_id`, `len`, padding, 8 data bytes) or a `struct canfd_frame` (72 bytes:
+/// `can_id`, `len`, `flags`, 2 reserved, 64 data bytes), told apart by size as the kernel's
+/// `can_is_canfd_skb` does. Error frames carry their eight detail bytes whatever `len` says; an
+/// FD length between the valid ones (the kernel lets a sender on vcan write `len` 13) is rounded
+/// up to the next valid length with zero padding, as a CAN FD controller's DLC would carry it;
+/// both as the `socketcan` crate converts them. `None` for anything else (a size the kernel never
+/// hands over, a classic length above 8), so no frame whose length does not fit its kind passes.
+fn frame_from_wire(bytes: &[u8]) -> Option<CanFrame> {
+    let word = u32::from_ne_bytes(bytes.get(..4)?.try_into().ok()?);
+    let len = usize::from(*bytes.get(4)?);
+    match bytes.len() {
+        CAN_MTU if word & CAN_ERR_FLAG != 0 => CanFrame::error(word & CAN_ERR_MASK, &bytes[8..]),
+        CAN_MTU if word & CAN_RTR_FLAG != 0 => {
+            if len > CLASSIC_MAX_LEN {
+                return None;
+            }
+            CanFrame::remote(CanId::from_canid_t(word), len as u8)
+        }
+        CAN_MTU => CanFrame::classic(CanId::from_canid_t(word), bytes[8..].get(..len)?),
+        CANFD_MTU => {
+            let len = (len..=FD_MAX_LEN).find(|&l| is_valid_fd_len(l))?;
+            let mut data = [0; FD_MAX_LEN];
+            let given = len.min(usize::from(bytes[4]));
+            data[..given].copy_from_slice(&bytes[8..8 + given]);
+            CanFrame::fd(CanId::from_canid_t(word), &data[..len], bytes[5] & (FD_FLAG_BRS | FD_FLAG_ESI))
+        }
+        _ => None,
     }
+}
+
+/// Messages read per `recvmmsg(2)` call: one system call for up to this many frames, where a
+/// `recvmsg` per frame made the system calls most of the cost of a flooded bus.
+const BATCH: usize = 32;
+
+/// Room for one message's control data: `CMSG_SPACE(sizeof(struct timespec))` is 32 bytes on
+/// 64-bit Linux; the rest is headroom (a message whose control data does not fit is flagged
+/// `MSG_CTRUNC` and read without a timestamp, never misread).
+const CTRL_LEN: usize = 64;
+
+/// One message's control buffer, aligned for `cmsghdr` (`CMSG_FIRSTHDR` and `CMSG_NXTHDR` read it
+/// as a sequence of them).
+#[derive(Clone, Copy)]
+#[repr(C, align(8))]
+struct CtrlBuf([u8; CTRL_LEN]);
+
+/// The receive buffers of one `recvmmsg` call, allocated once at open: frame bytes and control
+/// data per message. The `iovec`/`mmsghdr` arrays pointing into them are built on the stack per
+/// call (they hold raw pointers, and building 32 of them costs nothing beside the system call).
+struct RxBuffers {
+    frames: Box<[[u8; CANFD_MTU]; BATCH]>,
+    ctrl: Box<[CtrlBuf; BATCH]>,
+}
+
+impl RxBuffers {
+    fn new() -> Self {
+        Self { frames: Box::new([[0; CANFD_MTU]; BATCH]), ctrl: Box::new([CtrlBuf([0; CTRL_LEN]); BATCH]) }
+    }
+}
+
+/// The `SO_TIMESTAMPNS` receive time in a message's control data, in nanoseconds since the unix
+/// epoch; `None` when there is none (timestamps off, or the control data was truncated).
+///
+/// # Safety
+/// `msg` must be a header that `recvmmsg` filled in, whose `msg_control` (if not null) points to
+/// at least `msg_controllen` readable bytes.
+unsafe fn timestamp_ns(msg: &libc::msghdr) -> Option<u64> {
+    if msg.msg_control.is_null() || msg.msg_flags & libc::MSG_CTRUNC != 0 {
+        return None;
+    }
+    // SAFETY: `msg_control`/`msg_controllen` describe the buffer the kernel filled (caller's
+    // contract); CMSG_FIRSTHDR/CMSG_NXTHDR stay within it and return null at its end.
+    let mut cmsg = unsafe { libc::CMSG_FIRSTHDR(msg) };
+    // SAFETY: a constant computation on a size.
+    let min_len = unsafe { libc::CMSG_LEN(size_of::<libc::timespec>() as u32) } as usize;
+    while !cmsg.is_null() {
+        // SAFETY: a non-null header from CMSG_FIRSTHDR/CMSG_NXTHDR lies within the buffer.
+        let header = unsafe { &*cmsg };
+        if header.cmsg_level == libc::SOL_SOCKET
+            && header.cmsg_type == libc::SO_TIMESTAMPNS
+            && header.cmsg_len as usize >= min_len
+        {
+            // SAFETY: the header says its data holds a whole timespec; it need not be aligned.
+            let at = unsafe { core::ptr::read_unaligned(libc::CMSG_DATA(cmsg).cast::<libc::timespec>()) };
+            let secs = u64::try_from(at.tv_sec).ok()?;
+            let nanos = u64::try_from(at.tv_nsec).ok()?;
+            return secs.checked_mul(1_000_000_000)?.checked_add(nanos);
+        }
+        // SAFETY: `cmsg` is a header within the buffer `msg` describes.
+        cmsg = unsafe { libc::CMSG_NXTHDR(msg, cmsg) };
+    }
+    None
 }
 
 fn to_embedded_id(id: CanId) -> Option<Id> {
@@ -140,6 +233,7 @@ pub struct SocketCanSource<C = SystemClock> {
     options: SocketCanOptions,
     clock: C,
     stats: SocketCanStats,
+    rx: RxBuffers,
 }
 
 impl SocketCanSource<SystemClock> {
@@ -159,6 +253,7 @@ impl<C: Clock> SocketCanSource<C> {
             options,
             clock,
             stats: SocketCanStats::default(),
+            rx: RxBuffers::new(),
         })
     }
 
@@ -166,50 +261,72 @@ impl<C: Clock> SocketCanSource<C> {
     pub fn stats(&self) -> &SocketCanStats {
         &self.stats
     }
-
-    /// Reads one frame and its kernel timestamp (if any).
-    fn read_one(&self) -> io::Result<(CanAnyFrame, Option<std::time::SystemTime>)> {
-        match (&self.socket, self.options.kernel_timestamps) {
-            (RawSocket::Classic(socket), true) => {
-                socket.read_frame_with_timestamps().map(|(frame, stamps)| (CanAnyFrame::from(frame), stamps.socket))
-            }
-            (RawSocket::Classic(socket), false) => socket.read_frame().map(|frame| (CanAnyFrame::from(frame), None)),
-            (RawSocket::Fd(socket), true) => {
-                socket.read_frame_with_timestamps().map(|(frame, stamps)| (frame, stamps.socket))
-            }
-            (RawSocket::Fd(socket), false) => socket.read_frame().map(|frame| (frame, None)),
-        }
-    }
 }
 
 impl<C: Clock> Source for SocketCanSource<C> {
+    /// Reads with `recvmmsg(2)`, up to [`BATCH`] frames per system call, each with its kernel
+    /// receive time from the same call (`SO_TIMESTAMPNS` control data), non-blocking.
     fn poll(&mut self, out: &mut [ReceivedFrame]) -> Result<usize, Error> {
+        let fd = self.socket.as_raw_fd();
         let mut count = 0;
         while count < out.len() {
-            let (raw, stamp) = match self.read_one() {
-                Ok(read) => read,
-                Err(error) if error.kind() == io::ErrorKind::WouldBlock => break,
-                Err(error) if error.kind() == io::ErrorKind::Interrupted => continue,
-                Err(error) => return Err(classify(&self.interface, "read", error)),
-            };
-            let Some(frame) = from_socketcan(&raw) else {
-                continue;
-            };
-            let timestamp_ns = match stamp.and_then(|at| at.duration_since(UNIX_EPOCH).ok()) {
-                Some(since) => u64::try_from(since.as_nanos()).unwrap_or(u64::MAX),
-                None => {
-                    if self.options.kernel_timestamps {
-                        self.stats.missing_timestamps += 1;
-                    }
-                    self.clock.now_ns()
+            let want = (out.len() - count).min(BATCH);
+            // SAFETY: all-zero `iovec`/`mmsghdr` are valid (null pointers, zero lengths).
+            let mut iov: [libc::iovec; BATCH] = unsafe { core::mem::zeroed() };
+            // SAFETY: as above.
+            let mut msgs: [libc::mmsghdr; BATCH] = unsafe { core::mem::zeroed() };
+            for (k, (iov, msg)) in iov.iter_mut().zip(msgs.iter_mut()).take(want).enumerate() {
+                *iov = libc::iovec { iov_base: self.rx.frames[k].as_mut_ptr().cast(), iov_len: CANFD_MTU };
+                msg.msg_hdr.msg_iov = iov;
+                msg.msg_hdr.msg_iovlen = 1;
+                if self.options.kernel_timestamps {
+                    msg.msg_hdr.msg_control = self.rx.ctrl[k].0.as_mut_ptr().cast();
+                    msg.msg_hdr.msg_controllen = CTRL_LEN as _;
                 }
-            };
-            self.stats.frames += 1;
-            if frame.kind() == FrameKind::Error {
-                self.stats.error_frames += 1;
             }
-            out[count] = ReceivedFrame { timestamp_ns, frame };
-            count += 1;
+            // SAFETY: `msgs[..want]` point to `want` iovecs and control buffers that stay alive and
+            // unaliased for the call (the iovecs on this stack frame, the buffers in `self.rx`);
+            // MSG_DONTWAIT makes the call return at once when nothing is queued.
+            let n = unsafe {
+                libc::recvmmsg(fd, msgs.as_mut_ptr(), want as u32, libc::MSG_DONTWAIT, core::ptr::null_mut())
+            };
+            if n < 0 {
+                let error = io::Error::last_os_error();
+                match error.kind() {
+                    io::ErrorKind::WouldBlock => break,
+                    io::ErrorKind::Interrupted => continue,
+                    _ => return Err(classify(&self.interface, "read", error)),
+                }
+            }
+            let n = n as usize;
+            for (k, msg) in msgs.iter().enumerate().take(n) {
+                let size = (msg.msg_len as usize).min(CANFD_MTU);
+                let Some(frame) = frame_from_wire(&self.rx.frames[k][..size]) else {
+                    self.stats.unparsable += 1;
+                    continue;
+                };
+                // SAFETY: `recvmmsg` filled in this header; its control pointer is `self.rx.ctrl[k]`
+                // (or null) with the length the kernel left.
+                let timestamp_ns = match unsafe { timestamp_ns(&msg.msg_hdr) } {
+                    Some(ns) => ns,
+                    None => {
+                        if self.options.kernel_timestamps {
+                            self.stats.missing_timestamps += 1;
+                        }
+                        self.clock.now_ns()
+                    }
+                };
+                self.stats.frames += 1;
+                if frame.kind() == FrameKind::Error {
+                    self.stats.error_frames += 1;
+                }
+                out[count] = ReceivedFrame { timestamp_ns, frame };
+                count += 1;
+            }
+            if n < want {
+                // The queue is empty for now: no system call just to hear EAGAIN.
+                break;
+            }
         }
         Ok(count)
     }
@@ -303,22 +420,100 @@ mod tests {
         assert!(error.to_string().contains("`lo`"), "{error}");
     }
 
+    use proptest::prelude::*;
+    use socketcan::{CanAnyFrame, Frame};
+
+    /// The `socketcan` crate's conversion, the peer the wire parser is checked against.
+    fn from_socketcan(frame: &CanAnyFrame) -> Option<CanFrame> {
+        let id = CanId::from_canid_t(frame.id_word());
+        match frame {
+            CanAnyFrame::Normal(data) => CanFrame::classic(id, data.data()),
+            CanAnyFrame::Remote(remote) => CanFrame::remote(id, u8::try_from(remote.dlc()).ok()?),
+            CanAnyFrame::Error(error) => CanFrame::error(error.error_bits(), error.data()),
+            CanAnyFrame::Fd(fd) => CanFrame::fd(id, fd.data(), fd.flags().bits() & (FD_FLAG_BRS | FD_FLAG_ESI)),
+        }
+    }
+
+    /// A `struct can_frame` as the kernel writes it, and the crate's reading of it.
+    fn classic_wire(word: u32, len: u8, data: [u8; 8]) -> ([u8; CAN_MTU], CanAnyFrame) {
+        let mut bytes = [0; CAN_MTU];
+        bytes[..4].copy_from_slice(&word.to_ne_bytes());
+        bytes[4] = len;
+        bytes[8..].copy_from_slice(&data);
+        // SAFETY: `can_frame` is plain data; all-zero is valid.
+        let mut raw: libc::can_frame = unsafe { core::mem::zeroed() };
+        raw.can_id = word;
+        raw.can_dlc = len;
+        raw.data = data;
+        (bytes, CanAnyFrame::from(socketcan::CanFrame::from(raw)))
+    }
+
+    /// A `struct canfd_frame` as the kernel writes it, and the crate's reading of it.
+    fn fd_wire(word: u32, len: u8, flags: u8, data: [u8; 64]) -> ([u8; CANFD_MTU], CanAnyFrame) {
+        let mut bytes = [0; CANFD_MTU];
+        bytes[..4].copy_from_slice(&word.to_ne_bytes());
+        bytes[4] = len;
+        bytes[5] = flags;
+        bytes[8..].copy_from_slice(&data);
+        // SAFETY: `canfd_frame` is plain data; all-zero is valid.
+        let mut raw: libc::canfd_frame = unsafe { core::mem::zeroed() };
+        raw.can_id = word;
+        raw.len = len;
+        raw.flags = flags;
+        raw.data = data;
+        (bytes, CanAnyFrame::from(raw))
+    }
+
+    proptest! {
+        /// Every classic frame the kernel can deliver (any id word with its flags, length 0..=8,
+        /// any bytes) reads as the `socketcan` crate reads it.
+        #[test]
+        fn classic_wire_frames_read_as_socketcan_reads_them(word: u32, len in 0u8..=8, data: [u8; 8]) {
+            let (bytes, peer) = classic_wire(word, len, data);
+            prop_assert_eq!(frame_from_wire(&bytes), from_socketcan(&peer));
+        }
+
+        /// Every FD frame (any id, length 0..=64, valid or not, any flags and bytes) reads as the
+        /// crate reads it: the same id, flags and data, the length rounded up to a valid one.
+        #[test]
+        fn fd_wire_frames_read_as_socketcan_reads_them(
+            word in any::<u32>().prop_map(|w| w & !(CAN_ERR_FLAG | CAN_RTR_FLAG)),
+            len in 0u8..=64, flags: u8, data in proptest::collection::vec(any::<u8>(), 64),
+        ) {
+            let (bytes, peer) = fd_wire(word, len, flags, data.try_into().unwrap());
+            let ours = frame_from_wire(&bytes);
+            prop_assert!(ours.is_some());
+            prop_assert_eq!(ours, from_socketcan(&peer));
+        }
+    }
+
     #[test]
-    fn frames_convert_from_socketcan() {
+    fn wire_frames_of_each_kind() {
+        let (bytes, _) = classic_wire(0x181, 3, [1, 2, 3, 0, 0, 0, 0, 0]);
+        assert_eq!(frame_from_wire(&bytes), CanFrame::classic(CanId::standard(0x181).unwrap(), &[1, 2, 3]));
+        let (bytes, _) = classic_wire(0x8000_0181 | CAN_RTR_FLAG, 2, [0; 8]);
+        let remote = frame_from_wire(&bytes).unwrap();
+        assert_eq!((remote.kind(), remote.id(), remote.len()), (FrameKind::Remote, CanId::extended(0x181).unwrap(), 2));
+        let (bytes, _) = classic_wire(CAN_ERR_FLAG | 0x40, 8, [9; 8]);
+        assert_eq!(frame_from_wire(&bytes).unwrap().error_class(), Some(0x40));
+        let (bytes, _) = fd_wire(0x8000_0000 | 0x1234_5678, 12, FD_FLAG_BRS | 0x04, [7; 64]);
+        let fd = frame_from_wire(&bytes).unwrap();
+        assert_eq!(fd, CanFrame::fd(CanId::extended(0x1234_5678).unwrap(), &[7; 12], FD_FLAG_BRS).unwrap());
+        // An FD length between the valid ones: rounded up, padded with zeros.
+        let (bytes, _) = fd_wire(0x181, 13, 0, [5; 64]);
+        let fd = frame_from_wire(&bytes).unwrap();
+        assert_eq!((fd.len(), &fd.data()[12..16]), (16, &[5, 0, 0, 0][..]));
+        // What the kernel never delivers: a classic length above 8, another size.
+        let (bytes, _) = classic_wire(0x181, 9, [0; 8]);
+        assert_eq!(frame_from_wire(&bytes), None);
+        assert_eq!(frame_from_wire(&[0; 20]), None);
+        assert_eq!(frame_from_wire(&[]), None);
+    }
+
+    #[test]
+    fn embedded_ids_keep_their_kind() {
         let id = Id::Standard(StandardId::new(0x181).unwrap());
-        let data = CanAnyFrame::Normal(CanDataFrame::new(id, &[1, 2, 3]).unwrap());
-        let converted = from_socketcan(&data).unwrap();
-        assert_eq!(converted, CanFrame::classic(CanId::standard(0x181).unwrap(), &[1, 2, 3]).unwrap());
-        let extended = Id::Extended(ExtendedId::new(0x1234_5678).unwrap());
-        let fd = CanAnyFrame::Fd(CanFdFrame::with_flags(extended, &[7; 12], FdFlags::BRS).unwrap());
-        let converted = from_socketcan(&fd).unwrap();
-        assert_eq!(converted.kind(), FrameKind::Fd);
-        assert_eq!(converted.id(), CanId::extended(0x1234_5678).unwrap());
-        assert_eq!(converted.fd_flags(), FD_FLAG_BRS);
-        let error = CanAnyFrame::Error(socketcan::CanErrorFrame::new_error(0x40, &[0; 8]).unwrap());
-        assert_eq!(from_socketcan(&error).unwrap().error_class(), Some(0x40));
-        let remote = CanAnyFrame::Remote(CanRemoteFrame::new_remote(id, 2).unwrap());
-        assert_eq!(from_socketcan(&remote).unwrap().kind(), FrameKind::Remote);
+        assert_eq!(to_embedded_id(CanId::standard(0x181).unwrap()), Some(id));
         assert_eq!(
             to_embedded_id(CanId::extended(0x181).unwrap()),
             Some(Id::Extended(ExtendedId::new(0x181).unwrap()))
