@@ -68,6 +68,9 @@ pub struct RealtimeConfig {
     pub fifo_priority: Option<u8>,
     /// CPUs the daemon is pinned to; empty = no pinning.
     pub cpu_affinity: Vec<usize>,
+    /// Wake-up period of the stall witness (a thread one priority above the cycle on its CPU
+    /// that tells deadline misses the platform caused from those the work caused); `None` = off.
+    pub stall_witness: Option<Duration>,
 }
 
 /// iceoryx2 settings.
@@ -200,6 +203,7 @@ struct RawRealtime {
     mlockall: bool,
     fifo_priority: u8,
     cpu_affinity: Vec<usize>,
+    stall_witness_us: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -386,6 +390,19 @@ impl DaemonConfig {
         if r.fifo_priority > 99 {
             return Err(invalid("realtime.fifo_priority", format!("{} is outside 0..=99 (0 = off)", r.fifo_priority)));
         }
+        let witness_on = r.stall_witness_us != 0.0;
+        if witness_on && !(100.0..=100_000.0).contains(&r.stall_witness_us) {
+            return Err(invalid(
+                "realtime.stall_witness_us",
+                format!("{} is outside 100..=100000 (0 = off)", r.stall_witness_us),
+            ));
+        }
+        if witness_on && !(1..=98).contains(&r.fifo_priority) {
+            return Err(invalid(
+                "realtime.stall_witness_us",
+                "needs realtime.fifo_priority in 1..=98 (the witness runs one priority above the cycle)".into(),
+            ));
+        }
         let i = &raw.ipc;
         if !(1..=64).contains(&i.max_subscribers) {
             return Err(invalid("ipc.max_subscribers", format!("{} is outside 1..=64", i.max_subscribers)));
@@ -422,6 +439,7 @@ impl DaemonConfig {
                 mlockall: r.mlockall,
                 fifo_priority: (r.fifo_priority > 0).then_some(r.fifo_priority),
                 cpu_affinity: r.cpu_affinity.clone(),
+                stall_witness: witness_on.then(|| Duration::from_secs_f64(r.stall_witness_us * 1e-6)),
             },
             ipc: IpcConfig {
                 iceoryx2_config: i.iceoryx2_config.as_ref().map(|p| resolve(p)),
@@ -471,6 +489,10 @@ mod tests {
         assert!(e.contains("source.kind") && e.contains("serial"), "{e}");
         let e = err(&format!("{base}[realtime]\nfifo_priority = 120\n"));
         assert!(e.contains("realtime.fifo_priority"), "{e}");
+        let e = err(&format!("{base}[realtime]\nfifo_priority = 50\nstall_witness_us = 20\n"));
+        assert!(e.contains("realtime.stall_witness_us") && e.contains("100..=100000"), "{e}");
+        let e = err(&format!("{base}[realtime]\nstall_witness_us = 1000\n"));
+        assert!(e.contains("realtime.stall_witness_us") && e.contains("fifo_priority"), "{e}");
         let e = err(&format!("{base}[cycle]\nperiod = 5\n"));
         assert!(e.contains("period"), "{e}");
         let e = err(&format!("{base}[support]\ngeometry = \"/nonexistent.toml\"\n"));

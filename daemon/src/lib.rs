@@ -9,6 +9,7 @@
 //! - [`run`]: the cycle loop with the source, the iceoryx2 ports, timing and statistics.
 //! - [`histogram`]: fixed-size latency histograms.
 //! - [`rt`]: optional mlockall / SCHED_FIFO / CPU affinity.
+//! - [`witness`]: the optional stall witness that tells platform stalls from overrunning work.
 //! - [`notify`]: allocation-free systemd notification.
 //! - [`view`]: the one-screen live view (a subscriber), for the demo and `shieldpose status`.
 //! - [`demo`]: the built-in demo (shipped candump log and configuration).
@@ -21,6 +22,7 @@ pub mod notify;
 pub mod rt;
 pub mod run;
 pub mod view;
+pub mod witness;
 
 pub use engine::Engine;
 pub use run::{Daemon, DaemonError, RunLimits, RunSummary};

@@ -91,6 +91,15 @@ fn main() -> ExitCode {
             return ExitCode::from(1);
         }
     };
+    if let Some(period) = cfg.realtime.stall_witness {
+        match shieldposed::witness::StallWitness::start(period, rt_report.fifo_priority, &rt_report.cpus) {
+            Ok(w) => {
+                tracing::info!(period_us = period.as_micros() as u64, "stall witness running");
+                daemon.attach_witness(w);
+            }
+            Err(e) => tracing::warn!("realtime.stall_witness_us: not started: {e}"),
+        }
+    }
     tracing::info!(
         config = %cfg.origin,
         supports = cfg.supports.len(),
@@ -126,7 +135,8 @@ fn main() -> ExitCode {
             eprintln!(
                 "shieldposed: {} cycles, {} frames ({} rejected: unknown id {}, wrong length {}, out of range {}, \
                  fd mismatch {}, error {}, remote {}), cycle work p50 {:.1} us p99 {:.1} us max {:.1} us, \
-                 input-to-publish p50 {:.2} ms p99 {:.2} ms, {} deadline misses, {} solver failures",
+                 input-to-publish p50 {:.2} ms p99 {:.2} ms, {} deadline misses ({} in platform stalls, \
+                 {:.1} ms stalled), {} solver failures",
                 s.cycles,
                 s.frames,
                 s.rejected_frames,
@@ -142,6 +152,8 @@ fn main() -> ExitCode {
                 s.latency.p50_ns as f64 / 1e6,
                 s.latency.p99_ns as f64 / 1e6,
                 s.deadline_misses,
+                s.stalled_misses,
+                s.stalled_ns as f64 / 1e6,
                 s.solver_failures
             );
             ExitCode::SUCCESS

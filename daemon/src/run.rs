@@ -9,6 +9,7 @@
 use crate::engine::{CycleSummary, Engine};
 use crate::histogram::Histogram;
 use crate::notify::Notifier as SdNotifier;
+use crate::witness::StallWitness;
 use iceoryx2::node::NodeView;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -83,6 +84,11 @@ pub struct RunSummary {
     pub frames: u64,
     /// Deadline misses.
     pub deadline_misses: u64,
+    /// Of those, misses the stall witness accounts for: the cycle's wall time minus the time the
+    /// platform held the CPU from the witness was within the deadline (0 without a witness).
+    pub stalled_misses: u64,
+    /// Time the witness was held off, in total (0 without a witness).
+    pub stalled_ns: u64,
     /// Cycle work time over the whole run.
     pub work: TimingSummary,
     /// Input-to-publish latency over the whole run.
@@ -175,6 +181,8 @@ pub struct Daemon {
     work_total: Histogram,
     lat_total: Histogram,
     deadline_misses: u64,
+    stalled_misses: u64,
+    witness: Option<StallWitness>,
     interval_misses: u64,
     interval_cycles: u64,
     misses_since_log: u64,
@@ -304,6 +312,8 @@ impl Daemon {
             work_total: Histogram::new(),
             lat_total: Histogram::new(),
             deadline_misses: 0,
+            stalled_misses: 0,
+            witness: None,
             interval_misses: 0,
             interval_cycles: 0,
             misses_since_log: 0,
@@ -403,8 +413,15 @@ impl Daemon {
         self.link.as_ref().map_or(0, |l| l.changes)
     }
 
+    /// Attaches a stall witness (see [`crate::witness`]): from then on each deadline miss is
+    /// also classified as the platform's or the work's.
+    pub fn attach_witness(&mut self, witness: StallWitness) {
+        self.witness = Some(witness);
+    }
+
     /// One cycle: drain, solve, publish, notify, measure.
     pub fn cycle(&mut self) -> Result<CycleSummary, DaemonError> {
+        let stalled0 = self.witness.as_ref().map_or(0, StallWitness::stalled_ns);
         let t0 = Instant::now();
         if let Some(link) = &mut self.link {
             // Logs a transition; the supports' STALE flags carry the outage in the samples.
@@ -441,11 +458,18 @@ impl Daemon {
             self.deadline_misses += 1;
             self.interval_misses += 1;
             self.misses_since_log += 1;
+            // The witness runs above this thread: whatever held it off, held this cycle off too,
+            // and it has recorded that before this thread got the CPU back.
+            let stalled_ns = self.witness.as_ref().map_or(0, |w| w.stalled_ns() - stalled0);
+            if stalled_ns > 0 && work_ns.saturating_sub(stalled_ns) <= self.deadline.as_nanos() as u64 {
+                self.stalled_misses += 1;
+            }
             let now = Instant::now();
             if self.last_miss_log.is_none_or(|t| now - t >= Duration::from_secs(1)) {
                 warn!(
                     cycle = self.cycle - 1,
                     work_us = work_ns / 1000,
+                    platform_stall_us = stalled_ns / 1000,
                     deadline_us = self.deadline.as_micros() as u64,
                     misses = self.misses_since_log,
                     "deadline missed"
@@ -564,6 +588,8 @@ impl Daemon {
             cycles: self.cycle,
             frames: c.frames,
             deadline_misses: self.deadline_misses,
+            stalled_misses: self.stalled_misses,
+            stalled_ns: self.witness.as_ref().map_or(0, StallWitness::stalled_ns),
             work: work.summary(),
             latency: lat.summary(),
             solver_failures: c.solver_failures,

@@ -339,6 +339,7 @@ fn main() {
             mlockall: true,
             fifo_priority: Some(prio),
             cpu_affinity: cpus,
+            stall_witness: None,
         });
         println!("real-time set-up: {r:?}");
     }

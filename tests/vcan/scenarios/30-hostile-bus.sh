@@ -1,14 +1,15 @@
 #!/bin/sh
 # vcan-timeout: 120
-# Hostile bus: for 10 s, three cangen floods at full rate (-g 0) fill vcan0
-# with random standard ids, random extended ids and random RTR frames, random
-# lengths and payloads, beside valid periodic traffic of supports 1 and 2
+# Hostile bus: for 10 s, three cangen floods fill vcan0 to a real bus's
+# limit with random standard ids, random extended ids and random RTR frames,
+# random lengths and payloads, beside valid periodic traffic of supports 1 and 2
 # (cangen, fixed frames every 20 ms, default face layout). shieldposed runs
 # as it would on a support PC ([realtime] SCHED_FIFO 50 + mlockall) and must:
 # not crash; publish every cycle (the logger sees no gap); keep supports 1 and
 # 2 fresh (no STALE/MISSING row) with attitudes equal to shieldpose solve on
 # the lengths it published; count the garbage as rejected frames; miss no
-# deadline. Afterwards exactly 21 hand-made bad frames (7 unknown standard
+# deadline through its own work (a stall witness tells the platform's stalls
+# apart, see below). Afterwards exactly 21 hand-made bad frames (7 unknown standard
 # id, 2 unknown extended id, 5 wrong length, 4 out of range, 3 RTR) must add
 # exactly 21 to the rejected count.
 #
@@ -20,12 +21,26 @@
 # The deadline is the VM's, not the target's: under TCG emulation the
 # daemon's cycle work is 10-50x slower than native, so the 2 ms default
 # becomes DEADLINE_US below (see the printed work percentiles).
+#
+# The flood's rate is a bus's, not the emulator's: vcan has no bitrate, and
+# cangen -g 0 sent as fast as the emulated CPU allowed (7 000-14 000 frames/s,
+# varying with the host's speed), more than a classic CAN bus carries at the
+# shipped 500 kbit/s (systemd/network/80-can0.network): this mix of random
+# standard and extended data frames of 0-8 bytes and RTR frames averages ~85
+# bits with stuffing, ~5 900 frames/s when the bus is full. Each flood sends
+# bursts of FLOOD_BURST frames every FLOOD_GAP_MS; the rate reached is printed
+# and must be at least FLOOD_MIN_FPS. The daemon's health mid-flood is read
+# from one status view running throughout (starting a new one under the flood
+# took longer than the flood on a slow host).
 # shellcheck source-path=SCRIPTDIR
 . "$(dirname "$0")/lib.sh"
 . "$(dirname "$0")/_sp.sh"
 
 DEADLINE_US=${DEADLINE_US:-10000.0}
 FLOOD_S=10
+FLOOD_GAP_MS=${FLOOD_GAP_MS:-1}
+FLOOD_BURST=${FLOOD_BURST:-8}
+FLOOD_MIN_FPS=${FLOOD_MIN_FPS:-2500}
 P25=$(le16 2500)$(le16 2500)$(le16 2500)$(le16 2500)
 sender() { bg_start "$1" cangen vcan0 -g 20 -I "$2" -L 8 -D "$3"; }
 sender f1 181 "$(le32 1600000)$(le32 1601000)"
@@ -41,31 +56,39 @@ sp_config daemon.toml vcan0 1-2 false "" "$DEADLINE_US"
 # mlockall pins the iceoryx2 segments: the attitude service's is ~17 MB per
 # allowed subscriber (271 MB at the default max_subscribers = 16, more than
 # the VM's /dev/shm: SIGBUS at start). Four subscribers are plenty here.
-printf '[realtime]\nmlockall = true\nfifo_priority = 50\n[ipc]\nmax_subscribers = 4\n' >>daemon.toml
+printf '[realtime]\nmlockall = true\nfifo_priority = 50\nstall_witness_us = 5000\n[ipc]\nmax_subscribers = 4\n' >>daemon.toml
 sp_start_daemon daemon daemon.toml
 grep -q 'fifo_priority: Some(50)' daemon.err || { bg_show daemon; fail "the daemon did not get SCHED_FIFO 50"; }
+grep -q 'stall witness running' daemon.err || { bg_show daemon; fail "the daemon's stall witness did not start"; }
 sp_start_log log log
 csv=$(sp_csv log)
 misses0=$(sp_stat "deadline misses")
 log "before the flood: $(sp_stats_line)"
 
+bg_start view shieldpose status --refresh-ms 500
+view_daemon_line() { tr -d '\033' <view.out | sed 's/\[[0-9;]*[A-Za-z]//g' | grep '^daemon ' | tail -n 1; }
+wait_for 20 "the status view to show daemon statistics" sh -c "tr -d '\033' <view.out | grep -q 'daemon '"
 rx0=$(iface_stat vcan0 rx_packets)
 t0=$(now_s)
-bg_start flood_std cangen vcan0 -g 0 -i -I r -L r -D r
-bg_start flood_ext cangen vcan0 -g 0 -i -e -I r -L r -D r
-bg_start flood_rtr cangen vcan0 -g 0 -i -R -I r -L r
+flood() { _n=$1; shift; bg_start "$_n" cangen vcan0 -g "$FLOOD_GAP_MS" -c "$FLOOD_BURST" -i "$@"; }
+flood flood_std -I r -L r -D r
+flood flood_ext -e -I r -L r -D r
+flood flood_rtr -R -I r -L r
 # The flood's duration (a deliberate fixed time, not a settle wait); the
 # daemon's health is sampled half-way.
 sleep $((FLOOD_S / 2))
 bg_alive daemon || { bg_show daemon; fail "shieldposed died during the flood"; }
-mid=$(sp_stats_line)
-log "mid-flood: $mid"
-rest=$(awk -v a="$t0" -v b="$(now_s)" -v d="$FLOOD_S" 'BEGIN { r = a + d - b; printf "%.2f", r > 0 ? r : 0 }')
+log "mid-flood: $(view_daemon_line)"
+rest=$(awk -v a="$t0" -v b="$(now_s)" -v d="$FLOOD_S" 'BEGIN { r = a + d - b; printf "%.2f", (r > 0 ? r : 0) }')
+log "flood: sampled at $(awk -v a="$t0" -v b="$(now_s)" 'BEGIN { printf "%.1f", b - a }') s, sleeping $rest s more"
 sleep "$rest"
 for f in flood_std flood_ext flood_rtr; do bg_alive "$f" || { bg_show "$f"; fail "$f stopped early"; }; bg_stop "$f"; done
 t1=$(now_s)
 rx=$(($(iface_stat vcan0 rx_packets) - rx0))
-log "flood: $rx frames on vcan0 in $(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.1f", b - a }') s ($(awk -v n="$rx" -v a="$t0" -v b="$t1" 'BEGIN { printf "%.0f", n / (b - a) }') frames/s, valid traffic ~300 frames/s of it)"
+fps=$(awk -v n="$rx" -v a="$t0" -v b="$t1" 'BEGIN { printf "%.0f", n / (b - a) }')
+log "flood: $rx frames on vcan0 in $(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.1f", b - a }') s ($fps frames/s, valid traffic ~300 frames/s of it)"
+[ "$fps" -ge "$FLOOD_MIN_FPS" ] || fail "the flood reached only $fps frames/s (at least $FLOOD_MIN_FPS wanted)"
+bg_stop view
 bg_alive daemon || { bg_show daemon; fail "shieldposed died during the flood"; }
 
 # A statistics interval entirely after the flood: every flood frame was
@@ -96,12 +119,20 @@ tr -d '\033' <log.err | sed 's/\[[0-9;]*m//g' | grep 'logger stopped' | sed 's/^
 final_rej=$(echo "$summary" | sed -n 's/.*frames (\([0-9]*\) rejected[:)].*/\1/p')
 assert_eq "$want" "$final_rej" "rejected frames at exit"
 misses=$(echo "$summary" | sed -n 's/.* \([0-9]*\) deadline misses.*/\1/p')
+stalled=$(echo "$summary" | sed -n 's/.*deadline misses (\([0-9]*\) in platform stalls.*/\1/p')
+case "$stalled" in '' | *[!0-9]*) fail "no platform-stall count in the daemon's summary" ;; esac
 # Start-up cycles (page faults, first connections) can miss the emulated deadline under host
-# load; what the scenario asserts is that the flood and its aftermath cause none.
+# load; what the scenario asserts is that the flood and its aftermath cause none. A miss the
+# stall witness accounts for (a thread above the daemon on its CPU was held off long enough
+# that the cycle's own work stayed within the deadline: the emulator or the host took the
+# CPU, which the daemon cannot help) is reported, not charged to the daemon. Start-up misses
+# are not told apart (the statistics sample carries no split), so the check is that the
+# misses charged to the work do not outnumber those at start-up.
 case "$misses0" in '' | *[!0-9]*) misses0=0 ;; esac
-[ "$((misses - misses0))" -eq 0 ] ||
-    fail "$((misses - misses0)) deadline misses during and after the flood (deadline $DEADLINE_US us; $misses0 at start-up)"
-log "deadline misses: $((misses - misses0)) during and after the flood, $misses0 at start-up"
+work_misses=$((misses - stalled - misses0))
+[ "$work_misses" -le 0 ] ||
+    fail "$work_misses deadline misses during and after the flood not explained by platform stalls (deadline $DEADLINE_US us; $misses in all, $stalled in platform stalls, $misses0 at start-up)"
+log "deadline misses: $misses in all, $stalled of them in platform stalls the witness saw, $misses0 at start-up; none charged to the daemon's work during and after the flood"
 tr -d '\033' <log.err | sed 's/\[[0-9;]*m//g' | grep -q 'logger stopped.*lost=0 gaps=0' ||
     fail "the logger saw lost samples or cycle gaps"
 
