@@ -135,8 +135,7 @@ fn main() -> ExitCode {
             eprintln!(
                 "shieldposed: {} cycles, {} frames ({} rejected: unknown id {}, wrong length {}, out of range {}, \
                  fd mismatch {}, error {}, remote {}), cycle work p50 {:.1} us p99 {:.1} us max {:.1} us, \
-                 input-to-publish p50 {:.2} ms p99 {:.2} ms, {} deadline misses ({} in platform stalls, \
-                 {:.1} ms stalled), {} solver failures",
+                 input-to-publish p50 {:.2} ms p99 {:.2} ms, {} deadline misses{}, {} solver failures",
                 s.cycles,
                 s.frames,
                 s.rejected_frames,
@@ -152,8 +151,11 @@ fn main() -> ExitCode {
                 s.latency.p50_ns as f64 / 1e6,
                 s.latency.p99_ns as f64 / 1e6,
                 s.deadline_misses,
-                s.stalled_misses,
-                s.stalled_ns as f64 / 1e6,
+                if s.witnessed {
+                    format!(" ({} in platform stalls, {:.1} ms stalled)", s.stalled_misses, s.stalled_ns as f64 / 1e6)
+                } else {
+                    String::new()
+                },
                 s.solver_failures
             );
             ExitCode::SUCCESS

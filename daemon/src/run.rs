@@ -89,6 +89,8 @@ pub struct RunSummary {
     pub stalled_misses: u64,
     /// Time the witness was held off, in total (0 without a witness).
     pub stalled_ns: u64,
+    /// A stall witness ran (the two fields above mean something).
+    pub witnessed: bool,
     /// Cycle work time over the whole run.
     pub work: TimingSummary,
     /// Input-to-publish latency over the whole run.
@@ -590,6 +592,7 @@ impl Daemon {
             deadline_misses: self.deadline_misses,
             stalled_misses: self.stalled_misses,
             stalled_ns: self.witness.as_ref().map_or(0, StallWitness::stalled_ns),
+            witnessed: self.witness.is_some(),
             work: work.summary(),
             latency: lat.summary(),
             solver_failures: c.solver_failures,
