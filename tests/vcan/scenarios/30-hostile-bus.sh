@@ -56,6 +56,8 @@ sp_config daemon.toml vcan0 1-2 false "" "$DEADLINE_US"
 # mlockall pins the iceoryx2 segments: the attitude service's is ~17 MB per
 # allowed subscriber (271 MB at the default max_subscribers = 16, more than
 # the VM's /dev/shm: SIGBUS at start). Four subscribers are plenty here.
+# The stall witness wakes every 5 ms: under TCG the emulated timer itself is
+# often a few ms late, so a 1 ms witness read 22 s of "stall" in a 52 s run.
 printf '[realtime]\nmlockall = true\nfifo_priority = 50\nstall_witness_us = 5000\n[ipc]\nmax_subscribers = 4\n' >>daemon.toml
 sp_start_daemon daemon daemon.toml
 grep -q 'fifo_priority: Some(50)' daemon.err || { bg_show daemon; fail "the daemon did not get SCHED_FIFO 50"; }
