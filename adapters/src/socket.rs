@@ -145,11 +145,12 @@ fn frame_from_wire(bytes: &[u8]) -> Option<CanFrame> {
         }
         CAN_MTU => CanFrame::classic(CanId::from_canid_t(word), bytes[8..].get(..len)?),
         CANFD_MTU => {
-            let len = (len..=FD_MAX_LEN).find(|&l| is_valid_fd_len(l))?;
+            // The valid length the DLC carries, at or above the given one (none above 64).
+            let padded = (len..=FD_MAX_LEN).find(|&l| is_valid_fd_len(l))?;
             let mut data = [0; FD_MAX_LEN];
-            let given = len.min(usize::from(bytes[4]));
-            data[..given].copy_from_slice(&bytes[8..8 + given]);
-            CanFrame::fd(CanId::from_canid_t(word), &data[..len], bytes[5] & (FD_FLAG_BRS | FD_FLAG_ESI))
+            data[..len].copy_from_slice(&bytes[8..8 + len]);
+            let flags = bytes[5] & (FD_FLAG_BRS | FD_FLAG_ESI);
+            Some(CanFrame::from_array(CanId::from_canid_t(word), FrameKind::Fd, flags, padded as u8, data))
         }
         _ => None,
     }

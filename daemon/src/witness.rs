@@ -81,10 +81,10 @@ impl StallWitness {
             Some(p) if (1..=98).contains(&p) => p + 1,
             _ => return Err(WitnessError::NoPriority),
         };
-        let cpu = match cpus {
-            [cpu] => Some(*cpu),
-            _ if online_cpus() == 1 => None,
-            _ => return Err(WitnessError::NotPinned(online_cpus())),
+        let cpu = match (cpus, online_cpus()) {
+            ([cpu], _) => Some(*cpu),
+            (_, 1) => None,
+            (_, online) => return Err(WitnessError::NotPinned(online)),
         };
         Self::spawn(period, Some(priority), cpu)
     }

@@ -58,7 +58,7 @@ enum Feed {
     Candump,
     /// The same frames parsed once at start and handed over from memory with a fresh receive
     /// timestamp: binary frames, as a SocketCAN read loop hands them to the engine. The reads
-    /// themselves (one `recvmsg` per frame) are not in this figure; there is no CAN on the host.
+    /// themselves (`recvmmsg` batches) are not in this figure; there is no CAN on the host.
     Memory,
 }
 
