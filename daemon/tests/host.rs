@@ -34,13 +34,7 @@ fn published_attitudes_equal_the_solver() {
     let mut child = spawn_daemon(&cfg, &inst, &["--exit-at-end"]);
     let sub = Sub::connect(&inst, Duration::from_secs(10));
     let (mut faces, mut stats) = (Vec::new(), Vec::new());
-    let start = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        sub.drain(&mut faces, &mut stats);
-        assert!(start.elapsed() < Duration::from_secs(20), "daemon did not finish the replay");
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    sub.drain(&mut faces, &mut stats);
+    let st = sub.drain_until_exit(&mut child, Duration::from_secs(20), &mut faces, &mut stats);
     assert!(faces.len() > 100, "only {} samples received", faces.len());
     let g = Geometry::paper();
     let mut checked = 0;
@@ -83,7 +77,7 @@ fn published_attitudes_equal_the_solver() {
         let a = last.support(u16::from(n)).unwrap();
         assert_eq!((a.front_column_mm, a.rear_column_mm), (want.1, want.2));
     }
-    assert!(child.wait().unwrap().success());
+    assert!(st.success());
 }
 
 /// Stale, missing and malformed inputs get their flags, and the counters count them by kind.
@@ -129,9 +123,8 @@ fn flags_and_counters() {
     let mut child = spawn_daemon(&cfg, &inst, &["--exit-at-end"]);
     let sub = Sub::connect(&inst, Duration::from_secs(10));
     let (mut faces, mut stats) = (Vec::new(), Vec::new());
-    let st = wait_exit(&mut child, Duration::from_secs(20));
+    let st = sub.drain_until_exit(&mut child, Duration::from_secs(20), &mut faces, &mut stats);
     assert!(st.success());
-    sub.drain(&mut faces, &mut stats);
     let last = faces.last().expect("samples");
     let flags = |n: u16| last.support(n).unwrap().status;
     assert!(!flags(1).intersects(SupportStatus::GEOMETRY_INVALID.union(SupportStatus::STALE)), "{:?}", flags(1));

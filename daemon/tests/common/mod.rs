@@ -141,6 +141,32 @@ impl Sub {
             stats.push(*s);
         }
     }
+
+    /// Drains both subscriptions while `child` runs and once after it exited (bounded by
+    /// `timeout`); its exit status. Samples are taken as they come: what a departed publisher
+    /// left queued is not relied on.
+    pub fn drain_until_exit(
+        &self,
+        child: &mut Child,
+        timeout: Duration,
+        faces: &mut Vec<Box<FaceAttitude>>,
+        stats: &mut Vec<DaemonStats>,
+    ) -> std::process::ExitStatus {
+        let start = Instant::now();
+        let status = loop {
+            if let Some(st) = child.try_wait().unwrap() {
+                break st;
+            }
+            self.drain(faces, stats);
+            if start.elapsed() > timeout {
+                let _ = child.kill();
+                panic!("shieldposed did not exit within {timeout:?}");
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        };
+        self.drain(faces, stats);
+        status
+    }
 }
 
 /// Waits for the child to exit (bounded); its exit status.
