@@ -28,17 +28,19 @@
 # shipped 500 kbit/s (systemd/network/80-can0.network): this mix of random
 # standard and extended data frames of 0-8 bytes and RTR frames averages ~85
 # bits with stuffing, ~5 900 frames/s when the bus is full. Each flood sends
-# bursts of FLOOD_BURST frames every FLOOD_GAP_MS; the rate reached is printed
-# and must be at least FLOOD_MIN_FPS. The daemon's health mid-flood is read
-# from one status view running throughout (starting a new one under the flood
-# took longer than the flood on a slow host).
+# bursts of FLOOD_BURST frames every FLOOD_GAP_MS, together at most 3 x 8 per
+# 4 ms = 6 000 frames/s however fast the host (the sleeps only make it less);
+# the rate reached is printed and must be at least FLOOD_MIN_FPS. The
+# daemon's health mid-flood is read from one status view running throughout
+# (starting a new one under the flood took longer than the flood on a slow
+# host).
 # shellcheck source-path=SCRIPTDIR
 . "$(dirname "$0")/lib.sh"
 . "$(dirname "$0")/_sp.sh"
 
 DEADLINE_US=${DEADLINE_US:-10000.0}
 FLOOD_S=10
-FLOOD_GAP_MS=${FLOOD_GAP_MS:-1}
+FLOOD_GAP_MS=${FLOOD_GAP_MS:-4}
 FLOOD_BURST=${FLOOD_BURST:-8}
 FLOOD_MIN_FPS=${FLOOD_MIN_FPS:-2500}
 P25=$(le16 2500)$(le16 2500)$(le16 2500)$(le16 2500)
