@@ -2,7 +2,7 @@
 //! `levenberg-marquardt` crate (MINPACK's LM) on nalgebra's dynamic matrices.
 //!
 //! Residuals, two per row: `((r_h - dh(theta)) / sigma_h, (r_p - dpitch(theta)) / sigma_p)`, with
-//! `r` the rigid model's residual and `sigma` the channels' noise floor. The model is nearly
+//! `r` the rigid model's residual and `sigma` the row's noise floor per channel ([`Weights`]). The model is nearly
 //! linear in the fitting units of [`crate::model::Theta`] (the compliance ratio instead of the
 //! bulk modulus keeps "absent" at zero); the Jacobian is by central differences of the model
 //! (cheap: the model is a few multiply-adds per row). The parameter covariance is
@@ -15,13 +15,33 @@ use nalgebra::storage::Owned;
 use nalgebra::{DMatrix, DVector, Dyn};
 use shieldpose_kinematics::ColumnSpec;
 
-/// Noise floor of the two channels, the residuals' weights.
+/// Noise floor of the two channels, the residuals' weights: a constant part (the reference's
+/// noise) and a part that grows with the row's roof load (the effects' own model error: how the
+/// roof load is spread over the canopy is not measured, and the bending it causes scales with
+/// the load), `sigma_i^2 = sigma^2 + (g R_i)^2`, R_i in MN.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Weights {
     /// Height noise (mm).
     pub sigma_h_mm: f64,
     /// Pitch noise (deg).
     pub sigma_pitch_deg: f64,
+    /// Growth of the height scatter with the roof load (mm per MN).
+    pub h_mm_per_mn: f64,
+    /// Growth of the pitch scatter with the roof load (deg per MN).
+    pub pitch_deg_per_mn: f64,
+}
+
+impl Weights {
+    /// Constant noise of `sigma_h_mm`, `sigma_pitch_deg`, no load-dependent part.
+    pub fn uniform(sigma_h_mm: f64, sigma_pitch_deg: f64) -> Self {
+        Weights { sigma_h_mm, sigma_pitch_deg, h_mm_per_mn: 0.0, pitch_deg_per_mn: 0.0 }
+    }
+
+    /// The (height mm, pitch deg) standard deviations of `row`.
+    pub fn sigma(&self, row: &RowModel) -> [f64; 2] {
+        let r = row.roof_load_n.max(0.0) * 1e-6;
+        [self.sigma_h_mm.hypot(self.h_mm_per_mn * r), self.sigma_pitch_deg.hypot(self.pitch_deg_per_mn * r)]
+    }
 }
 
 /// Result of fitting one subset.
@@ -87,8 +107,9 @@ impl Problem<'_> {
         let mut r = DVector::zeros(2 * self.rows.len());
         for (k, row) in self.rows.iter().enumerate() {
             let d = predict(self.cols, row, &th);
-            r[2 * k] = (row.resid[0] - d[0]) / self.w.sigma_h_mm;
-            r[2 * k + 1] = (row.resid[1] - d[1]) / self.w.sigma_pitch_deg;
+            let sigma = self.w.sigma(row);
+            r[2 * k] = (row.resid[0] - d[0]) / sigma[0];
+            r[2 * k + 1] = (row.resid[1] - d[1]) / sigma[1];
         }
         r
     }
@@ -206,7 +227,7 @@ mod tests {
             r.resid = d;
         }
         let refs: Vec<&RowModel> = rows.iter().collect();
-        let w = Weights { sigma_h_mm: 0.3, sigma_pitch_deg: 0.03 };
+        let w = Weights::uniform(0.3, 0.03);
         let f = fit(g.columns(), &refs, Effect::SensorOffset.bit(), w);
         assert!(f.converged);
         assert!((f.theta[6] - 1.5).abs() < 1e-6 && (f.theta[7] + 2.0).abs() < 1e-6, "{:?}", f.theta);

@@ -67,7 +67,9 @@
 //! least squares ([`fit`], the `levenberg-marquardt` crate) on training rows and scored on
 //! withheld rows: K contiguous blocks in file order (K = 5), so each block is predicted by a fit
 //! that never saw its neighbours. Residuals are weighted by the noise floor of each channel,
-//! estimated from the residual scatter of the full model fitted on all rows. A subset with fewer
+//! estimated from the residual scatter of the full model fitted on all rows: a constant (the
+//! reference's noise) plus a part growing with the roof load (the effects' own model error, above
+//! all the unmeasured spread of the roof load over the canopy, see [`select`]). A subset with fewer
 //! effects is preferred unless the best subset beats it on the withheld rows by more than noise:
 //! by more than twice the standard error of the paired per-row difference of withheld chi^2 and
 //! by more than a materiality margin ([`select::SelectionRule`]). Fits with unphysical signs

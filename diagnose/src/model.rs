@@ -371,7 +371,10 @@ pub struct CanopyBending {
 /// `s_E = s_G + L_EG cos(offset)` (3787 mm). As a free body it carries, all known from the rigid
 /// statics: the transverse components (along `n = perp(u6)`, toward the floor when level) of the
 /// front column force at G, the rear column force at F, the pin force at E, the canopy's weight
-/// at its centre of gravity, and the roof load `R`. The roof load is distributed: a rigid canopy
+/// and the roof load `R`. The weight is spread along the beam from the tip to E with its
+/// centroid at the centre of gravity ([`linear_load`]; a box girder's mass runs its whole length,
+/// and as a point load at the CG it would leave the 2.2 m overhang ahead of G unloaded, whose sag
+/// under its own weight is what a lowered support shows). The roof load is distributed: a rigid canopy
 /// pressed into a Winkler (elastic) roof over the contact `[0, L]` (`L = min(contact, s_E)`)
 /// carries a pressure linear in `s`, `q(s) = (R/L) (4 - 6d/L + 12 (d/L - 1/2) s/L)`, whose
 /// resultant is R at `d = load_from_tip` (the statics' line of action). While `L/3 <= d <= 2L/3`
@@ -425,7 +428,6 @@ pub fn canopy_bending(g: &Geometry, pose: &Pose, st: &Statics, contact_from_tip_
         (dot([e1.x, e1.y]) * st.front_column_n, s_g),
         (dot([e2.x, e2.y]) * st.rear_column_n, s_f),
         (dot([st.pin_e.x, st.pin_e.y]), s_e),
-        (dot([0.0, -wc]), s_g - m.canopy_cg_mm[0]),
     ];
     // Roof load: transverse component of the vertical resultant, distributed over the contact.
     let r = dot([0.0, -st.roof_load_n]);
@@ -434,20 +436,11 @@ pub fn canopy_bending(g: &Geometry, pose: &Pose, st: &Statics, contact_from_tip_
     let l = if contact_from_tip_mm.is_finite() { contact_from_tip_mm.max(1.0) } else { s_e };
     let s_end = s_e.max(l);
     let d = st.load_from_tip_mm.unwrap_or(0.5 * l).clamp(0.0, l);
-    let q = |t: f64| -> f64 {
-        if d < l / 3.0 {
-            let b = 3.0 * d;
-            if t < b { 2.0 * r / b * (1.0 - t / b) } else { 0.0 }
-        } else if d > 2.0 * l / 3.0 {
-            let b = 3.0 * (l - d);
-            let t0 = l - b;
-            if t > t0 && t <= l { 2.0 * r / b * (t - t0) / b } else { 0.0 }
-        } else if t <= l {
-            r / l * (4.0 - 6.0 * d / l + 12.0 * (d / l - 0.5) * t / l)
-        } else {
-            0.0
-        }
-    };
+    // Self-weight: distributed along the canopy from the tip to E, centroid at the centre of
+    // gravity (a point load there would leave the overhang ahead of G unloaded; its sag under its
+    // own weight is what a lowered support shows).
+    let (w, d_w) = (dot([0.0, -wc]), (s_g - m.canopy_cg_mm[0]).clamp(0.0, s_e));
+    let q = |t: f64| -> f64 { linear_load(r, d, l, t) + linear_load(w, d_w, s_e, t) };
     let h = s_end / CANOPY_STEPS as f64;
     // Cumulative roof force Q and first moment Q1 (trapezoidal), then M, W' and W.
     let (mut big_q, mut q1) = (0.0, 0.0);
@@ -486,6 +479,27 @@ pub fn canopy_bending(g: &Geometry, pose: &Pose, st: &Statics, contact_from_tip_
     // W(0) = W'(0) = 0: delta(0) = -W(s_G) + k s_G, delta'(0) = -k.
     let tip = -wg + k * s_g;
     CanopyBending { tip_dh_mm: tip * n[1], tip_slope_deg: (-k).to_degrees(), hinge_down_mm: we - wg - k * (s_e - s_g) }
+}
+
+/// Intensity at `t` (N/mm, `0 <= t`) of a load of resultant `r` (N) spread over `[0, l]` with
+/// its centroid at `d` (`0 <= d <= l`), linear in `t`: the pressure of a rigid body pressed into
+/// an elastic bed, `(r/l) (4 - 6d/l + 12 (d/l - 1/2) t/l)`, positive everywhere while
+/// `l/3 <= d <= 2l/3`; outside that the load is the triangle of centroid `d` (over `3d` from
+/// `t = 0` when `d < l/3`, over `3 (l - d)` ending at `l` when `d > 2l/3`). See
+/// [`canopy_bending`].
+pub fn linear_load(r: f64, d: f64, l: f64, t: f64) -> f64 {
+    if d < l / 3.0 {
+        let b = 3.0 * d;
+        if t < b { 2.0 * r / b * (1.0 - t / b) } else { 0.0 }
+    } else if d > 2.0 * l / 3.0 {
+        let b = 3.0 * (l - d);
+        let t0 = l - b;
+        if t > t0 && t <= l { 2.0 * r / b * (t - t0) / b } else { 0.0 }
+    } else if t <= l {
+        r / l * (4.0 - 6.0 * d / l + 12.0 * (d / l - 0.5) * t / l)
+    } else {
+        0.0
+    }
 }
 
 /// The direct (not through the loop closure) change of (h mm, pitch deg) of a row by the canopy
@@ -639,6 +653,44 @@ mod tests {
         let st0 = g.column_forces_for_load(&pose, 1.0, 1800.0).unwrap();
         let b0 = canopy_bending(&g, &pose, &st0, CANOPY_CONTACT_FROM_TIP_MM);
         assert!(b0.tip_dh_mm.abs() < 0.05 * b.tip_dh_mm.abs(), "{b0:?}");
+    }
+
+    /// A lowered canopy (no roof load) sags at the tip under its own weight spread along it: of
+    /// the size of the bare overhang cantilever under that weight's share, `q a^4 / (8 EI)`
+    /// with `q = W / s_E` (the rotation at G adds to it), where a point load at the centre of
+    /// gravity, 300 mm ahead of G, would give a tenth of it.
+    #[test]
+    fn self_weight_sags_the_overhang() {
+        let g = Geometry::paper();
+        let pose = g.forward_cold(1900.0, 1880.0).pose.unwrap();
+        let st = g.column_forces_for_load(&pose, 1.0, 1800.0).unwrap();
+        let b = canopy_bending(&g, &pose, &st, CANOPY_CONTACT_FROM_TIP_MM);
+        let p = g.params();
+        let w = p.masses.canopy_kg * p.masses.gravity_mps2;
+        let a = p.tip_along_mm;
+        let cant = w / hinge_from_tip_mm(p) * a.powi(4) / (8.0 * CANOPY_EI_REF_NMM2);
+        assert!(b.tip_dh_mm < 0.0 && -b.tip_dh_mm > 0.8 * cant && -b.tip_dh_mm < 3.0 * cant, "{b:?} vs {cant}");
+        // The same weight as a point at the centre of gravity, cantilevered from G.
+        let x = p.masses.canopy_cg_mm[0];
+        let point = w * x * x * (3.0 * a - x) / (6.0 * CANOPY_EI_REF_NMM2);
+        assert!(-b.tip_dh_mm > 5.0 * point, "{b:?} vs {point}");
+    }
+
+    #[test]
+    fn linear_load_has_its_resultant_and_centroid() {
+        for (d, l) in [(1500.0, 3787.0), (2500.0, 3787.0), (3000.0, 3787.0), (900.0, 3787.0)] {
+            let n = 20_000;
+            let h = l / n as f64;
+            let (mut r, mut m) = (0.0, 0.0);
+            for k in 0..n {
+                let t = (k as f64 + 0.5) * h;
+                let q = linear_load(1.0e6, d, l, t);
+                assert!(q >= 0.0, "negative pressure at {t} for d = {d}");
+                r += q * h;
+                m += q * t * h;
+            }
+            assert!((r - 1.0e6).abs() < 1e-3 * 1.0e6 && (m / r - d).abs() < 1.0, "d = {d}: R {r}, at {}", m / r);
+        }
     }
 
     #[test]

@@ -54,8 +54,8 @@ pub fn summary_text(d: &Diagnosis) -> String {
     );
     let _ = writeln!(
         s,
-        "noise floor (from the data): height {:.2} mm, pitch {:.3} deg",
-        d.noise.sigma_h_mm, d.noise.sigma_pitch_deg
+        "noise floor (from the data): height {:.2} mm, pitch {:.3} deg, growing by {:.2} mm and {:.4} deg per MN of roof load",
+        d.noise.sigma_h_mm, d.noise.sigma_pitch_deg, d.noise.h_mm_per_mn, d.noise.pitch_deg_per_mn
     );
     let _ = writeln!(s, "\nWHERE the rigid model misses (height residual RMS by band, before -> after):");
     let band_line = |s: &mut String, what: &str, unit: &str, bands: &[Band]| {

@@ -19,8 +19,14 @@
 //! # Noise floor
 //!
 //! The full model (all four effects) is fitted to all rows and the per-channel residual scatter
-//! (`SSE / (n - 3)`, 3 = half the parameters per channel) is the noise floor; the weights are
-//! iterated three times from the rigid residual's scatter. Between the passes the second-order
+//! is the noise floor, as a variance that may grow with the row's roof load R (MN):
+//! `sigma_i^2 = sigma^2 + (g R_i)^2`, fitted by maximum likelihood to the squared residuals
+//! (scaled by `n / (n - 3)`, 3 = half the parameters per channel). The constant part is the
+//! reference's noise; the growing part is the effects' own model error, above all the canopy's
+//! bending under a roof load whose spread over the canopy no sensor measures (two pressures give
+//! its resultant and line of action, not its shape), which scales with the load. Without it the
+//! heavily loaded rows' scatter would pass for signal: an extra effect that shaves a little off
+//! it would be named. The weights are iterated three times from the rigid residual's scatter. Between the passes the second-order
 //! correction and the pin forces at the perturbed pose ([`crate::model::second_order`]) are
 //! updated from the subset with the smallest BIC on all rows. Model mismatch the full model cannot
 //! absorb shows up here as a higher floor, which makes the selection more conservative.
@@ -90,13 +96,18 @@ pub struct Baseline {
     pub max_abs_pitch_deg: f64,
 }
 
-/// The noise floor estimated from the data.
+/// The noise floor estimated from the data: per row `sqrt(sigma^2 + (g R)^2)` with R the row's
+/// roof load in MN ([`Weights`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct NoiseFloor {
-    /// Height (mm).
+    /// Height, constant part (mm).
     pub sigma_h_mm: f64,
-    /// Pitch (deg).
+    /// Pitch, constant part (deg).
     pub sigma_pitch_deg: f64,
+    /// Height, growth with the roof load (mm per MN).
+    pub h_mm_per_mn: f64,
+    /// Pitch, growth with the roof load (deg per MN).
+    pub pitch_deg_per_mn: f64,
     /// How it was estimated.
     pub method: &'static str,
 }
@@ -319,17 +330,24 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
     };
 
     // Noise floor: scatter of the full model on all rows, weights iterated.
-    let mut w = Weights { sigma_h_mm: baseline.rms_h_mm.max(1e-4), sigma_pitch_deg: baseline.rms_pitch_deg.max(1e-5) };
+    let mut w = Weights::uniform(baseline.rms_h_mm.max(1e-4), baseline.rms_pitch_deg.max(1e-5));
     const FULL: u8 = 0b1111;
     for pass in 0..3 {
         let all: Vec<&RowModel> = rows.iter().collect();
         let fits: Vec<FitResult> = (0..16u8).map(|m| fit(&cols, &all, m, w)).collect();
-        let (sh, sp) = channel_sse(&cols, &fits[FULL as usize], &all);
-        let dof = (n as f64 - 3.0).max(1.0);
-        w = Weights {
-            sigma_h_mm: (sh / dof).sqrt().max(MIN_SIGMA_H_MM),
-            sigma_pitch_deg: (sp / dof).sqrt().max(MIN_SIGMA_PITCH_DEG),
-        };
+        let full = &fits[FULL as usize];
+        let load2: Vec<f64> = rows.iter().map(|r| (r.roof_load_n.max(0.0) * 1e-6).powi(2)).collect();
+        let mut e2 = [Vec::with_capacity(n), Vec::with_capacity(n)];
+        for r in &rows {
+            let d = predict(&cols, r, &full.theta);
+            e2[0].push((r.resid[0] - d[0]).powi(2));
+            e2[1].push((r.resid[1] - d[1]).powi(2));
+        }
+        // Degrees of freedom: 3 = half the full model's parameters per channel.
+        let dof_scale = n as f64 / (n as f64 - 3.0).max(1.0);
+        let (sh, gh) = variance_model(&e2[0], &load2, dof_scale, MIN_SIGMA_H_MM);
+        let (sp, gp) = variance_model(&e2[1], &load2, dof_scale, MIN_SIGMA_PITCH_DEG);
+        w = Weights { sigma_h_mm: sh, sigma_pitch_deg: sp, h_mm_per_mn: gh, pitch_deg_per_mn: gp };
         if pass < 2 {
             // Second-order correction and self-consistent forces from a well-determined model:
             // the eligible, well-conditioned subset with the smallest BIC on all rows (the full
@@ -347,7 +365,9 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
     let noise = NoiseFloor {
         sigma_h_mm: w.sigma_h_mm,
         sigma_pitch_deg: w.sigma_pitch_deg,
-        method: "residual scatter of all four effects fitted to all rows",
+        h_mm_per_mn: w.h_mm_per_mn,
+        pitch_deg_per_mn: w.pitch_deg_per_mn,
+        method: "residual scatter of all four effects fitted to all rows, constant plus a part growing with the roof load",
     };
 
     let all: Vec<&RowModel> = rows.iter().collect();
@@ -373,9 +393,10 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
             }
         }
     }
+    let sigmas: Vec<[f64; 2]> = rows.iter().map(|r| w.sigma(r)).collect();
     let chi2 = |m: usize, i: usize| {
         let r = heldout[m][i];
-        (r[0] / w.sigma_h_mm).powi(2) + (r[1] / w.sigma_pitch_deg).powi(2)
+        (r[0] / sigmas[i][0]).powi(2) + (r[1] / sigmas[i][1]).powi(2)
     };
     let total: Vec<f64> = (0..16).map(|m| (0..n).map(|i| chi2(m, i)).sum()).collect();
     let eligible: Vec<bool> = full_fits.iter().map(physical).collect();
@@ -547,11 +568,44 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
     })
 }
 
-fn channel_sse(cols: &ColumnSpec, f: &FitResult, rows: &[&RowModel]) -> (f64, f64) {
-    rows.iter().fold((0.0, 0.0), |(a, b), r| {
-        let d = predict(cols, r, &f.theta);
-        (a + (r.resid[0] - d[0]).powi(2), b + (r.resid[1] - d[1]).powi(2))
-    })
+/// Fits the variance function `E[e^2] = a + b x` (`x` the squared roof load, MN^2) to squared
+/// residuals `e2` by maximum likelihood for Gaussian residuals (iteratively reweighted least
+/// squares of `e2` on `(1, x)`, weights `1 / (a + b x)^2`), with `a >= min_sigma^2`, `b >= 0`,
+/// both scaled by `dof_scale` for the fitted parameters. Returns `(sqrt(a), sqrt(b))`: the
+/// constant noise and its growth per MN of roof load.
+fn variance_model(e2: &[f64], x: &[f64], dof_scale: f64, min_sigma: f64) -> (f64, f64) {
+    let n = e2.len().max(1) as f64;
+    let floor = min_sigma * min_sigma;
+    let mut a = (e2.iter().sum::<f64>() / n).max(floor);
+    let mut b = 0.0f64;
+    for _ in 0..8 {
+        let (mut s0, mut s1, mut s2, mut t0, mut t1) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for (&e, &xi) in e2.iter().zip(x) {
+            let v = a + b * xi;
+            let wt = 1.0 / (v * v);
+            s0 += wt;
+            s1 += wt * xi;
+            s2 += wt * xi * xi;
+            t0 += wt * e;
+            t1 += wt * xi * e;
+        }
+        let det = s0 * s2 - s1 * s1;
+        let (na, nb) = if det > 1e-12 * s0 * s2 { ((s2 * t0 - s1 * t1) / det, (s0 * t1 - s1 * t0) / det) } else { (t0 / s0, 0.0) };
+        let (na, nb) = if nb < 0.0 { (t0 / s0, 0.0) } else { (na, nb) };
+        let (na, nb) = if na < floor {
+            // Constant part at its floor: the growth alone, weighted.
+            (floor, ((t1 - floor * s1) / s2.max(f64::MIN_POSITIVE)).max(0.0))
+        } else {
+            (na, nb)
+        };
+        let done = (na - a).abs() <= 1e-9 * a && (nb - b).abs() <= 1e-9 * (b + a);
+        a = na;
+        b = nb;
+        if done {
+            break;
+        }
+    }
+    ((a * dof_scale).sqrt().max(min_sigma), (b * dof_scale).sqrt())
 }
 
 fn heldout_rms(res: &[[f64; 2]]) -> (f64, f64) {
@@ -714,6 +768,20 @@ mod tests {
     use super::*;
     use crate::synth::{Noise, Rng, RowDesign, Truth, generate};
     use shieldpose_kinematics::MassParams;
+
+    /// The variance function recovers a constant noise and its growth with the load, and finds
+    /// no growth in constant noise.
+    #[test]
+    fn variance_model_recovers_the_load_growth() {
+        let mut rng = Rng::new(11);
+        let x: Vec<f64> = (0..4000).map(|_| (6.0 * rng.uniform()).powi(2)).collect();
+        let e2: Vec<f64> = x.iter().map(|xi| (0.3f64.powi(2) + 0.4f64.powi(2) * xi) * rng.normal().powi(2)).collect();
+        let (s, g) = variance_model(&e2, &x, 1.0, 0.02);
+        assert!((s / 0.3 - 1.0).abs() < 0.15 && (g / 0.4 - 1.0).abs() < 0.1, "{s} {g}");
+        let flat: Vec<f64> = x.iter().map(|_| 0.3f64.powi(2) * rng.normal().powi(2)).collect();
+        let (s, g) = variance_model(&flat, &x, 1.0, 0.02);
+        assert!((s / 0.3 - 1.0).abs() < 0.1 && g < 0.03, "{s} {g}");
+    }
 
     fn run(truth: &Truth, design: &RowDesign, noise: Noise, rows: usize, seed: u64) -> Diagnosis {
         let g = Geometry::paper();
