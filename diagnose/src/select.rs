@@ -26,10 +26,11 @@
 //! bending under a roof load whose spread over the canopy no sensor measures (two pressures give
 //! its resultant and line of action, not its shape), which scales with the load. Without it the
 //! heavily loaded rows' scatter would pass for signal: an extra effect that shaves a little off
-//! it would be named. The weights are iterated three times from the rigid residual's scatter. Between the passes the second-order
-//! correction and the pin forces at the perturbed pose ([`crate::model::second_order`]) are
-//! updated from the subset with the smallest BIC on all rows. Model mismatch the full model cannot
-//! absorb shows up here as a higher floor, which makes the selection more conservative.
+//! it would be named. The weights are iterated three times from the rigid residual's scatter.
+//! Between the passes the second-order correction and the pin forces at the perturbed pose
+//! ([`crate::model::second_order`]) are updated from the subset with the smallest BIC on all rows.
+//! Model mismatch the full model cannot absorb shows up here as a higher floor, which makes the
+//! selection more conservative.
 
 use crate::DiagnoseError;
 use crate::fit::{FitResult, Weights, fit};
@@ -590,7 +591,8 @@ fn variance_model(e2: &[f64], x: &[f64], dof_scale: f64, min_sigma: f64) -> (f64
             t1 += wt * xi * e;
         }
         let det = s0 * s2 - s1 * s1;
-        let (na, nb) = if det > 1e-12 * s0 * s2 { ((s2 * t0 - s1 * t1) / det, (s0 * t1 - s1 * t0) / det) } else { (t0 / s0, 0.0) };
+        let (na, nb) =
+            if det > 1e-12 * s0 * s2 { ((s2 * t0 - s1 * t1) / det, (s0 * t1 - s1 * t0) / det) } else { (t0 / s0, 0.0) };
         let (na, nb) = if nb < 0.0 { (t0 / s0, 0.0) } else { (na, nb) };
         let (na, nb) = if na < floor {
             // Constant part at its floor: the growth alone, weighted.
