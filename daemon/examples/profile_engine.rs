@@ -9,7 +9,7 @@ fn main() {
     let text = "[face]\nsupports = \"1-64\"\n[source]\nkind = \"socketcan\"\ninterface = \"x\"\n";
     let cfg = DaemonConfig::from_toml_str(text, "p", None).unwrap();
     let mut e = Engine::new(cfg.support.geometry, 0.1, cfg.checks, u64::MAX, cfg.layout.map.clone(), &cfg.supports);
-    let mut face = Box::new(FaceAttitude::ZEROED);
+    let mut face = Box::new(core::mem::MaybeUninit::<FaceAttitude>::uninit());
     let clock = || 0u64;
     for k in 0..2000u32 {
         for n in 1..=64u32 {

@@ -5,6 +5,8 @@
 //! lengths and pressures, and a warm start of the forward solver. Each cycle it re-solves only the
 //! supports whose inputs changed, re-evaluates every support's freshness, and writes all of them.
 
+use core::mem::MaybeUninit;
+
 use shieldpose_adapters::{
     CanId, DecodeCounters, DecodeErrorKind, FrameMap, Quantity, Reading, ReceivedFrame, SignalBuffer,
 };
@@ -227,30 +229,42 @@ impl Engine {
         }
     }
 
-    /// Writes every support into `face` for a cycle at wall-clock time `now_ns` (the clock of the
-    /// frames' timestamps), solving those whose inputs changed. `clock` measures solve times.
-    pub fn write_face(&mut self, now_ns: u64, face: &mut FaceAttitude, clock: &impl Fn() -> u64) -> CycleSummary {
+    /// Writes the whole face into `slot` (a loaned sample: every byte is written, see
+    /// [`FaceAttitude::write_in_place`]) for a cycle at wall-clock time `now_ns` (the clock of the
+    /// frames' timestamps), solving the supports whose inputs changed, and returns it with what
+    /// the cycle found. `clock` measures solve times. The header's times and cycle number are
+    /// left zero for the caller.
+    pub fn write_face<'f>(
+        &mut self,
+        now_ns: u64,
+        slot: &'f mut MaybeUninit<FaceAttitude>,
+        clock: &impl Fn() -> u64,
+    ) -> (&'f mut FaceAttitude, CycleSummary) {
         let mut sum = CycleSummary::default();
         // The clock read that ended the previous support's solve, when nothing ran since: a run of
         // solves (every support changing) takes one clock read per support, not two.
         let mut mark: Option<u64> = None;
-        for (k, slot) in self.slots.iter_mut().enumerate() {
+        let Engine { geometry, sigma_mm, checks, stale_ns, slots, counters, .. } = self;
+        let (geometry, sigma_mm, checks, stale_ns) = (&*geometry, *sigma_mm, &*checks, *stale_ns);
+        let face = FaceAttitude::write_in_place(slot, slots.len(), |k, entry| {
+            let slot = &mut slots[k];
             let solved = slot.dirty;
             if solved {
                 slot.dirty = false;
                 let t0 = mark.unwrap_or_else(clock);
-                solve_slot(&self.geometry, self.sigma_mm, &self.checks, slot);
+                solve_slot(geometry, sigma_mm, checks, slot);
                 let t1 = clock();
                 slot.last.solve_time_ns = t1.saturating_sub(t0);
                 mark = Some(t1);
-                self.counters.solves += 1;
+                counters.solves += 1;
                 sum.solved += 1;
                 if slot.last.status.intersects(SOLVE_FAILURE) {
                     sum.failures += 1;
-                    self.counters.solver_failures += 1;
+                    counters.solver_failures += 1;
                 }
             }
-            let mut out = slot.last;
+            // The one copy of the support's attitude: from the engine's state into the sample.
+            let out = entry.write(slot.last);
             if !solved {
                 mark = None;
                 out.status.insert(SupportStatus::HELD);
@@ -258,25 +272,10 @@ impl Engine {
                 out.solve_time_ns = 0;
             }
             // Freshness, every cycle.
-            let age = |i: &Input| now_ns.saturating_sub(i.at_ns);
-            let mut stale_len = false;
-            let mut stale_p = false;
-            for i in &slot.length {
-                if !i.seen {
-                    sum.missing_sensors += 1;
-                } else if age(i) > self.stale_ns {
-                    sum.stale_sensors += 1;
-                    stale_len = true;
-                }
-            }
-            for i in &slot.pressure {
-                if !i.seen {
-                    sum.missing_sensors += 1;
-                } else if age(i) > self.stale_ns {
-                    sum.stale_sensors += 1;
-                    stale_p = true;
-                }
-            }
+            let (stale_len, missing_len, stale_count_len) = freshness(&slot.length, now_ns, stale_ns);
+            let (stale_p, missing_p, stale_count_p) = freshness(&slot.pressure, now_ns, stale_ns);
+            sum.missing_sensors += missing_len + missing_p;
+            sum.stale_sensors += stale_count_len + stale_count_p;
             if stale_len {
                 out.status.insert(SupportStatus::STALE);
                 sum.stale_supports += 1;
@@ -287,11 +286,22 @@ impl Engine {
             if out.status.contains(SupportStatus::MISSING) {
                 sum.missing_supports += 1;
             }
-            face.supports[k] = out;
-        }
-        face.supports_in_use = self.slots.len() as u32;
-        sum
+            out
+        });
+        (face, sum)
     }
+}
+
+/// Of four inputs at `now_ns`: whether any seen one is older than `stale_ns`, how many were never
+/// seen, how many are stale.
+fn freshness(inputs: &[Input; 4], now_ns: u64, stale_ns: u64) -> (bool, u32, u32) {
+    let mut missing = 0;
+    let mut stale = 0;
+    for i in inputs {
+        missing += u32::from(!i.seen);
+        stale += u32::from(i.seen && now_ns.saturating_sub(i.at_ns) > stale_ns);
+    }
+    (stale > 0, missing, stale)
 }
 
 fn mean(a: &Input, b: &Input) -> f64 {
@@ -305,7 +315,9 @@ fn value(i: &Input) -> f64 {
 /// Solves one support from its inputs into `slot.last` (flags from the solve and the checks;
 /// the caller adds freshness flags and the solve time).
 fn solve_slot(g: &Geometry, sigma_mm: f64, checks: &CheckConfig, slot: &mut Slot) {
-    let mut a = SupportAttitude::unsolved(u16::from(slot.id));
+    // Built where it is kept (no copy of the 256-byte attitude on the way).
+    let a = &mut slot.last;
+    *a = SupportAttitude::unsolved(u16::from(slot.id));
     a.status = SupportStatus::EMPTY;
     a.newest_input_ns = slot.newest_ns;
     let [fl, fr, rl, rr] = slot.length;
@@ -347,7 +359,6 @@ fn solve_slot(g: &Geometry, sigma_mm: f64, checks: &CheckConfig, slot: &mut Slot
         a.status.insert(SupportStatus::MISSING);
         a.solver_outcome = SolverOutcome::NotRun.code();
         slot.warm.reset();
-        slot.last = a;
         return;
     }
     let sol = g.forward(a.front_column_mm, a.rear_column_mm, &mut slot.warm);
@@ -399,5 +410,4 @@ fn solve_slot(g: &Geometry, sigma_mm: f64, checks: &CheckConfig, slot: &mut Slot
         a.front_force_kn = g.group_force_n(a.front_pressure_mpa) / 1e3;
         a.rear_force_kn = g.group_force_n(a.rear_pressure_mpa) / 1e3;
     }
-    slot.last = a;
 }

@@ -176,7 +176,8 @@ pub struct Daemon {
     stats: Publisher<ipc::Service, DaemonStats, ()>,
     event: Notifier<ipc::Service>,
     sd: SdNotifier,
-    mono_base: Instant,
+    /// [`monotonic_ns`] at start: the published `monotonic_ns` and solve times count from it.
+    mono_base_ns: u64,
     cycle: u64,
     work_hist: Histogram,
     lat_hist: Histogram,
@@ -200,6 +201,17 @@ pub struct Daemon {
 
 fn wall_ns() -> u64 {
     SystemClock.now_ns()
+}
+
+/// `CLOCK_MONOTONIC` in ns (the clock of [`Instant`] on Linux), read directly: the cycle reads it
+/// once per solved support, and `Instant::elapsed` adds a checked `Timespec` subtraction and a
+/// `Duration` to `u128` conversion to each read.
+fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `clock_gettime` writes into the timespec it is given; CLOCK_MONOTONIC always exists
+    // on Linux, so it cannot fail (and on failure `ts` stays zero: a bounded wrong time, no UB).
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
 /// Removes the iceoryx2 resources of dead nodes (a `kill -9`ed earlier instance), so that a
@@ -307,7 +319,7 @@ impl Daemon {
             stats,
             event,
             sd: SdNotifier::from_env(),
-            mono_base: now,
+            mono_base_ns: monotonic_ns(),
             cycle: 0,
             work_hist: Histogram::new(),
             lat_hist: Histogram::new(),
@@ -433,16 +445,16 @@ impl Daemon {
         let now_ns = wall_ns();
         let newest = self.engine.take_newest_frame_ns();
         let mut sample = self.attitude.loan_uninit().map_err(ipc("loaning an attitude sample"))?;
-        let face = FaceAttitude::init_in_place(sample.payload_mut());
-        let base = self.mono_base;
-        let clock = move || base.elapsed().as_nanos() as u64;
-        let summary = self.engine.write_face(now_ns, face, &clock);
+        let base_ns = self.mono_base_ns;
+        let clock = move || monotonic_ns().saturating_sub(base_ns);
+        let (face, summary) = self.engine.write_face(now_ns, sample.payload_mut(), &clock);
         face.cycle = self.cycle;
         face.newest_frame_ns = newest;
         face.monotonic_ns = clock();
         let publish_wall = wall_ns();
         face.wall_clock_ns = publish_wall;
-        // SAFETY: `init_in_place` initialised the whole payload before it was filled in.
+        // SAFETY: `Engine::write_face` (through `FaceAttitude::write_in_place`) initialised every
+        // byte of the payload.
         let sample = unsafe { sample.assume_init() };
         sample.send().map_err(ipc("sending the attitude sample"))?;
         self.event
@@ -499,7 +511,7 @@ impl Daemon {
         let mut s = DaemonStats::ZEROED;
         s.supports_in_use = self.engine.supports() as u32;
         s.sequence = self.stats_seq;
-        s.monotonic_ns = self.mono_base.elapsed().as_nanos() as u64;
+        s.monotonic_ns = monotonic_ns().saturating_sub(self.mono_base_ns);
         s.wall_clock_ns = wall_ns();
         s.interval_ns = interval.as_nanos() as u64;
         s.cycles_total = self.cycle;

@@ -675,6 +675,53 @@ impl FaceAttitude {
         face
     }
 
+    /// Writes a whole face into `slot` (typically `publisher.loan_uninit()?.payload_mut()`) in one
+    /// pass, without first zeroing its 64 KiB as [`Self::init_in_place`] does: the header is set
+    /// to [`Self::ZEROED`]'s except `supports_in_use = in_use` (clamped to [`MAX_SUPPORTS`]),
+    /// `fill(k, entry)` initialises each entry `k < in_use` and returns it (the value written
+    /// through [`MaybeUninit::write`]), and the entries from `in_use` on are zeroed
+    /// ([`SupportAttitude::ZEROED`]).
+    ///
+    /// Why: a loaned sample is memory of an earlier sample, so every byte must be written each
+    /// time (no stale data from an older cycle, the unused tail defined), but a byte need not be
+    /// written twice; for a full face the zeroing before the fill was a 64 KiB `memset` per cycle.
+    ///
+    /// # Panics
+    /// If `fill` returns a reference to anything but the entry it was given (the entry would
+    /// otherwise be left uninitialised).
+    pub fn write_in_place<F>(slot: &mut MaybeUninit<Self>, in_use: usize, mut fill: F) -> &mut Self
+    where
+        F: for<'e> FnMut(usize, &'e mut MaybeUninit<SupportAttitude>) -> &'e mut SupportAttitude,
+    {
+        let in_use = in_use.min(MAX_SUPPORTS);
+        let face = slot.as_mut_ptr();
+        // SAFETY: `face` points to writable memory for a whole `FaceAttitude`. The header fields
+        // are written one by one (all of its bytes: the layout has no padding, pinned by the
+        // layout tests); `supports` is an array of `SupportAttitude`, which has the layout of
+        // `MaybeUninit<SupportAttitude>`, so each entry below `in_use` is handed to `fill` as
+        // one, and the check that `fill` returned that very entry proves it initialised (a
+        // `&mut SupportAttitude` is only valid over an initialised value); the rest are zeroed,
+        // a valid bit pattern (see `SupportAttitude::ZEROED`). So every byte of the value is
+        // initialised before `assume_init_mut`.
+        unsafe {
+            (&raw mut (*face).cycle).write(0);
+            (&raw mut (*face).monotonic_ns).write(0);
+            (&raw mut (*face).wall_clock_ns).write(0);
+            (&raw mut (*face).newest_frame_ns).write(0);
+            (&raw mut (*face).supports_in_use).write(in_use as u32);
+            (&raw mut (*face).layout_version).write(LAYOUT_VERSION);
+            let first = (&raw mut (*face).supports).cast::<MaybeUninit<SupportAttitude>>();
+            for k in 0..in_use {
+                let entry = &mut *first.add(k);
+                let expected = entry.as_ptr();
+                let written: *const SupportAttitude = fill(k, entry);
+                assert!(core::ptr::eq(written, expected), "fill must return the entry it was given");
+            }
+            first.add(in_use).write_bytes(0, MAX_SUPPORTS - in_use);
+            slot.assume_init_mut()
+        }
+    }
+
     /// The valid part of [`Self::supports`] (clamped to [`MAX_SUPPORTS`] so
     /// a corrupt count cannot index out of bounds).
     pub fn in_use(&self) -> &[SupportAttitude] {
@@ -1475,6 +1522,41 @@ mod tests {
         assert_eq!(face.layout_version, LAYOUT_VERSION);
         assert!(face.in_use().is_empty());
         assert_eq!(FaceAttitude::default(), FaceAttitude::ZEROED);
+    }
+
+    #[test]
+    fn write_in_place_covers_every_byte() {
+        // Memory that held a full face of an earlier cycle: nothing of it may survive.
+        let mut slot = Box::new(MaybeUninit::<FaceAttitude>::uninit());
+        let mut old = SupportAttitude::unsolved(9);
+        old.height_mm = 1234.0;
+        // SAFETY: a `FaceAttitude` is plain data; every byte is written before the read below.
+        unsafe {
+            slot.as_mut_ptr().write_bytes(0xA5, 1);
+        }
+        let face = FaceAttitude::write_in_place(&mut slot, 2, |k, entry| {
+            entry.write(SupportAttitude { support_id: k as u16 + 1, ..SupportAttitude::ZEROED })
+        });
+        let mut expected = Box::new(FaceAttitude::ZEROED);
+        expected.supports_in_use = 2;
+        expected.supports[0].support_id = 1;
+        expected.supports[1].support_id = 2;
+        assert_eq!(*face, *expected);
+        assert_eq!(face.layout_version, LAYOUT_VERSION);
+        assert_eq!(face.in_use().len(), 2);
+        // A full face leaves no tail; an over-large count is clamped.
+        let face = FaceAttitude::write_in_place(&mut slot, MAX_SUPPORTS + 5, |_, entry| entry.write(old));
+        assert_eq!(face.supports_in_use as usize, MAX_SUPPORTS);
+        assert!(face.in_use().iter().all(|s| s.support_id == 9));
+    }
+
+    #[test]
+    #[should_panic(expected = "fill must return the entry it was given")]
+    fn write_in_place_refuses_a_foreign_entry() {
+        let mut slot = Box::new(MaybeUninit::<FaceAttitude>::uninit());
+        let other: &'static mut SupportAttitude = Box::leak(Box::new(SupportAttitude::ZEROED));
+        let mut other = Some(other);
+        let _ = FaceAttitude::write_in_place(&mut slot, 1, move |_, _| other.take().expect("called once"));
     }
 
     #[test]

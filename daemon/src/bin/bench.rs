@@ -114,19 +114,36 @@ fn us(ns: u64) -> f64 {
     ns as f64 / 1e3
 }
 
+/// p50, p99 and max of a set of durations (ns), exact.
+struct Percentiles {
+    p50_ns: u64,
+    p99_ns: u64,
+    max_ns: u64,
+}
+
+impl Percentiles {
+    fn of(times: &mut [u64]) -> Self {
+        times.sort_unstable();
+        let at = |q: f64| times.get(((times.len() as f64 * q).ceil() as usize).saturating_sub(1)).copied();
+        Percentiles { p50_ns: at(0.5).unwrap_or(0), p99_ns: at(0.99).unwrap_or(0), max_ns: at(1.0).unwrap_or(0) }
+    }
+}
+
 fn cycle_work(supports: u32, feed: Feed) {
     let mut d = daemon_fed(supports, 10.0, &format!("bw{}x{supports}", std::process::id()), feed);
-    let mut h = Histogram::new();
+    // Exact percentiles (sorted samples), not the daemon's histogram: its 10 us buckets above
+    // 100 us are too coarse to tell a 5 % change at 255 supports. Reserved before the cycles run.
+    let mut times: Vec<u64> = Vec::with_capacity(10_000);
     for _ in 0..300 {
         d.cycle().unwrap();
     }
     for _ in 0..10_000 {
         let t = Instant::now();
         let s = d.cycle().unwrap();
-        h.record(t.elapsed().as_nanos() as u64);
+        times.push(t.elapsed().as_nanos() as u64);
         assert_eq!(s.solved, supports, "every support changes every cycle");
     }
-    let s = h.summary();
+    let s = Percentiles::of(&mut times);
     let fed = match feed {
         Feed::Candump => "candump text",
         Feed::Memory => "binary frames",
