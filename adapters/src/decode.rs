@@ -371,11 +371,17 @@ impl SignalLayout {
     /// `true` when `physical` lies in `min..=max` (see the module docs for
     /// the tolerance); `false` for NaN.
     pub fn in_range(&self, physical: f64) -> bool {
+        let (low, high) = self.good_bounds();
+        physical >= low && physical <= high
+    }
+
+    /// The bounds [`Self::in_range`] compares with: `min` and `max` widened by the tolerance.
+    fn good_bounds(&self) -> (f64, f64) {
         let tolerance = match self.value_type {
             ValueType::Unsigned | ValueType::Signed => self.factor.abs() * 1e-6,
             ValueType::Float32 | ValueType::Float64 => 0.0,
         };
-        physical >= self.min - tolerance && physical <= self.max + tolerance
+        (self.min - tolerance, self.max + tolerance)
     }
 
     /// Writes `physical` (in [`Self::unit`]) into `data`, rounding to the
@@ -443,15 +449,23 @@ struct CompiledSignal {
     to_output: f64,
     /// Where the signal's bits sit in the frame's zero-padded 64-byte data, worked out once.
     window: Window,
+    /// `layout.mask()` as a u64 (the bit length is at most 64), worked out once.
+    mask: u64,
+    /// `layout.good_bounds()`, worked out once: the per-frame range check is two comparisons.
+    good_min: f64,
+    good_max: f64,
 }
 
-/// A signal's bits as a fixed 16-byte read of the zero-padded frame data (no per-frame span
-/// arithmetic or variable-length copy): bytes `start..start + 16` as a u128 in the layout's byte
-/// order, shifted right by `shift`.
+/// A signal's bits as a fixed 8- or 16-byte read of the zero-padded frame data (no per-frame span
+/// arithmetic or variable-length copy): bytes `start..start + 8` as a u64 when the signal and its
+/// shift fit in 64 bits (every classic-frame signal does), else bytes `start..start + 16` as a
+/// u128, in the layout's byte order, shifted right by `shift`.
 #[derive(Debug, Clone, Copy)]
 struct Window {
     start: u8,
     big_endian: bool,
+    /// The 8-byte read suffices.
+    narrow: bool,
     shift: u32,
 }
 
@@ -460,39 +474,47 @@ impl Window {
     fn of(layout: &SignalLayout) -> Self {
         // The span ignoring the frame length (validated at build).
         let span = layout.span(FD_MAX_LEN).unwrap_or(BitSpan { first_byte: 0, last_byte: 0, shift: 0 });
-        match layout.byte_order {
+        let bits = u32::from(layout.bit_length);
+        let place = |width: usize| match layout.byte_order {
             ByteOrder::LittleEndian => {
                 // Start at the first byte; bytes after the span are masked off. Near the end of
                 // the 64 bytes the window starts earlier and the shift grows accordingly.
-                let start = span.first_byte.min(FD_MAX_LEN - 16);
-                Window {
-                    start: start as u8,
-                    big_endian: false,
-                    shift: span.shift + 8 * (span.first_byte - start) as u32,
-                }
+                let start = span.first_byte.min(FD_MAX_LEN - width);
+                (start, span.shift + 8 * (span.first_byte - start) as u32)
             }
             ByteOrder::BigEndian => {
                 // End at the last byte (its bits are the low ones); near the start the window
                 // ends later and the bytes after the span are shifted out.
-                let end = span.last_byte.max(15);
-                Window {
-                    start: (end - 15) as u8,
-                    big_endian: true,
-                    shift: span.shift + 8 * (end - span.last_byte) as u32,
-                }
+                let end = span.last_byte.max(width - 1);
+                (end + 1 - width, span.shift + 8 * (end - span.last_byte) as u32)
             }
+        };
+        let big_endian = layout.byte_order == ByteOrder::BigEndian;
+        let (start, shift) = place(8);
+        if shift + bits <= 64 {
+            return Window { start: start as u8, big_endian, narrow: true, shift };
         }
+        let (start, shift) = place(16);
+        Window { start: start as u8, big_endian, narrow: false, shift }
     }
 
-    /// The signal's bits in `data`, right-aligned, with the bytes after it above them (the
-    /// caller masks to the bit length).
+    /// The signal's bits in `data`, right-aligned and masked with `mask` (the bit length's).
     #[inline]
-    fn read(&self, data: &[u8; FD_MAX_LEN]) -> u128 {
+    fn read(&self, data: &[u8; FD_MAX_LEN], mask: u64) -> u64 {
         let start = usize::from(self.start);
-        let mut word = [0_u8; 16];
-        word.copy_from_slice(&data[start..start + 16]);
-        let value = if self.big_endian { u128::from_be_bytes(word) } else { u128::from_le_bytes(word) };
-        value >> self.shift
+        if self.narrow {
+            let mut word = [0_u8; 8];
+            word.copy_from_slice(&data[start..start + 8]);
+            let value = if self.big_endian { u64::from_be_bytes(word) } else { u64::from_le_bytes(word) };
+            // `shift + bit length <= 64`, so the shift is below 64.
+            (value >> self.shift) & mask
+        } else {
+            let mut word = [0_u8; 16];
+            word.copy_from_slice(&data[start..start + 16]);
+            let value = if self.big_endian { u128::from_be_bytes(word) } else { u128::from_le_bytes(word) };
+            // The mask keeps at most 64 bits, so the truncation loses only bits it clears.
+            ((value >> self.shift) as u64) & mask
+        }
     }
 }
 
@@ -574,12 +596,17 @@ impl FrameMapBuilder {
                 // Checked in `signal()`: the units share a dimension.
                 let to_output = signal.layout.unit.factor_to(output_unit).unwrap_or(1.0);
                 let window = Window::of(&signal.layout);
+                let (good_min, good_max) = signal.layout.good_bounds();
                 compiled.push(CompiledSignal {
                     key: signal.key,
                     layout: signal.layout,
                     output_unit,
                     to_output,
                     window,
+                    // Validated: 1..=64 bits, so the mask fits in a u64.
+                    mask: signal.layout.mask() as u64,
+                    good_min,
+                    good_max,
                 });
             }
             ids.push(id);
@@ -618,6 +645,26 @@ impl FrameMap {
     /// [`Reading::OutOfRange`] and are counted in [`Decoded::out_of_range`].
     pub fn decode<'a>(&self, frame: &CanFrame, out: &'a mut SignalBuffer) -> Result<Decoded<'a>, DecodeErrorKind> {
         out.len = 0;
+        let mut len = 0;
+        let out_of_range = self.decode_each(frame, |signal| {
+            // `signal()` caps a frame at the buffer's capacity, so every signal finds a place.
+            if let Some(place) = out.signals.get_mut(len) {
+                *place = signal;
+                len += 1;
+            }
+        })?;
+        out.len = len;
+        Ok(Decoded { signals: &out.signals[..out.len], out_of_range })
+    }
+
+    /// [`Self::decode`] without the buffer: hands each signal of the frame, in definition order,
+    /// to `each` as it is decoded, and returns how many were [`Reading::OutOfRange`]. The same
+    /// rejections as [`Self::decode`] (and then `each` is not called).
+    ///
+    /// Why: a consumer that acts on each signal at once (the daemon's engine) saves writing the
+    /// signals into a buffer and reading them back, for every frame.
+    #[inline]
+    pub fn decode_each(&self, frame: &CanFrame, mut each: impl FnMut(Signal)) -> Result<usize, DecodeErrorKind> {
         match frame.kind() {
             FrameKind::Error => return Err(DecodeErrorKind::ErrorFrame),
             FrameKind::Remote => return Err(DecodeErrorKind::RemoteFrame),
@@ -632,24 +679,21 @@ impl FrameMap {
         }
         let data = frame.padded_data();
         let mut out_of_range = 0;
-        let compiled = &self.signals[entry.first_signal..entry.first_signal + entry.signal_count];
-        for (slot, signal) in out.signals.iter_mut().zip(compiled) {
+        for signal in &self.signals[entry.first_signal..entry.first_signal + entry.signal_count] {
             // The length matched the spec, against which every layout was validated: the span
             // lies in the data, and the padding after it is zero.
-            // The mask keeps at most 64 bits, so the cast is lossless.
-            let raw = (signal.window.read(data) & signal.layout.mask()) as u64;
+            let raw = signal.window.read(data, signal.mask);
             let physical = signal.layout.physical_from_raw(raw);
-            let reading = if signal.layout.in_range(physical) {
+            // `in_range`, with its bounds worked out at build time.
+            let reading = if physical >= signal.good_min && physical <= signal.good_max {
                 Reading::Value(physical * signal.to_output)
             } else {
                 out_of_range += 1;
                 Reading::OutOfRange { physical }
             };
-            *slot = Signal { key: signal.key, unit: signal.output_unit, reading };
+            each(Signal { key: signal.key, unit: signal.output_unit, reading });
         }
-        // `signal()` caps a frame at the buffer's capacity.
-        out.len = entry.signal_count;
-        Ok(Decoded { signals: &out.signals[..out.len], out_of_range })
+        Ok(out_of_range)
     }
 
     /// [`Self::decode`], and counts the outcome in `counters`.

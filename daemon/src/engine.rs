@@ -7,9 +7,7 @@
 
 use core::mem::MaybeUninit;
 
-use shieldpose_adapters::{
-    CanId, DecodeCounters, DecodeErrorKind, FrameMap, Quantity, Reading, ReceivedFrame, SignalBuffer,
-};
+use shieldpose_adapters::{CanId, DecodeCounters, DecodeErrorKind, FrameMap, Quantity, Reading, ReceivedFrame};
 use shieldpose_config::daemon::CheckConfig;
 use shieldpose_kinematics::{Geometry, Status, WarmStart, propagate_sigma};
 use shieldpose_shm_types::{FaceAttitude, MAX_SUPPORTS, SolverOutcome, SupportAttitude, SupportStatus};
@@ -89,7 +87,6 @@ pub struct Engine {
     checks: CheckConfig,
     stale_ns: u64,
     map: FrameMap,
-    signals: SignalBuffer,
     slot_of: [u16; 256],
     slots: Vec<Slot>,
     unknown_std: [u64; 32],
@@ -133,7 +130,6 @@ impl Engine {
             checks,
             stale_ns,
             map,
-            signals: SignalBuffer::new(),
             slot_of,
             slots,
             unknown_std: [0; 32],
@@ -184,30 +180,21 @@ impl Engine {
     pub fn ingest(&mut self, rx: &ReceivedFrame) {
         self.counters.frames += 1;
         let id = rx.frame.id();
-        let decoded = match self.map.decode(&rx.frame, &mut self.signals) {
-            Ok(d) => d,
-            Err(kind) => {
-                self.counters.decode.record(id, Err(kind));
-                if kind == DecodeErrorKind::UnknownId {
-                    self.note_unknown(id);
-                }
-                return;
-            }
-        };
-        self.counters.decode.record(id, decoded.status());
         let ts = rx.timestamp_ns;
         let mut used = false;
-        for sig in decoded.signals {
-            let k = self.slot_of[usize::from(sig.key.support.get())];
+        let Engine { map, slot_of, slots, counters, .. } = self;
+        // Each signal goes straight to its input as it is decoded (no buffer in between).
+        let outcome = map.decode_each(&rx.frame, |sig| {
+            let k = slot_of[usize::from(sig.key.support.get())];
             if k == 0 {
-                self.counters.foreign_signals += 1;
-                continue;
+                counters.foreign_signals += 1;
+                return;
             }
-            let slot = &mut self.slots[usize::from(k - 1)];
+            let slot = &mut slots[usize::from(k - 1)];
             let input = match sig.key.quantity {
                 Quantity::ColumnLength(c) => &mut slot.length[c.index()],
                 Quantity::ColumnPressure(c) => &mut slot.pressure[c.index()],
-                _ => continue,
+                _ => return,
             };
             match sig.reading {
                 Reading::Value(v) => {
@@ -223,6 +210,19 @@ impl Engine {
             }
             slot.newest_ns = slot.newest_ns.max(ts);
             used = true;
+        });
+        match outcome {
+            Ok(out_of_range) => {
+                let status = if out_of_range == 0 { Ok(()) } else { Err(DecodeErrorKind::OutOfRange) };
+                self.counters.decode.record(id, status);
+            }
+            Err(kind) => {
+                self.counters.decode.record(id, Err(kind));
+                if kind == DecodeErrorKind::UnknownId {
+                    self.note_unknown(id);
+                }
+                return;
+            }
         }
         if used {
             self.newest_frame_ns = self.newest_frame_ns.max(ts);

@@ -50,6 +50,10 @@
 //! assert_eq!(face.in_use().len(), 1);
 //! // Then: `unsafe { sample.assume_init() }.send()?` (the slot is initialised).
 //! ```
+//!
+//! A publisher that writes every in-use entry each cycle (the daemon) uses
+//! [`FaceAttitude::write_in_place`] instead: it writes each byte once (header,
+//! entries, zeroed tail) rather than zeroing 64 KiB and then overwriting most of it.
 #![deny(missing_docs)]
 
 use core::mem::MaybeUninit;

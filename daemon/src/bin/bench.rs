@@ -13,8 +13,9 @@
 //!    the process, and the frame rate that fits in 5 % of one core; peak RSS.
 //!
 //! `cargo run --release -p shieldposed --bin shieldposed-bench -- [--paced-cycles N] [--fifo PRIO]
-//! [--cpu N] [--cycle-only]` (`--cpu N` with `--fifo`: pinned to CPU N; `--cycle-only`: the
-//! cycle work figures of 1 only).
+//! [--cpu N] [--cycle-only] [--supports 1|64|255] [--feed memory|candump]` (`--cpu N` with
+//! `--fifo`: pinned to CPU N; `--cycle-only`: the cycle work figures of 1 only; `--supports`,
+//! `--feed`: only those of them).
 
 use iceoryx2::prelude::*;
 use shieldpose_adapters::candump::parse_line;
@@ -360,9 +361,18 @@ fn main() {
         });
         println!("real-time set-up: {r:?}");
     }
-    for n in [1, 64, 255] {
-        cycle_work(n, Feed::Memory);
-        cycle_work(n, Feed::Candump);
+    // `--supports N`: only that face size; `--feed memory|candump`: only that feed (for A/B runs
+    // of two builds alternating quickly, as this machine's speed drifts within minutes).
+    let only_supports: Option<u32> =
+        args.iter().position(|a| a == "--supports").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok());
+    let only_feed = args.iter().position(|a| a == "--feed").and_then(|i| args.get(i + 1)).map(String::as_str);
+    for n in [1, 64, 255].into_iter().filter(|n| only_supports.is_none_or(|o| o == *n)) {
+        if only_feed.is_none_or(|f| f == "memory") {
+            cycle_work(n, Feed::Memory);
+        }
+        if only_feed.is_none_or(|f| f == "candump") {
+            cycle_work(n, Feed::Candump);
+        }
     }
     if args.iter().any(|a| a == "--cycle-only") {
         return;
