@@ -1,8 +1,13 @@
 //! Decoding and replay allocate nothing per frame: a counting global
 //! allocator watches many cycles of candump polling plus decoding after
 //! start-up (map built, buffers allocated, log loaded).
+//!
+//! Only the test thread's allocations count: libtest's main thread records the running test
+//! in a `HashMap` after spawning its thread, and on a loaded machine that insert (148 bytes)
+//! can land inside the measured cycles; it is not the code under test.
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::io::Cursor;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -13,10 +18,23 @@ struct Counting;
 
 static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
 
+thread_local! {
+    /// Set on the test thread while it measures (a `const` `Cell`: no allocation, no destructor,
+    /// so the allocator may read it).
+    static MEASURING: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Counts one allocation if the calling thread is measuring.
+fn count_if_measuring() {
+    if MEASURING.with(Cell::get) {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
 // SAFETY: forwards to the system allocator unchanged, only counting calls.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count_if_measuring();
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
@@ -27,7 +45,7 @@ unsafe impl GlobalAlloc for Counting {
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count_if_measuring();
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -66,6 +84,7 @@ fn polling_and_decoding_do_not_allocate() {
     }
 
     let before = ALLOCATIONS.load(Ordering::Relaxed);
+    MEASURING.with(|m| m.set(true));
     let mut decoded_signals = 0_usize;
     for _cycle in 0..2_000 {
         let count = source.poll(&mut frames).unwrap();
@@ -75,6 +94,7 @@ fn polling_and_decoding_do_not_allocate() {
             }
         }
     }
+    MEASURING.with(|m| m.set(false));
     let allocations = ALLOCATIONS.load(Ordering::Relaxed) - before;
     assert_eq!(allocations, 0, "allocations during 2000 poll+decode cycles");
     assert!(decoded_signals > 100_000, "{decoded_signals}");
