@@ -109,30 +109,26 @@ pub fn rotate(v: crate::Vec2, c: f64, s: f64) -> crate::Vec2 {
 ///
 /// `branch` (+1 or -1) picks the solution `x` with `sign(cross(q - p, x - p)) == branch`, i.e. the
 /// point left (+1) or right (-1) of the directed line p -> q. Returns `None` when the circles do not
-/// meet (the closed-form loop cannot close). The second value is the half-chord `h`: `h / rp` is the
-/// sine of the angle at `p` between `q - p` and `x - p`, zero at a tangency (a toggle position).
+/// meet (the closed-form loop cannot close).
+///
+/// With `d = q - p`, `x = p + along * d + branch * across * perp(d)`, where `along = a / |d|` and
+/// `across = h / |d|` are the chord's foot and half-chord `a`, `h` as fractions of `|d|`. Written
+/// with `1 / |d|^2` this takes one division and one square root on the dependency chain (the
+/// unscaled form, `a = (rp^2 - rq^2 + |d|^2) / (2 |d|)`, needs a square root for `|d|` first).
 #[inline(always)]
-pub fn circle_intersection(
-    p: crate::Vec2,
-    rp: f64,
-    q: crate::Vec2,
-    rq: f64,
-    branch: f64,
-) -> Option<(crate::Vec2, f64)> {
+pub fn circle_intersection(p: crate::Vec2, rp: f64, q: crate::Vec2, rq: f64, branch: f64) -> Option<crate::Vec2> {
     let d = q - p;
     let dist2 = d.x * d.x + d.y * d.y;
     if dist2 <= 0.0 || !dist2.is_finite() {
         return None;
     }
-    let inv = 1.0 / sqrt(dist2);
-    let a = (rp * rp - rq * rq + dist2) * (0.5 * inv);
-    let h2 = rp * rp - a * a;
-    if h2.is_nan() || h2 < 0.0 {
+    let inv2 = 1.0 / dist2;
+    let along = (rp * rp - rq * rq + dist2) * (0.5 * inv2);
+    let across2 = rp * rp * inv2 - along * along;
+    if across2.is_nan() || across2 < 0.0 {
         return None;
     }
-    let h = sqrt(h2);
-    let x = p + d * (a * inv) + perp(d) * (branch * h * inv);
-    Some((x, h))
+    Some(p + d * along + perp(d) * (branch * sqrt(across2)))
 }
 
 /// Steps below this (rad) are taken by rotation with truncated Taylor series (error below 1e-25).

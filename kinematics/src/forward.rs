@@ -208,16 +208,13 @@ impl WarmStart {
     }
 
     #[inline(always)]
-    fn store(&mut self, q: [Angle; 2], out: [Angle; 4], s1: f64, s2: f64, j: &Matrix2) {
-        let det = j.m11 * j.m22 - j.m12 * j.m21;
+    fn store(&mut self, q: [Angle; 2], out: [Angle; 4], s1: f64, s2: f64, j_inv: Option<&Matrix2>) {
         self.q = Some(q);
         self.out = out;
         self.s = [s1, s2];
-        self.dq_ds = if det != 0.0 && det.is_finite() {
-            let inv = 1.0 / det;
-            [j.m22 * inv, -j.m12 * inv, -j.m21 * inv, j.m11 * inv]
-        } else {
-            [0.0; 4]
+        self.dq_ds = match j_inv {
+            Some(m) => [m.m11, m.m12, m.m21, m.m22],
+            None => [0.0; 4],
         };
     }
 
@@ -319,14 +316,15 @@ impl Geometry {
         Some(LoopState { st, u5, u6, g, f, gi, fh, lg: norm(gi), lf: norm(fh) })
     }
 
-    /// d(|G - I|, |F - H|) / d(theta1, theta6), the loop Jacobian of the Newton step.
+    /// d(|G - I|^2 / 2, |F - H|^2 / 2) / d(theta1, theta6): the rows of the loop Jacobian
+    /// d(|G - I|, |F - H|) / d(theta1, theta6) times |G - I| and |F - H|. The Newton step runs on
+    /// the squared closure `(|G - I|^2 - S1^2) / 2 = 0` (same roots on the support's branch) with
+    /// this matrix, so no square root or division by the column lengths is on its dependency chain.
     #[inline(always)]
-    pub(crate) fn loop_jacobian(&self, s: &LoopState) -> Matrix2 {
+    pub(crate) fn loop_jacobian_sq(&self, s: &LoopState) -> Matrix2 {
         let dg_dt6 = perp(s.u5) * self.p.canopy_eg_mm;
         let df_dt6 = dg_dt6 - perp(s.u6) * self.p.canopy_fg_mm;
-        let eg = s.gi * (1.0 / s.lg);
-        let ef = s.fh * (1.0 / s.lf);
-        Matrix2::new(eg.dot(&s.st.de), eg.dot(&dg_dt6), ef.dot(&s.st.de), ef.dot(&df_dt6))
+        Matrix2::new(s.gi.dot(&s.st.de), s.gi.dot(&dg_dt6), s.fh.dot(&s.st.de), s.fh.dot(&df_dt6))
     }
 
     /// Solves the attitude for front and rear column lengths `front_mm` (S1) and `rear_mm` (S2),
@@ -348,7 +346,7 @@ impl Geometry {
         match found {
             Ok((q, s, it)) => {
                 let (sol, j, out) = self.finish(q, &s, prev.as_ref(), front_mm, rear_mm, it);
-                warm.store(q, out, front_mm, rear_mm, &j);
+                warm.store(q, out, front_mm, rear_mm, j.as_ref());
                 sol
             }
             Err((status, it)) => {
@@ -404,7 +402,7 @@ impl Geometry {
     #[inline(always)]
     fn reduced_from_e(&self, theta1: f64, e: Vec2, de: Vec2, s1: f64, s2: f64) -> Option<Reduced> {
         let p = &self.p;
-        let (g, _) = circle_intersection(e, p.canopy_eg_mm, self.i, s1, p.canopy_branch)?;
+        let g = circle_intersection(e, p.canopy_eg_mm, self.i, s1, p.canopy_branch)?;
         let (a, b) = (g - self.i, g - e);
         let u5 = b / p.canopy_eg_mm;
         let u6 = rotate(u5, self.rot5.0, -self.rot5.1);
@@ -466,7 +464,7 @@ impl Geometry {
     /// theta6 of the canopy closed at theta1 (see [`Geometry::reduced_from_e`]).
     fn reduced_theta6(&self, theta1: f64, s1: f64) -> Option<f64> {
         let st = self.shield(theta1)?;
-        let (g, _) = circle_intersection(st.e, self.p.canopy_eg_mm, self.i, s1, self.p.canopy_branch)?;
+        let g = circle_intersection(st.e, self.p.canopy_eg_mm, self.i, s1, self.p.canopy_branch)?;
         Some(angle_of(g - st.e) - self.p.canopy_offset_rad)
     }
 
@@ -557,10 +555,10 @@ impl Geometry {
     #[inline(always)]
     pub(crate) fn newton(&self, s1: f64, s2: f64, q0: [Angle; 2]) -> Option<([Angle; 2], LoopState, u32)> {
         let tol = self.p.solver.tolerance_mm;
+        let (h1, h2) = (0.5 * s1 * s1, 0.5 * s2 * s2);
         let mut q = q0;
         let mut s = self.loop_state_u(q[0].u, q[1].u)?;
-        let mut r = [s.lg - s1, s.lf - s2];
-        let mut rn = r[0].abs().max(r[1].abs());
+        let mut rn = (s.lg - s1).abs().max((s.lf - s2).abs());
         let mut it = 0u32;
         loop {
             if rn <= tol {
@@ -570,25 +568,27 @@ impl Geometry {
                 return None;
             }
             it += 1;
-            let j = self.loop_jacobian(&s);
-            let det = j.m11 * j.m22 - j.m12 * j.m21;
+            // Newton on the squared closure (see `loop_jacobian_sq`): its residual and Jacobian
+            // come straight from G - I and F - H, without the lengths' square roots, which only
+            // feed the (predicted) convergence test.
+            let k = self.loop_jacobian_sq(&s);
+            let det = k.m11 * k.m22 - k.m12 * k.m21;
             if det == 0.0 || !det.is_finite() {
                 return None;
             }
+            let rs = [0.5 * s.gi.norm_squared() - h1, 0.5 * s.fh.norm_squared() - h2];
             let inv = 1.0 / det;
-            let dq0 = -(j.m22 * r[0] - j.m12 * r[1]) * inv;
-            let dq1 = -(-j.m21 * r[0] + j.m11 * r[1]) * inv;
+            let dq0 = -(k.m22 * rs[0] - k.m12 * rs[1]) * inv;
+            let dq1 = -(-k.m21 * rs[0] + k.m11 * rs[1]) * inv;
             let mut lambda = 1.0;
             let mut accepted = false;
             for _ in 0..12 {
                 let qn = [q[0].add(lambda * dq0), q[1].add(lambda * dq1)];
                 if let Some(sn) = self.loop_state_u(qn[0].u, qn[1].u) {
-                    let rnew = [sn.lg - s1, sn.lf - s2];
-                    let rnn = rnew[0].abs().max(rnew[1].abs());
+                    let rnn = (sn.lg - s1).abs().max((sn.lf - s2).abs());
                     if rnn < rn || rnn <= tol {
                         q = qn;
                         s = sn;
-                        r = rnew;
                         rn = rnn;
                         accepted = true;
                         break;
@@ -612,7 +612,7 @@ impl Geometry {
     }
 
     /// Builds the pose at a converged (theta1, theta6) with loop state `s`, classifies it, and
-    /// returns the loop Jacobian there.
+    /// returns the inverse of the loop Jacobian there (`None` where it is singular).
     #[inline(always)]
     pub(crate) fn finish(
         &self,
@@ -622,7 +622,7 @@ impl Geometry {
         s1: f64,
         s2: f64,
         iterations: u32,
-    ) -> (Solution, Matrix2, [Angle; 4]) {
+    ) -> (Solution, Option<Matrix2>, [Angle; 4]) {
         let residual_mm = (s.lg - s1).abs().max((s.lf - s2).abs());
         let (pose, j, out) = self.pose_at(s, q, prev);
         // The stroke is checked on the given lengths: the solved ones agree to the tolerance, and a
@@ -639,7 +639,8 @@ impl Geometry {
         (Solution { status, pose: Some(pose), iterations, residual_mm }, j, out)
     }
 
-    /// Every output of a pose from its loop state, and the loop Jacobian there.
+    /// Every output of a pose from its loop state, and the inverse of the loop Jacobian there
+    /// (`None` where it is singular).
     ///
     /// With `prev` (the warm path) the link angles are continued from the previous solution's by
     /// their small offsets ([`Angle::follow`]) instead of four `atan2` calls.
@@ -649,7 +650,7 @@ impl Geometry {
         s: &LoopState,
         q: [Angle; 2],
         prev: Option<&[Angle; 4]>,
-    ) -> (Pose, Matrix2, [Angle; 4]) {
+    ) -> (Pose, Option<Matrix2>, [Angle; 4]) {
         let p = &self.p;
         let tip = s.g + s.u6 * p.tip_along_mm - perp(s.u6) * p.tip_up_mm;
         let (inv_lg, inv_lf) = (1.0 / s.lg, 1.0 / s.lf);
@@ -675,15 +676,27 @@ impl Geometry {
             wrap_tau(out[2].rad),
             wrap_tau(out[3].rad),
         ];
-        let j = self.loop_jacobian(s);
+        // The loop Jacobian J = diag(1 / |G - I|, 1 / |F - H|) K and its inverse K^-1 diag(|G - I|,
+        // |F - H|): one division, for 1 / det K.
+        let k = self.loop_jacobian_sq(s);
+        let kdet = k.m11 * k.m22 - k.m12 * k.m21;
+        let j = Matrix2::new(k.m11 * inv_lg, k.m12 * inv_lg, k.m21 * inv_lf, k.m22 * inv_lf);
+        let det = kdet * (inv_lg * inv_lf);
+        let j_inv = if det != 0.0 && det.is_finite() {
+            let inv = 1.0 / kdet;
+            let (a, b) = (s.lg * inv, s.lf * inv);
+            Some(Matrix2::new(k.m22 * a, -k.m12 * b, -k.m21 * a, k.m11 * b))
+        } else {
+            None
+        };
         let c1 = j.m11 * j.m11 + j.m21 * j.m21;
         let c2 = j.m12 * j.m12 + j.m22 * j.m22;
-        let jdet = ((j.m11 * j.m22 - j.m12 * j.m21) / sqrt(c1 * c2)).abs();
+        let jdet = (det / sqrt(c1 * c2)).abs();
         let canopy_t = (cross(s.g - s.st.e, s.gi) * (inv_lg * self.recip.canopy_eg)).abs();
         // E's direction of motion: the attitude map (S1, S2) -> (h, pitch) is singular where E
         // moves horizontally (the top of the coupler curve) and folds over beyond it.
         let rise_t = s.st.de.y / norm(s.st.de);
-        let jacobian = self.attitude_jacobian_at(s, &j);
+        let jacobian = self.attitude_jacobian_at(s, j_inv.as_ref());
         let mut min_t = s.st.transmission.min(canopy_t).min(jdet).min(rise_t);
         if !min_t.is_finite() {
             min_t = 0.0;
@@ -709,6 +722,6 @@ impl Geometry {
             min_transmission: min_t,
             jacobian,
         };
-        (pose, j, out)
+        (pose, j_inv, out)
     }
 }

@@ -303,7 +303,7 @@ impl Geometry {
     pub(crate) fn shield_u(&self, u1: Vec2) -> Option<ShieldState> {
         let p = &self.p;
         let c = self.a + u1 * p.rear_link_mm;
-        let (d, _) = circle_intersection(c, p.shield_cd_mm, self.b, p.front_link_mm, p.shield_branch)?;
+        let d = circle_intersection(c, p.shield_cd_mm, self.b, p.front_link_mm, p.shield_branch)?;
         let cd = d - c;
         let u3 = cd * self.recip.cd;
         let u4 = crate::fmath::rotate(u3, self.rot4.0, self.rot4.1);

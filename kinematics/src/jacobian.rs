@@ -29,14 +29,13 @@ impl Geometry {
         pose.jacobian.iter().all(|v| v.is_finite()).then_some(pose.jacobian)
     }
 
-    /// The attitude Jacobian from a loop state and its loop Jacobian `j` (NaN when singular).
+    /// The attitude Jacobian from a loop state and the inverse `j_inv` of its loop Jacobian (NaN
+    /// when that is singular, `None`).
     #[inline(always)]
-    pub(crate) fn attitude_jacobian_at(&self, s: &LoopState, j: &Matrix2) -> Matrix2 {
-        let det = j.m11 * j.m22 - j.m12 * j.m21;
-        if det == 0.0 || !det.is_finite() {
+    pub(crate) fn attitude_jacobian_at(&self, s: &LoopState, j_inv: Option<&Matrix2>) -> Matrix2 {
+        let Some(&inv) = j_inv else {
             return Matrix2::from_element(f64::NAN);
-        }
-        let inv = Matrix2::new(j.m22, -j.m12, -j.m21, j.m11) * (1.0 / det);
+        };
         let p = &self.p;
         // tip = E + L_EG u5 + along u6 - up perp(u6);  d/dtheta6 of perp(u) is -u.
         let dtip_dt6 = perp(s.u5) * p.canopy_eg_mm + perp(s.u6) * p.tip_along_mm + s.u6 * p.tip_up_mm;
