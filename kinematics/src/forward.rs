@@ -339,13 +339,38 @@ impl Geometry {
             warm.reset();
             return Solution::failed(Status::InvalidInput, 0);
         }
-        let (found, prev) = match warm.predict(front_mm, rear_mm).and_then(|q0| self.newton(front_mm, rear_mm, q0)) {
-            Some(n) => (Ok(n), Some(warm.out)),
-            None => (self.forward_cold_inner(front_mm, rear_mm), None),
-        };
-        match found {
+        if let Some(q0) = warm.predict(front_mm, rear_mm) {
+            if let Some((q, s)) = self.newton_one_step(front_mm, rear_mm, q0) {
+                let (sol, j, out) = self.finish(q, &s, Some(&warm.out), front_mm, rear_mm, 1);
+                warm.store(q, out, front_mm, rear_mm, j.as_ref());
+                return sol;
+            }
+            return self.forward_warm_iterated(front_mm, rear_mm, q0, warm);
+        }
+        self.forward_from_cold(front_mm, rear_mm, warm)
+    }
+
+    /// The warm start of [`Geometry::forward`] when one Newton step from the prediction `q0` did
+    /// not settle it: the general damped iteration from `q0`, then the cold start if that fails.
+    /// Out of line, so that the usual path's state stays in registers.
+    #[inline(never)]
+    fn forward_warm_iterated(&self, front_mm: f64, rear_mm: f64, q0: [Angle; 2], warm: &mut WarmStart) -> Solution {
+        match self.newton(front_mm, rear_mm, q0) {
+            Some((q, s, it)) => {
+                let (sol, j, out) = self.finish(q, &s, Some(&warm.out), front_mm, rear_mm, it);
+                warm.store(q, out, front_mm, rear_mm, j.as_ref());
+                sol
+            }
+            None => self.forward_from_cold(front_mm, rear_mm, warm),
+        }
+    }
+
+    /// The cold start of [`Geometry::forward`], out of line so that the warm path stays small.
+    #[inline(never)]
+    fn forward_from_cold(&self, front_mm: f64, rear_mm: f64, warm: &mut WarmStart) -> Solution {
+        match self.forward_cold_inner(front_mm, rear_mm) {
             Ok((q, s, it)) => {
-                let (sol, j, out) = self.finish(q, &s, prev.as_ref(), front_mm, rear_mm, it);
+                let (sol, j, out) = self.finish(q, &s, None, front_mm, rear_mm, it);
                 warm.store(q, out, front_mm, rear_mm, j.as_ref());
                 sol
             }
@@ -550,9 +575,55 @@ impl Geometry {
         (br.b, it)
     }
 
+    /// The Newton step on the squared closure at loop state `s` (see
+    /// [`Geometry::loop_jacobian_sq`]): its residual and Jacobian come straight from G - I and
+    /// F - H, so the lengths' square roots, which only feed the convergence test, are off its
+    /// dependency chain. `h1`, `h2` are S1^2 / 2, S2^2 / 2. `None` where the Jacobian is singular.
+    #[inline(always)]
+    fn newton_step(&self, s: &LoopState, h1: f64, h2: f64) -> Option<(f64, f64)> {
+        let k = self.loop_jacobian_sq(s);
+        let det = k.m11 * k.m22 - k.m12 * k.m21;
+        if det == 0.0 || !det.is_finite() {
+            return None;
+        }
+        let rs = [0.5 * s.gi.norm_squared() - h1, 0.5 * s.fh.norm_squared() - h2];
+        let inv = 1.0 / det;
+        Some((-(k.m22 * rs[0] - k.m12 * rs[1]) * inv, -(-k.m21 * rs[0] + k.m11 * rs[1]) * inv))
+    }
+
+    /// Whether the canopy at loop state `s` is on the support's assembly branch (the Newton
+    /// iteration moves it freely).
+    #[inline(always)]
+    fn on_canopy_branch(&self, s: &LoopState) -> bool {
+        cross(self.i - s.st.e, s.g - s.st.e) * self.p.canopy_branch > 0.0
+    }
+
+    /// The usual course of [`Geometry::newton`] on the warm path, written out straight: from the
+    /// predicted `q0` one full Newton step reaches the tolerance on the support's branch. `None`
+    /// for anything else (converged at `q0` already, a singular Jacobian, a step that does not
+    /// close or does not reach the tolerance); the caller then runs [`Geometry::newton`] from
+    /// `q0`, so every result is exactly that of the general iteration (which takes the same full
+    /// step first and accepts it by the same test).
+    #[inline(always)]
+    fn newton_one_step(&self, s1: f64, s2: f64, q0: [Angle; 2]) -> Option<([Angle; 2], LoopState)> {
+        let tol = self.p.solver.tolerance_mm;
+        let s = self.loop_state_u(q0[0].u, q0[1].u)?;
+        if (s.lg - s1).abs().max((s.lf - s2).abs()) <= tol {
+            return None;
+        }
+        let (dq0, dq1) = self.newton_step(&s, 0.5 * s1 * s1, 0.5 * s2 * s2)?;
+        let q = [q0[0].add(dq0), q0[1].add(dq1)];
+        let sn = self.loop_state_u(q[0].u, q[1].u)?;
+        if (sn.lg - s1).abs().max((sn.lf - s2).abs()) <= tol && self.on_canopy_branch(&sn) {
+            Some((q, sn))
+        } else {
+            None
+        }
+    }
+
     /// Damped Newton on r(theta1, theta6) = 0 from `q0`. `Some` with the solution and iteration
     /// count only when it converged to `tolerance_mm` on the support's canopy branch.
-    #[inline(always)]
+    #[inline(never)]
     pub(crate) fn newton(&self, s1: f64, s2: f64, q0: [Angle; 2]) -> Option<([Angle; 2], LoopState, u32)> {
         let tol = self.p.solver.tolerance_mm;
         let (h1, h2) = (0.5 * s1 * s1, 0.5 * s2 * s2);
@@ -568,18 +639,7 @@ impl Geometry {
                 return None;
             }
             it += 1;
-            // Newton on the squared closure (see `loop_jacobian_sq`): its residual and Jacobian
-            // come straight from G - I and F - H, without the lengths' square roots, which only
-            // feed the (predicted) convergence test.
-            let k = self.loop_jacobian_sq(&s);
-            let det = k.m11 * k.m22 - k.m12 * k.m21;
-            if det == 0.0 || !det.is_finite() {
-                return None;
-            }
-            let rs = [0.5 * s.gi.norm_squared() - h1, 0.5 * s.fh.norm_squared() - h2];
-            let inv = 1.0 / det;
-            let dq0 = -(k.m22 * rs[0] - k.m12 * rs[1]) * inv;
-            let dq1 = -(-k.m21 * rs[0] + k.m11 * rs[1]) * inv;
+            let (dq0, dq1) = self.newton_step(&s, h1, h2)?;
             let mut lambda = 1.0;
             let mut accepted = false;
             for _ in 0..12 {
@@ -604,11 +664,7 @@ impl Geometry {
                 return None;
             }
         }
-        // The Newton iteration moves the canopy freely; it must still be on the support's branch.
-        if cross(self.i - s.st.e, s.g - s.st.e) * self.p.canopy_branch <= 0.0 {
-            return None;
-        }
-        Some((q, s, it))
+        self.on_canopy_branch(&s).then_some((q, s, it))
     }
 
     /// Builds the pose at a converged (theta1, theta6) with loop state `s`, classifies it, and
