@@ -608,10 +608,17 @@ impl Geometry {
     fn newton_one_step(&self, s1: f64, s2: f64, q0: [Angle; 2]) -> Option<([Angle; 2], LoopState)> {
         let tol = self.p.solver.tolerance_mm;
         let s = self.loop_state_u(q0[0].u, q0[1].u)?;
-        if (s.lg - s1).abs().max((s.lf - s2).abs()) <= tol {
+        let (h1, h2) = (0.5 * s1 * s1, 0.5 * s2 * s2);
+        // Converged at q0 already (the general iteration then takes no step) needs
+        // |lg - s1| <= tol, so |lg^2 - s1^2| / 2 = |lg - s1| (lg + s1) / 2 <= tol (|s1| + tol / 2):
+        // tested with a factor 2 of margin (the rounding of the squares is ~1e-9 mm^2, the bound
+        // ~1e-7 mm^2) and without the lengths' square roots. The prediction's residual is orders
+        // above the tolerance, so this rarely falls back.
+        let (rs1, rs2) = (0.5 * s.gi.norm_squared() - h1, 0.5 * s.fh.norm_squared() - h2);
+        if rs1.abs() <= 2.0 * tol * (s1.abs() + tol) && rs2.abs() <= 2.0 * tol * (s2.abs() + tol) {
             return None;
         }
-        let (dq0, dq1) = self.newton_step(&s, 0.5 * s1 * s1, 0.5 * s2 * s2)?;
+        let (dq0, dq1) = self.newton_step(&s, h1, h2)?;
         let q = [q0[0].add(dq0), q0[1].add(dq1)];
         let sn = self.loop_state_u(q[0].u, q[1].u)?;
         if (sn.lg - s1).abs().max((sn.lf - s2).abs()) <= tol && self.on_canopy_branch(&sn) {
