@@ -316,15 +316,19 @@ impl Geometry {
         Some(LoopState { st, u5, u6, g, f, gi, fh, lg: norm(gi), lf: norm(fh) })
     }
 
-    /// d(|G - I|^2 / 2, |F - H|^2 / 2) / d(theta1, theta6): the rows of the loop Jacobian
-    /// d(|G - I|, |F - H|) / d(theta1, theta6) times |G - I| and |F - H|. The Newton step runs on
-    /// the squared closure `(|G - I|^2 - S1^2) / 2 = 0` (same roots on the support's branch) with
-    /// this matrix, so no square root or division by the column lengths is on its dependency chain.
+    /// d(|G - I|^2 / 2, |F - H|^2 / 2) / d(theta1, theta6) with its first column (the theta1
+    /// derivatives) times the four-bar's `den` ([`ShieldState::de_scaled`]): the rows of the
+    /// loop Jacobian J = d(|G - I|, |F - H|) / d(theta1, theta6) times |G - I| and |F - H|, so
+    /// `J = diag(1 / |G - I|, 1 / |F - H|) K diag(1 / den, 1)`. The Newton step runs on the
+    /// squared closure `(|G - I|^2 - S1^2) / 2 = 0` (same roots on the support's branch) with this
+    /// matrix: no square root or division but the one for its determinant is on its dependency
+    /// chain.
     #[inline(always)]
-    pub(crate) fn loop_jacobian_sq(&self, s: &LoopState) -> Matrix2 {
+    pub(crate) fn loop_jacobian_scaled(&self, s: &LoopState) -> Matrix2 {
         let dg_dt6 = perp(s.u5) * self.p.canopy_eg_mm;
         let df_dt6 = dg_dt6 - perp(s.u6) * self.p.canopy_fg_mm;
-        Matrix2::new(s.gi.dot(&s.st.de), s.gi.dot(&dg_dt6), s.fh.dot(&s.st.de), s.fh.dot(&df_dt6))
+        let de = s.st.de_scaled;
+        Matrix2::new(s.gi.dot(&de), s.gi.dot(&dg_dt6), s.fh.dot(&de), s.fh.dot(&df_dt6))
     }
 
     /// Solves the attitude for front and rear column lengths `front_mm` (S1) and `rear_mm` (S2),
@@ -576,19 +580,20 @@ impl Geometry {
     }
 
     /// The Newton step on the squared closure at loop state `s` (see
-    /// [`Geometry::loop_jacobian_sq`]): its residual and Jacobian come straight from G - I and
+    /// [`Geometry::loop_jacobian_scaled`]): its residual and Jacobian come straight from G - I and
     /// F - H, so the lengths' square roots, which only feed the convergence test, are off its
     /// dependency chain. `h1`, `h2` are S1^2 / 2, S2^2 / 2. `None` where the Jacobian is singular.
     #[inline(always)]
     fn newton_step(&self, s: &LoopState, h1: f64, h2: f64) -> Option<(f64, f64)> {
-        let k = self.loop_jacobian_sq(s);
+        let k = self.loop_jacobian_scaled(s);
         let det = k.m11 * k.m22 - k.m12 * k.m21;
         if det == 0.0 || !det.is_finite() {
             return None;
         }
         let rs = [0.5 * s.gi.norm_squared() - h1, 0.5 * s.fh.norm_squared() - h2];
+        // K^-1 of the unscaled matrix is diag(den, 1) times the scaled one's.
         let inv = 1.0 / det;
-        Some((-(k.m22 * rs[0] - k.m12 * rs[1]) * inv, -(-k.m21 * rs[0] + k.m11 * rs[1]) * inv))
+        Some((-(k.m22 * rs[0] - k.m12 * rs[1]) * (inv * s.st.den), -(-k.m21 * rs[0] + k.m11 * rs[1]) * inv))
     }
 
     /// Whether the canopy at loop state `s` is on the support's assembly branch (the Newton
@@ -739,16 +744,19 @@ impl Geometry {
             wrap_tau(out[2].rad),
             wrap_tau(out[3].rad),
         ];
-        // The loop Jacobian J = diag(1 / |G - I|, 1 / |F - H|) K and its inverse K^-1 diag(|G - I|,
-        // |F - H|): one division, for 1 / det K.
-        let k = self.loop_jacobian_sq(s);
+        // The loop Jacobian J = diag(1 / |G - I|, 1 / |F - H|) K diag(1 / den, 1) and its inverse
+        // diag(den, 1) K^-1 diag(|G - I|, |F - H|): one division, for 1 / det K. The normalised
+        // determinant below is the same for J and diag(1 / |G - I|, 1 / |F - H|) K (the column
+        // scale cancels), so `j` is left without the 1 / den.
+        let k = self.loop_jacobian_scaled(s);
         let kdet = k.m11 * k.m22 - k.m12 * k.m21;
         let j = Matrix2::new(k.m11 * inv_lg, k.m12 * inv_lg, k.m21 * inv_lf, k.m22 * inv_lf);
         let det = kdet * (inv_lg * inv_lf);
         let j_inv = if det != 0.0 && det.is_finite() {
             let inv = 1.0 / kdet;
             let (a, b) = (s.lg * inv, s.lf * inv);
-            Some(Matrix2::new(k.m22 * a, -k.m12 * b, -k.m21 * a, k.m11 * b))
+            let a1 = a * s.st.den;
+            Some(Matrix2::new(k.m22 * a1, -k.m12 * b * s.st.den, -k.m21 * a, k.m11 * b))
         } else {
             None
         };

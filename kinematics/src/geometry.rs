@@ -136,6 +136,11 @@ pub(crate) struct ShieldState {
     pub e: Vec2,
     /// dE/dtheta1.
     pub de: Vec2,
+    /// `den * dE/dtheta1`, with `den = perp(D - B).(D - C)` (nonzero away from a four-bar toggle):
+    /// dE/dtheta1 without its division, for the Newton step, where the scale cancels.
+    pub de_scaled: Vec2,
+    /// `den`, the four-bar's velocity denominator (its sign is fixed on the assembly branch).
+    pub den: f64,
     /// Sine of the angle between B->D and C->D (0 at a four-bar toggle).
     pub transmission: f64,
 }
@@ -316,11 +321,15 @@ impl Geometry {
             return None;
         }
         let transmission = (cross(bd, cd) * self.recip.bd_cd).abs();
-        let w2 = dc.dot(&cd) / den;
-        let dd = perp(bd) * w2;
-        let w3 = (dd - dc).dot(&perp(cd)) * self.recip.cd2;
-        let de = dc + perp(e - c) * w3;
-        Some(ShieldState { c, d, e, de, transmission })
+        // With w2 = C'.(D - C) / den and w3 = (D' - C').perp(D - C) / L_CD^2, the velocities
+        // scaled by den need no division: den D' = (C'.(D - C)) perp(D - B), and
+        // den E' = den C' + (den w3) perp(E - C).
+        let dd_scaled = perp(bd) * dc.dot(&cd);
+        let dc_scaled = dc * den;
+        let w3_scaled = (dd_scaled - dc_scaled).dot(&perp(cd)) * self.recip.cd2;
+        let de_scaled = dc_scaled + perp(e - c) * w3_scaled;
+        let de = de_scaled * (1.0 / den);
+        Some(ShieldState { c, d, e, de, de_scaled, den, transmission })
     }
 
     /// theta1 of the highest E on the arc: a coarse scan then golden-section refinement.
