@@ -137,6 +137,9 @@ const SMALL_RAD: f64 = 0.02;
 /// Steps below this (rad) use the series to two terms (error below 2e-21).
 const TINY_RAD: f64 = 1e-3;
 
+/// Newton corrections below this (rad) use the series to one term ([`Angle::add_correction`]).
+const MICRO_RAD: f64 = 1e-5;
+
 /// `(sin d, cos d)` for |d| < [`SMALL_RAD`] from their Taylor series, to below 1e-25.
 #[inline(always)]
 fn small_sin_cos(d: f64) -> (f64, f64) {
@@ -195,6 +198,23 @@ impl Angle {
         }
     }
 
+    /// `self + d` for a Newton correction, which is tiny (about 1e-7 rad on the warm path): below
+    /// [`MICRO_RAD`] `sin d = d (1 - d^2 / 6)` and `cos d = 1 - d^2 / 2` leave errors below
+    /// `d^5 / 120` and `d^4 / 24` (< 1e-27 and < 5e-22 at 1e-5 rad, below an ulp of `d` and of 1),
+    /// larger steps go through [`Angle::add`]. The rotated vector is not brought back to unit
+    /// length: an exact rotation keeps |u| = 1 to an ulp or two, and the next [`Angle::add`] (the
+    /// warm predictor's, before every Newton correction) restores it, so the error cannot grow.
+    #[inline(always)]
+    pub fn add_correction(self, d: f64) -> Self {
+        if d.abs() < MICRO_RAD {
+            let d2 = d * d;
+            let (s, c) = (d - d * d2 * (1.0 / 6.0), 1.0 - 0.5 * d2);
+            Angle { rad: self.rad + d, u: rotate(self.u, c, s) }
+        } else {
+            self.add(d)
+        }
+    }
+
     /// The same direction with `rad` recomputed from `u` (kept within half a turn of the old
     /// value): the geometry is built from `u`, so `rad` is brought back to it, bounding the
     /// rounding that small steps accumulate in `rad`.
@@ -232,6 +252,21 @@ mod tests {
             assert!((s - se).abs() < 2e-17 && (c - ce).abs() < 2e-16, "d = {d}");
             assert!((small_asin(d) - d.asin()).abs() < 2e-17, "y = {d}");
         }
+    }
+
+    #[test]
+    fn newton_corrections_match_the_exact_rotation() {
+        let a = Angle::new(2.5);
+        for k in -100..=100 {
+            let d = k as f64 * 0.999e-5 / 100.0;
+            let c = a.add_correction(d);
+            let exact = Angle::new(2.5 + d);
+            // The exact angle 2.5 + d is itself rounded to an ulp of 2.5 (4.4e-16).
+            assert!((c.u - exact.u).norm() < 1e-15 && (c.u.norm() - 1.0).abs() < 4e-16, "d = {d}");
+            assert!((c.u - a.add(d).u).norm() < 4e-16, "d = {d}");
+        }
+        // Larger corrections take the general step.
+        assert_eq!(a.add_correction(3e-5), a.add(3e-5));
     }
 
     #[test]

@@ -624,7 +624,7 @@ impl Geometry {
             return None;
         }
         let (dq0, dq1) = self.newton_step(&s, h1, h2)?;
-        let q = [q0[0].add(dq0), q0[1].add(dq1)];
+        let q = [q0[0].add_correction(dq0), q0[1].add_correction(dq1)];
         let sn = self.loop_state_u(q[0].u, q[1].u)?;
         if (sn.lg - s1).abs().max((sn.lf - s2).abs()) <= tol && self.on_canopy_branch(&sn) {
             Some((q, sn))
