@@ -744,30 +744,33 @@ impl Geometry {
             wrap_tau(out[2].rad),
             wrap_tau(out[3].rad),
         ];
-        // The loop Jacobian J = diag(1 / |G - I|, 1 / |F - H|) K diag(1 / den, 1) and its inverse
-        // diag(den, 1) K^-1 diag(|G - I|, |F - H|): one division, for 1 / det K. The normalised
-        // determinant below is the same for J and diag(1 / |G - I|, 1 / |F - H|) K (the column
-        // scale cancels), so `j` is left without the 1 / den.
+        // The loop Jacobian is J = diag(1 / |G - I|, 1 / |F - H|) K diag(1 / den, 1)
+        // ([`Geometry::loop_jacobian_scaled`]), so J^-1 = diag(den, 1) M with
+        // M = K^-1 diag(|G - I|, |F - H|): one division, for 1 / det K, and none by den.
         let k = self.loop_jacobian_scaled(s);
         let kdet = k.m11 * k.m22 - k.m12 * k.m21;
-        let j = Matrix2::new(k.m11 * inv_lg, k.m12 * inv_lg, k.m21 * inv_lf, k.m22 * inv_lf);
-        let det = kdet * (inv_lg * inv_lf);
-        let j_inv = if det != 0.0 && det.is_finite() {
+        let m = if kdet != 0.0 && kdet.is_finite() {
             let inv = 1.0 / kdet;
             let (a, b) = (s.lg * inv, s.lf * inv);
-            let a1 = a * s.st.den;
-            Some(Matrix2::new(k.m22 * a1, -k.m12 * b * s.st.den, -k.m21 * a, k.m11 * b))
+            Some(Matrix2::new(k.m22 * a, -k.m12 * b, -k.m21 * a, k.m11 * b))
         } else {
             None
         };
-        let c1 = j.m11 * j.m11 + j.m21 * j.m21;
-        let c2 = j.m12 * j.m12 + j.m22 * j.m22;
-        let jdet = (det / sqrt(c1 * c2)).abs();
+        let j_inv = m.map(|m| Matrix2::new(m.m11 * s.st.den, m.m12 * s.st.den, m.m21, m.m22));
+        // Normalised determinant det J / (|J e1| |J e2|): the column scale 1 / den cancels, and with
+        // the squared lengths lg2, lf2 it is det K lg lf / sqrt((lf2 K11^2 + lg2 K21^2)
+        // (lf2 K12^2 + lg2 K22^2)), so it waits for no 1 / lg.
+        let (lg2, lf2) = (s.gi.norm_squared(), s.fh.norm_squared());
+        let c1 = lf2 * (k.m11 * k.m11) + lg2 * (k.m21 * k.m21);
+        let c2 = lf2 * (k.m12 * k.m12) + lg2 * (k.m22 * k.m22);
+        let jdet = (kdet * (s.lg * s.lf) / sqrt(c1 * c2)).abs();
         let canopy_t = (cross(s.g - s.st.e, s.gi) * (inv_lg * self.recip.canopy_eg)).abs();
         // E's direction of motion: the attitude map (S1, S2) -> (h, pitch) is singular where E
-        // moves horizontally (the top of the coupler curve) and folds over beyond it.
-        let rise_t = s.st.de.y / norm(s.st.de);
-        let jacobian = self.attitude_jacobian_at(s, j_inv.as_ref());
+        // moves horizontally (the top of the coupler curve) and folds over beyond it. dE/dtheta1
+        // is den * dE/dtheta1 / den; the direction needs only den's sign.
+        let de = s.st.de_scaled;
+        let rise_t = de.y / norm(de) * s.st.den.signum();
+        let jacobian = self.attitude_jacobian_at(s, m.as_ref());
         let mut min_t = s.st.transmission.min(canopy_t).min(jdet).min(rise_t);
         if !min_t.is_finite() {
             min_t = 0.0;

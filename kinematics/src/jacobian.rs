@@ -29,17 +29,19 @@ impl Geometry {
         pose.jacobian.iter().all(|v| v.is_finite()).then_some(pose.jacobian)
     }
 
-    /// The attitude Jacobian from a loop state and the inverse `j_inv` of its loop Jacobian (NaN
-    /// when that is singular, `None`).
+    /// The attitude Jacobian from a loop state and `m = K^-1 diag(|G - I|, |F - H|)`, the inverse
+    /// of its loop Jacobian without the row factor `den` (see [`Geometry::loop_jacobian_scaled`]):
+    /// J^-1 = diag(den, 1) m, and den times dE_y/dtheta1 is `de_scaled.y`. NaN when the loop
+    /// Jacobian is singular (`None`).
     #[inline(always)]
-    pub(crate) fn attitude_jacobian_at(&self, s: &LoopState, j_inv: Option<&Matrix2>) -> Matrix2 {
-        let Some(&inv) = j_inv else {
+    pub(crate) fn attitude_jacobian_at(&self, s: &LoopState, m: Option<&Matrix2>) -> Matrix2 {
+        let Some(&inv) = m else {
             return Matrix2::from_element(f64::NAN);
         };
         let p = &self.p;
         // tip = E + L_EG u5 + along u6 - up perp(u6);  d/dtheta6 of perp(u) is -u.
         let dtip_dt6 = perp(s.u5) * p.canopy_eg_mm + perp(s.u6) * p.tip_along_mm + s.u6 * p.tip_up_mm;
-        Matrix2::new(s.st.de.y, dtip_dt6.y, 0.0, -1.0) * inv
+        Matrix2::new(s.st.de_scaled.y, dtip_dt6.y, 0.0, -1.0) * inv
     }
 }
 
