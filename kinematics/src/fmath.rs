@@ -198,12 +198,34 @@ impl Angle {
         }
     }
 
+    /// `self + d` like [`Angle::add`], but the rotated vector is not brought back to unit length:
+    /// for a `self` of unit length to round-off the rotation keeps |u| = 1 to an ulp or two. For
+    /// the warm predictor, whose state is renormalised ([`Angle::normalised`]) when it is stored,
+    /// so that the renormalisation is off the dependency chain from one solve to the next.
+    #[inline(always)]
+    pub fn add_unnormalised(self, d: f64) -> Self {
+        if d.abs() < SMALL_RAD {
+            let (s, c) = small_sin_cos(d);
+            Angle { rad: self.rad + d, u: rotate(self.u, c, s) }
+        } else {
+            Angle::new(self.rad + d)
+        }
+    }
+
+    /// The same angle with `u` brought back to unit length by one Newton step of 1/sqrt (exact to
+    /// round-off for |u| within a few ulps of 1, as small-step rotations leave it).
+    #[inline(always)]
+    pub fn normalised(self) -> Self {
+        let k = 0.5 * (3.0 - (self.u.x * self.u.x + self.u.y * self.u.y));
+        Angle { rad: self.rad, u: self.u * k }
+    }
+
     /// `self + d` for a Newton correction, which is tiny (about 1e-7 rad on the warm path): below
     /// [`MICRO_RAD`] `sin d = d (1 - d^2 / 6)` and `cos d = 1 - d^2 / 2` leave errors below
     /// `d^5 / 120` and `d^4 / 24` (< 1e-27 and < 5e-22 at 1e-5 rad, below an ulp of `d` and of 1),
     /// larger steps go through [`Angle::add`]. The rotated vector is not brought back to unit
-    /// length: an exact rotation keeps |u| = 1 to an ulp or two, and the next [`Angle::add`] (the
-    /// warm predictor's, before every Newton correction) restores it, so the error cannot grow.
+    /// length: an exact rotation keeps |u| = 1 to an ulp or two, and the warm state is
+    /// renormalised when it is stored ([`Angle::normalised`]), so the error cannot grow.
     #[inline(always)]
     pub fn add_correction(self, d: f64) -> Self {
         if d.abs() < MICRO_RAD {
@@ -267,6 +289,21 @@ mod tests {
         }
         // Larger corrections take the general step.
         assert_eq!(a.add_correction(3e-5), a.add(3e-5));
+    }
+
+    #[test]
+    fn warm_cycle_keeps_unit_length() {
+        // The warm solver's cycle: an unnormalised predictor step, a Newton correction, and the
+        // renormalisation when the state is stored; |u| stays 1 to round-off over a resync
+        // interval and the pair stays consistent.
+        let mut a = Angle::new(0.7);
+        for k in 0..1024 {
+            let b = a.add_unnormalised(4.9e-4).add_correction(if k % 2 == 0 { 2e-7 } else { -3e-7 });
+            assert!((b.u.norm() - 1.0).abs() < 1e-15);
+            a = b.normalised();
+            assert!((a.u.norm() - 1.0).abs() < 4e-16);
+        }
+        assert!((Angle::new(a.rad).u - a.u).norm() < 1e-13);
     }
 
     #[test]

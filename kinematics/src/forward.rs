@@ -204,12 +204,14 @@ impl WarmStart {
         }
         let (d1, d2) = (s1 - self.s[0], s2 - self.s[1]);
         let m = &self.dq_ds;
-        Some([q[0].add(m[0] * d1 + m[1] * d2), q[1].add(m[2] * d1 + m[3] * d2)])
+        // `q` was renormalised when it was stored, and one small rotation keeps it unit to an ulp or
+        // two (the Newton correction adds one more): the renormalisation is off this chain.
+        Some([q[0].add_unnormalised(m[0] * d1 + m[1] * d2), q[1].add_unnormalised(m[2] * d1 + m[3] * d2)])
     }
 
     #[inline(always)]
     fn store(&mut self, q: [Angle; 2], out: [Angle; 4], s1: f64, s2: f64, j_inv: Option<&Matrix2>) {
-        self.q = Some(q);
+        self.q = Some([q[0].normalised(), q[1].normalised()]);
         self.out = out;
         self.s = [s1, s2];
         self.dq_ds = match j_inv {
