@@ -329,8 +329,12 @@ impl Geometry {
     pub(crate) fn loop_jacobian_scaled(&self, s: &LoopState) -> Matrix2 {
         let dg_dt6 = perp(s.u5) * self.p.canopy_eg_mm;
         let df_dt6 = dg_dt6 - perp(s.u6) * self.p.canopy_fg_mm;
-        let de = s.st.de_scaled;
-        Matrix2::new(s.gi.dot(&de), s.gi.dot(&dg_dt6), s.fh.dot(&de), s.fh.dot(&df_dt6))
+        // a.de_scaled = den (a.dc) + w3_scaled (a.ce_perp): the dot products do not wait for
+        // de_scaled, only the last multiply-add waits for den and w3_scaled.
+        let st = &s.st;
+        let k11 = st.den * s.gi.dot(&st.dc) + st.w3_scaled * s.gi.dot(&st.ce_perp);
+        let k21 = st.den * s.fh.dot(&st.dc) + st.w3_scaled * s.fh.dot(&st.ce_perp);
+        Matrix2::new(k11, s.gi.dot(&dg_dt6), k21, s.fh.dot(&df_dt6))
     }
 
     /// Solves the attitude for front and rear column lengths `front_mm` (S1) and `rear_mm` (S2),

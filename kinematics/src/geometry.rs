@@ -141,6 +141,13 @@ pub(crate) struct ShieldState {
     pub de_scaled: Vec2,
     /// `den`, the four-bar's velocity denominator (its sign is fixed on the assembly branch).
     pub den: f64,
+    /// dC/dtheta1 = L_AC perp(u(theta1)).
+    pub dc: Vec2,
+    /// `den` times the shield's angular rate dtheta3/dtheta1.
+    pub w3_scaled: f64,
+    /// perp(E - C): `de_scaled = den dc + w3_scaled ce_perp`, kept apart so that a product with
+    /// `de_scaled` can be distributed over two independent terms (a shorter dependency chain).
+    pub ce_perp: Vec2,
     /// Sine of the angle between B->D and C->D (0 at a four-bar toggle).
     pub transmission: f64,
 }
@@ -175,8 +182,8 @@ pub struct Geometry {
     pub(crate) h: Vec2,
     pub(crate) a: Vec2,
     pub(crate) b: Vec2,
-    /// cos/sin of -shield_offset (theta4 = theta3 - offset).
-    pub(crate) rot4: (f64, f64),
+    /// cos/sin of -shield_offset (theta4 = theta3 - offset), times L_CE / L_CD: turns D - C into E - C.
+    pub(crate) rot4_ce: (f64, f64),
     /// cos/sin of +canopy_offset (theta5 = theta6 + offset).
     pub(crate) rot5: (f64, f64),
     /// Reciprocals of the lengths the warm path divides by (a multiply is a fraction of a
@@ -206,7 +213,7 @@ impl Geometry {
             h: Vec2::from(p.rear_column_base),
             a: Vec2::from(p.rear_link_base),
             b: Vec2::from(p.front_link_base),
-            rot4: (c4, s4),
+            rot4_ce: (c4 * (p.shield_ce_mm / p.shield_cd_mm), s4 * (p.shield_ce_mm / p.shield_cd_mm)),
             rot5: (c5, s5),
             recip: Recip {
                 cd: 1.0 / p.shield_cd_mm,
@@ -310,9 +317,9 @@ impl Geometry {
         let c = self.a + u1 * p.rear_link_mm;
         let d = circle_intersection(c, p.shield_cd_mm, self.b, p.front_link_mm, p.shield_branch)?;
         let cd = d - c;
-        let u3 = cd * self.recip.cd;
-        let u4 = crate::fmath::rotate(u3, self.rot4.0, self.rot4.1);
-        let e = c + u4 * p.shield_ce_mm;
+        // E - C = L_CE u(theta3 - offset) = (D - C) turned by -offset and scaled by L_CE / L_CD.
+        let ce = crate::fmath::rotate(cd, self.rot4_ce.0, self.rot4_ce.1);
+        let e = c + ce;
         let dc = perp(u1) * p.rear_link_mm;
         let bd = d - self.b;
         // (D' - C') . (D - C) = 0 with D' = w2 perp(D - B)  =>  w2 = C'.(D-C) / (perp(D-B).(D-C)).
@@ -322,14 +329,14 @@ impl Geometry {
         }
         let transmission = (cross(bd, cd) * self.recip.bd_cd).abs();
         // With w2 = C'.(D - C) / den and w3 = (D' - C').perp(D - C) / L_CD^2, the velocities
-        // scaled by den need no division: den D' = (C'.(D - C)) perp(D - B), and
-        // den E' = den C' + (den w3) perp(E - C).
-        let dd_scaled = perp(bd) * dc.dot(&cd);
-        let dc_scaled = dc * den;
-        let w3_scaled = (dd_scaled - dc_scaled).dot(&perp(cd)) * self.recip.cd2;
-        let de_scaled = dc_scaled + perp(e - c) * w3_scaled;
+        // scaled by den need no division: den D' = (C'.(D - C)) perp(D - B), so (with
+        // perp(a).perp(b) = a.b) den w3 = ((C'.(D - C)) ((D - B).(D - C)) - den C'.perp(D - C)) / L_CD^2,
+        // a few independent products, and den E' = den C' + (den w3) perp(E - C).
+        let w3_scaled = (dc.dot(&cd) * bd.dot(&cd) - den * dc.dot(&perp(cd))) * self.recip.cd2;
+        let ce_perp = perp(ce);
+        let de_scaled = dc * den + ce_perp * w3_scaled;
         let de = de_scaled * (1.0 / den);
-        Some(ShieldState { c, d, e, de, de_scaled, den, transmission })
+        Some(ShieldState { c, d, e, de, de_scaled, den, dc, w3_scaled, ce_perp, transmission })
     }
 
     /// theta1 of the highest E on the arc: a coarse scan then golden-section refinement.
