@@ -118,7 +118,20 @@ pub fn rotate(v: crate::Vec2, c: f64, s: f64) -> crate::Vec2 {
 #[inline(always)]
 pub fn circle_intersection(p: crate::Vec2, rp: f64, q: crate::Vec2, rq: f64, branch: f64) -> Option<crate::Vec2> {
     let d = q - p;
-    let dist2 = d.x * d.x + d.y * d.y;
+    circle_intersection_d(p, rp, d, d.x * d.x + d.y * d.y, rq, branch)
+}
+
+/// [`circle_intersection`] with `d = q - p` and its squared length `dist2` given by the caller
+/// (who may have `dist2` sooner than from `d`).
+#[inline(always)]
+pub fn circle_intersection_d(
+    p: crate::Vec2,
+    rp: f64,
+    d: crate::Vec2,
+    dist2: f64,
+    rq: f64,
+    branch: f64,
+) -> Option<crate::Vec2> {
     if dist2 <= 0.0 || !dist2.is_finite() {
         return None;
     }

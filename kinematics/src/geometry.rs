@@ -17,7 +17,7 @@
 //! `[0, 2*pi)`. Lengths in mm, angles in rad, masses in kg, forces in N, pressures in MPa (N/mm^2).
 
 use crate::column::ColumnSpec;
-use crate::fmath::{acos, angle_of, circle_intersection, cross, norm, perp, sin_cos, unit};
+use crate::fmath::{acos, angle_of, circle_intersection_d, cross, norm, perp, sin_cos, unit};
 use crate::{GeometryError, Vec2};
 
 /// Number of rear-link angles at which the shield's four-bar is tabulated for the cold start.
@@ -167,6 +167,10 @@ pub(crate) struct Recip {
     pub cd2: f64,
     /// `solver.max_pitch_deg` in radians.
     pub max_pitch_rad: f64,
+    /// |B - A|^2 + L_AC^2 and 2 L_AC (B - A): |B - C|^2 = `bc2_base - bc2_dir.u(theta1)`.
+    pub bc2_base: f64,
+    /// See `bc2_base`.
+    pub bc2_dir: Vec2,
 }
 
 /// Validated geometry with everything the solvers pre-compute: the four-bar's reachable arc of
@@ -222,6 +226,9 @@ impl Geometry {
                 bd_cd: 1.0 / (p.front_link_mm * p.shield_cd_mm),
                 cd2: 1.0 / (p.shield_cd_mm * p.shield_cd_mm),
                 max_pitch_rad: p.solver.max_pitch_deg.to_radians(),
+                bc2_base: (Vec2::from(p.front_link_base) - Vec2::from(p.rear_link_base)).norm_squared()
+                    + p.rear_link_mm * p.rear_link_mm,
+                bc2_dir: (Vec2::from(p.front_link_base) - Vec2::from(p.rear_link_base)) * (2.0 * p.rear_link_mm),
             },
             arc: (0.0, 0.0),
             ey_peak_theta1: 0.0,
@@ -315,7 +322,10 @@ impl Geometry {
     pub(crate) fn shield_u(&self, u1: Vec2) -> Option<ShieldState> {
         let p = &self.p;
         let c = self.a + u1 * p.rear_link_mm;
-        let d = circle_intersection(c, p.shield_cd_mm, self.b, p.front_link_mm, p.shield_branch)?;
+        // |B - C|^2 = |B - A|^2 + L_AC^2 - 2 L_AC (B - A).u1: one dot product after u1, sooner
+        // than through C and B - C.
+        let bc2 = self.recip.bc2_base - self.recip.bc2_dir.dot(&u1);
+        let d = circle_intersection_d(c, p.shield_cd_mm, self.b - c, bc2, p.front_link_mm, p.shield_branch)?;
         let cd = d - c;
         // E - C = L_CE u(theta3 - offset) = (D - C) turned by -offset and scaled by L_CE / L_CD.
         let ce = crate::fmath::rotate(cd, self.rot4_ce.0, self.rot4_ce.1);
