@@ -13,7 +13,10 @@
 //!    `G = E + L_EG u(theta6 + d5)` and `F = G - L_FG u(theta6)` (Eq. (3), the listing's loops 2-3).
 //!    That is a 2-unknown problem solved by Newton's method with its analytic Jacobian
 //!    `dr/d(theta1, theta6)` (from `dE/dtheta1` of the four-bar), warm-started from the previous
-//!    solution.
+//!    solution. The step is taken on the squared closure `(|G - I|^2 - S1^2) / 2 = 0` (same roots),
+//!    whose Jacobian needs no square root or division ([`Geometry::loop_jacobian_scaled`]); the
+//!    convergence test is on the lengths themselves. On the warm path one step from the
+//!    prediction is the usual course and is written out straight.
 //! 3. A cold start needs no guess: for fixed S1 the canopy closes in closed form too (G where the
 //!    circles about E and I meet), so `f(theta1) = |F - H| - S2` is a function of theta1 alone.
 //!    It is sampled on a table of the four-bar's reachable arc made once per geometry, a sign
