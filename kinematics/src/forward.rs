@@ -25,7 +25,7 @@
 //! Every result carries a [`Status`]; no input produces a NaN or a panic.
 
 use crate::fmath::{Angle, angle_of, circle_intersection, cross, norm, perp, rotate, sqrt, unit, wrap_tau};
-use crate::geometry::{COLD_SAMPLES, Geometry, ShieldState};
+use crate::geometry::{COLD_SAMPLES, Geometry, NEAR_MAX_STEP_RAD, NEAR_MIN_TRANSMISSION, ShieldState};
 use crate::{Matrix2, Vec2};
 use core::f64::consts::PI;
 
@@ -312,13 +312,18 @@ impl Geometry {
     /// [`Geometry::loop_state`] at the directions u1 = u(theta1), u6 = u(theta6).
     #[inline(always)]
     pub(crate) fn loop_state_u(&self, u1: Vec2, u6: Vec2) -> Option<LoopState> {
-        let st = self.shield_u(u1)?;
+        Some(self.loop_state_from(self.shield_u(u1)?, u6))
+    }
+
+    /// [`Geometry::loop_state`] with the shield's state `st` given, canopy at u6 = u(theta6).
+    #[inline(always)]
+    pub(crate) fn loop_state_from(&self, st: ShieldState, u6: Vec2) -> LoopState {
         let u5 = rotate(u6, self.rot5.0, self.rot5.1);
         let g = st.e + u5 * self.p.canopy_eg_mm;
         let f = g - u6 * self.p.canopy_fg_mm;
         let gi = g - self.i;
         let fh = f - self.h;
-        Some(LoopState { st, u5, u6, g, f, gi, fh, lg: norm(gi), lf: norm(fh) })
+        LoopState { st, u5, u6, g, f, gi, fh, lg: norm(gi), lf: norm(fh) }
     }
 
     /// d(|G - I|^2 / 2, |F - H|^2 / 2) / d(theta1, theta6) with its first column (the theta1
@@ -591,9 +596,11 @@ impl Geometry {
     /// The Newton step on the squared closure at loop state `s` (see
     /// [`Geometry::loop_jacobian_scaled`]): its residual and Jacobian come straight from G - I and
     /// F - H, so the lengths' square roots, which only feed the convergence test, are off its
-    /// dependency chain. `h1`, `h2` are S1^2 / 2, S2^2 / 2. `None` where the Jacobian is singular.
+    /// dependency chain. `h1`, `h2` are S1^2 / 2, S2^2 / 2. Returns the steps of theta1 and theta6
+    /// and the theta1 step divided by the four-bar's `den` (free here, see
+    /// [`Geometry::shield_u_near`]); `None` where the Jacobian is singular.
     #[inline(always)]
-    fn newton_step(&self, s: &LoopState, h1: f64, h2: f64) -> Option<(f64, f64)> {
+    fn newton_step(&self, s: &LoopState, h1: f64, h2: f64) -> Option<(f64, f64, f64)> {
         let k = self.loop_jacobian_scaled(s);
         let det = k.m11 * k.m22 - k.m12 * k.m21;
         if det == 0.0 || !det.is_finite() {
@@ -602,7 +609,8 @@ impl Geometry {
         let rs = [0.5 * s.gi.norm_squared() - h1, 0.5 * s.fh.norm_squared() - h2];
         // K^-1 of the unscaled matrix is diag(den, 1) times the scaled one's.
         let inv = 1.0 / det;
-        Some((-(k.m22 * rs[0] - k.m12 * rs[1]) * (inv * s.st.den), -(-k.m21 * rs[0] + k.m11 * rs[1]) * inv))
+        let dq0_over_den = -(k.m22 * rs[0] - k.m12 * rs[1]) * inv;
+        Some((dq0_over_den * s.st.den, -(-k.m21 * rs[0] + k.m11 * rs[1]) * inv, dq0_over_den))
     }
 
     /// Whether the canopy at loop state `s` is on the support's assembly branch (the Newton
@@ -632,9 +640,16 @@ impl Geometry {
         if rs1.abs() <= 2.0 * tol * (s1.abs() + tol) && rs2.abs() <= 2.0 * tol * (s2.abs() + tol) {
             return None;
         }
-        let (dq0, dq1) = self.newton_step(&s, h1, h2)?;
+        let (dq0, dq1, dq0_over_den) = self.newton_step(&s, h1, h2)?;
         let q = [q0[0].add_correction(dq0), q0[1].add_correction(dq1)];
-        let sn = self.loop_state_u(q[0].u, q[1].u)?;
+        // The usual tiny correction, away from a four-bar toggle: D by one Newton step from its
+        // first-order move (no division or square root on the chain); else the closed form.
+        let st = if dq0.abs() < NEAR_MAX_STEP_RAD && s.st.transmission >= NEAR_MIN_TRANSMISSION {
+            self.shield_u_near(q[0].u, &s.st, dq0_over_den, 1.0 / s.st.den)?
+        } else {
+            self.shield_u(q[0].u)?
+        };
+        let sn = self.loop_state_from(st, q[1].u);
         if (sn.lg - s1).abs().max((sn.lf - s2).abs()) <= tol && self.on_canopy_branch(&sn) {
             Some((q, sn))
         } else {
@@ -660,7 +675,7 @@ impl Geometry {
                 return None;
             }
             it += 1;
-            let (dq0, dq1) = self.newton_step(&s, h1, h2)?;
+            let (dq0, dq1, _) = self.newton_step(&s, h1, h2)?;
             let mut lambda = 1.0;
             let mut accepted = false;
             for _ in 0..12 {

@@ -23,6 +23,14 @@ use crate::{GeometryError, Vec2};
 /// Number of rear-link angles at which the shield's four-bar is tabulated for the cold start.
 pub(crate) const COLD_SAMPLES: usize = 32;
 
+/// Smallest four-bar transmission sine at which [`Geometry::shield_u_near`] may replace the closed
+/// form (the toggle threshold's default; nearer a toggle D moves too nonlinearly for its bound).
+pub(crate) const NEAR_MIN_TRANSMISSION: f64 = 0.05;
+
+/// Largest rear-link step (rad) that [`Geometry::shield_u_near`] takes; warm Newton corrections
+/// are about 2e-7 rad at 0.5 mm column steps, larger ones use the closed form.
+pub(crate) const NEAR_MAX_STEP_RAD: f64 = 1e-6;
+
 /// Rear-link angles this close to a four-bar toggle (rad) are left out of the tabulated arc.
 const ARC_MARGIN_RAD: f64 = 1e-6;
 
@@ -326,6 +334,54 @@ impl Geometry {
         // than through C and B - C.
         let bc2 = self.recip.bc2_base - self.recip.bc2_dir.dot(&u1);
         let d = circle_intersection_d(c, p.shield_cd_mm, self.b - c, bc2, p.front_link_mm, p.shield_branch)?;
+        self.shield_at(u1, c, d)
+    }
+
+    /// [`Geometry::shield_u`] for a rear-link direction `u1` a tiny step `t_over_den * prev.den`
+    /// (below [`NEAR_MAX_STEP_RAD`], a Newton correction) from the state `prev`, whose four-bar is
+    /// away from its toggle (transmission sine at least [`NEAR_MIN_TRANSMISSION`]); `inv_den` is
+    /// `1 / prev.den`. D is found by one Newton step on its two circle constraints
+    /// (|D - C| = L_CD, |D - B| = L_BD) from its first-order move `D + D' step` instead of the
+    /// closed-form intersection, which saves a division and a square root on the warm solve's
+    /// dependency chain.
+    ///
+    /// Error: with the transmission above its bound the front link turns at most
+    /// L_AC / (L_BD sin) ~ 18 times as fast as the rear link on the paper's support, so
+    /// |D''| < 1e6 mm/rad^2 and the start is within 5e-7 mm of the intersection (at the largest
+    /// step; ~1e-11 mm at the usual 2e-7 rad). The Newton step, with the determinant's reciprocal
+    /// refined from `inv_den` to the start (one Newton step of 1/x: relative error below 1e-9),
+    /// squares that relative to the four-bar's scale (L_CD sin ~ 13 mm), leaving round-off: the
+    /// unit test over the arc finds both circles closed to 2e-13 mm (the closed form: 7e-13 mm)
+    /// and D within 4e-12 mm of the closed form's (the two round-offs, along the intersection's
+    /// ill-conditioned direction near the transmission bound).
+    #[inline(always)]
+    pub(crate) fn shield_u_near(
+        &self,
+        u1: Vec2,
+        prev: &ShieldState,
+        t_over_den: f64,
+        inv_den: f64,
+    ) -> Option<ShieldState> {
+        let p = &self.p;
+        let c = self.a + u1 * p.rear_link_mm;
+        // den D' = (C'.(D - C)) perp(D - B) (see `shield_at`), so D moves by that times step / den.
+        let (cd0, bd0) = (prev.d - prev.c, prev.d - self.b);
+        let dp = prev.d + perp(bd0) * (prev.dc.dot(&cd0) * t_over_den);
+        let (cd, bd) = (dp - c, dp - self.b);
+        let ra = 0.5 * (cd.norm_squared() - p.shield_cd_mm * p.shield_cd_mm);
+        let rb = 0.5 * (bd.norm_squared() - p.front_link_mm * p.front_link_mm);
+        // Rows D - C, D - B; their determinant is cross(D - C, D - B) = -den at the start, whose
+        // reciprocal one Newton step of 1/x takes from `inv_den` (the step changes den by ~1e-5).
+        let den = cross(bd, cd);
+        let inv = inv_den * (2.0 - den * inv_den);
+        let d = dp + Vec2::new(bd.y * ra - cd.y * rb, cd.x * rb - bd.x * ra) * inv;
+        self.shield_at(u1, c, d)
+    }
+
+    /// The rest of the four-bar's state once C and D are known.
+    #[inline(always)]
+    fn shield_at(&self, u1: Vec2, c: Vec2, d: Vec2) -> Option<ShieldState> {
+        let p = &self.p;
         let cd = d - c;
         // E - C = L_CE u(theta3 - offset) = (D - C) turned by -offset and scaled by L_CE / L_CD.
         let ce = crate::fmath::rotate(cd, self.rot4_ce.0, self.rot4_ce.1);
@@ -501,4 +557,44 @@ fn validate(p: &GeometryParams) -> Result<(), GeometryError> {
         return Err(GeometryError::Inconsistent { what: "the two link base pins A and B coincide" });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn near_shield_matches_the_closed_form() {
+        let g = Geometry::paper();
+        let (lo, hi) = g.rear_link_arc();
+        let mut checked = 0;
+        let mut worst = [0.0f64; 5];
+        for k in 0..=400 {
+            let t = lo + (hi - lo) * k as f64 / 400.0;
+            let Some(prev) = g.shield(t) else { continue };
+            if prev.transmission < NEAR_MIN_TRANSMISSION {
+                continue;
+            }
+            for step in [1e-8, -2e-7, 9.9e-7, -9.9e-7] {
+                let u1 = unit(t + step);
+                let exact = g.shield_u(u1).unwrap();
+                let near = g.shield_u_near(u1, &prev, step / prev.den, 1.0 / prev.den).unwrap();
+                worst[0] = worst[0].max((near.d - exact.d).norm());
+                let closure = |st: &ShieldState| {
+                    ((st.d - st.c).norm() - g.p.shield_cd_mm).abs().max(((st.d - g.b).norm() - g.p.front_link_mm).abs())
+                };
+                worst[3] = worst[3].max(closure(&near));
+                worst[4] = worst[4].max(closure(&exact));
+                worst[1] = worst[1].max((near.e - exact.e).norm());
+                worst[2] = worst[2].max((near.de - exact.de).norm() / exact.de.norm());
+                checked += 1;
+            }
+        }
+        println!(
+            "worst |dD| {:e} mm, |dE| {:e} mm, dE' relative {:e}, closure near {:e} exact {:e}",
+            worst[0], worst[1], worst[2], worst[3], worst[4]
+        );
+        assert!(checked > 1000);
+        assert!(worst[0] < 1e-11 && worst[1] < 5e-11 && worst[2] < 1e-9 && worst[3] < 1e-12, "{worst:?}");
+    }
 }
