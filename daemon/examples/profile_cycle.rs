@@ -6,56 +6,10 @@
 //! --toggle-collect='*profile_cycle*measured*' target/release/examples/profile_cycle [SUPPORTS
 //! [CYCLES [memory|candump]]]`: only the measured cycles are counted (the warm-up with its cold
 //! solves is not), so the total divided by CYCLES is the instruction count of one cycle.
-use shieldpose_adapters::candump::parse_line;
-use shieldpose_adapters::{CanFrame, CandumpOptions, CandumpSource, Pace, ReceivedFrame, Source};
+use shieldpose_adapters::{CandumpOptions, CandumpSource, Pace, Source};
 use shieldpose_config::DaemonConfig;
+use shieldposed::bench_feed::{MemoryFrames, log_for};
 use shieldposed::run::{Daemon, SourceOpener};
-
-fn wall_ns() -> u64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
-}
-
-/// The bench's looping log: every support's lengths and pressures change every 10 ms.
-fn log_for(supports: u32, steps: u32) -> &'static str {
-    let mut s = String::new();
-    let hex = |b: &[u8]| b.iter().map(|x| format!("{x:02X}")).collect::<String>();
-    for k in 0..steps {
-        let t = 1_700_000_000.0 + f64::from(k) * 0.01;
-        for n in 1..=supports {
-            let len = 1700.0 + 0.5 * f64::from(k) + f64::from(n % 50);
-            let um = |v: f64| ((v * 1000.0) as u32).to_le_bytes();
-            let front: Vec<u8> = um(len).iter().chain(um(len - 1.0).iter()).copied().collect();
-            let rear: Vec<u8> = um(len - 4.0).iter().chain(um(len - 5.0).iter()).copied().collect();
-            let p = (2000 + k % 500) as u16;
-            let pres: Vec<u8> = [p, p + 3, p - 20, p - 17].iter().flat_map(|v| v.to_le_bytes()).collect();
-            s.push_str(&format!("({t:.6}) can0 {:03X}#{}\n", 0x180 + n, hex(&front)));
-            s.push_str(&format!("({t:.6}) can0 {:03X}#{}\n", 0x280 + n, hex(&rear)));
-            s.push_str(&format!("({t:.6}) can0 {:03X}#{}\n", 0x380 + n, hex(&pres)));
-        }
-    }
-    Box::leak(s.into_boxed_str())
-}
-
-/// Binary frames handed over from memory with a fresh receive timestamp (the bench's memory feed).
-struct MemoryFrames {
-    frames: Vec<CanFrame>,
-    next: usize,
-}
-
-impl Source for MemoryFrames {
-    fn poll(&mut self, out: &mut [ReceivedFrame]) -> Result<usize, shieldpose_adapters::Error> {
-        let now = wall_ns();
-        for slot in out.iter_mut() {
-            *slot = ReceivedFrame { timestamp_ns: now, frame: self.frames[self.next] };
-            self.next = (self.next + 1) % self.frames.len();
-        }
-        Ok(out.len())
-    }
-
-    fn name(&self) -> &str {
-        "memory"
-    }
-}
 
 #[inline(never)]
 fn measured(d: &mut Daemon, cycles: u64) -> u64 {
@@ -86,8 +40,8 @@ fn main() {
                 as Box<dyn Source>)
         })
     } else {
-        let frames: Vec<_> = log.lines().map(|l| parse_line(l.as_bytes()).expect("log line").frame).collect();
-        Box::new(move || Ok(Box::new(MemoryFrames { frames: frames.clone(), next: 0 }) as Box<dyn Source>))
+        let frames = MemoryFrames::from_log(log);
+        Box::new(move || Ok(Box::new(frames.clone()) as Box<dyn Source>))
     };
     let mut d = Daemon::new(&cfg, opener, Some(&format!("pc{}", std::process::id()))).expect("daemon");
     for _ in 0..20 {

@@ -13,8 +13,10 @@
 //! - [`notify`]: allocation-free systemd notification.
 //! - [`view`]: the one-screen live view (a subscriber), for the demo and `shieldpose status`.
 //! - [`demo`]: the built-in demo (shipped candump log and configuration).
+//! - [`bench_feed`]: synthetic frame feeds of the benchmark and the cycle profile.
 #![deny(missing_docs)]
 
+pub mod bench_feed;
 pub mod demo;
 pub mod engine;
 pub mod histogram;

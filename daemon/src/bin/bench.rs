@@ -18,10 +18,10 @@
 //! `--feed`: only those of them).
 
 use iceoryx2::prelude::*;
-use shieldpose_adapters::candump::parse_line;
-use shieldpose_adapters::{CandumpOptions, CandumpSource, Pace, ReceivedFrame, Source};
+use shieldpose_adapters::{CandumpOptions, CandumpSource, Pace, Source};
 use shieldpose_config::DaemonConfig;
 use shieldpose_shm_types::{FaceAttitude, PublishEvent, ServiceNames};
+use shieldposed::bench_feed::{MemoryFrames, log_for};
 use shieldposed::histogram::Histogram;
 use shieldposed::run::{Daemon, SourceOpener};
 use std::process::{Command, Stdio};
@@ -29,27 +29,6 @@ use std::time::{Duration, Instant};
 
 fn wall_ns() -> u64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
-}
-
-/// A looping in-memory log in which every support's lengths and pressures change every 10 ms.
-fn log_for(supports: u32, steps: u32) -> &'static str {
-    let mut s = String::new();
-    let hex = |b: &[u8]| b.iter().map(|x| format!("{x:02X}")).collect::<String>();
-    for k in 0..steps {
-        let t = 1_700_000_000.0 + f64::from(k) * 0.01;
-        for n in 1..=supports {
-            let len = 1700.0 + 0.5 * f64::from(k) + f64::from(n % 50);
-            let um = |v: f64| ((v * 1000.0) as u32).to_le_bytes();
-            let front: Vec<u8> = um(len).iter().chain(um(len - 1.0).iter()).copied().collect();
-            let rear: Vec<u8> = um(len - 4.0).iter().chain(um(len - 5.0).iter()).copied().collect();
-            let p = (2000 + k % 500) as u16;
-            let pres: Vec<u8> = [p, p + 3, p - 20, p - 17].iter().flat_map(|v| v.to_le_bytes()).collect();
-            s.push_str(&format!("({t:.6}) can0 {:03X}#{}\n", 0x180 + n, hex(&front)));
-            s.push_str(&format!("({t:.6}) can0 {:03X}#{}\n", 0x280 + n, hex(&rear)));
-            s.push_str(&format!("({t:.6}) can0 {:03X}#{}\n", 0x380 + n, hex(&pres)));
-        }
-    }
-    Box::leak(s.into_boxed_str())
 }
 
 /// Where the bench daemon's frames come from.
@@ -61,27 +40,6 @@ enum Feed {
     /// timestamp: binary frames, as a SocketCAN read loop hands them to the engine. The reads
     /// themselves (`recvmmsg` batches) are not in this figure; there is no CAN on the host.
     Memory,
-}
-
-/// The frames of a log, parsed once, handed out in a loop (see [`Feed::Memory`]).
-struct MemoryFrames {
-    frames: Vec<shieldpose_adapters::CanFrame>,
-    next: usize,
-}
-
-impl Source for MemoryFrames {
-    fn poll(&mut self, out: &mut [ReceivedFrame]) -> Result<usize, shieldpose_adapters::Error> {
-        let now = wall_ns();
-        for slot in out.iter_mut() {
-            *slot = ReceivedFrame { timestamp_ns: now, frame: self.frames[self.next] };
-            self.next = (self.next + 1) % self.frames.len();
-        }
-        Ok(out.len())
-    }
-
-    fn name(&self) -> &str {
-        "memory"
-    }
 }
 
 fn daemon(supports: u32, period_ms: f64, instance: &str) -> Daemon {
@@ -104,8 +62,8 @@ fn daemon_fed(supports: u32, period_ms: f64, instance: &str, feed: Feed) -> Daem
                 as Box<dyn Source>)
         }),
         Feed::Memory => {
-            let frames: Vec<_> = log.lines().map(|l| parse_line(l.as_bytes()).expect("bench log line").frame).collect();
-            Box::new(move || Ok(Box::new(MemoryFrames { frames: frames.clone(), next: 0 }) as Box<dyn Source>))
+            let frames = MemoryFrames::from_log(log);
+            Box::new(move || Ok(Box::new(frames.clone()) as Box<dyn Source>))
         }
     };
     Daemon::new(&cfg, opener, Some(instance)).expect("daemon")
