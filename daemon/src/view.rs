@@ -31,17 +31,17 @@ fn fmt_num(v: f64, width: usize, prec: usize) -> String {
 
 /// Appends the table for `face` (and `stats`) to `out`.
 pub fn render(face: &FaceAttitude, stats: Option<&DaemonStats>, out: &mut String) {
-    let _ = writeln!(
-        out,
-        "shieldpose  cycle {}  supports {}  (newest frame {:.1} ms before publish)",
-        face.cycle,
-        face.supports_in_use,
-        if face.newest_frame_ns > 0 && face.wall_clock_ns >= face.newest_frame_ns {
+    let _ = write!(out, "shieldpose  cycle {}  supports {}  ", face.cycle, face.supports_in_use);
+    let _ = if face.newest_frame_ns > 0 && face.wall_clock_ns >= face.newest_frame_ns {
+        writeln!(
+            out,
+            "(newest frame {:.1} ms before publish)",
             (face.wall_clock_ns - face.newest_frame_ns) as f64 / 1e6
-        } else {
-            f64::NAN
-        }
-    );
+        )
+    } else {
+        // A cycle in which no frame arrived (the source is slower than the cycle).
+        writeln!(out, "(no new frame this cycle)")
+    };
     if let Some(s) = stats {
         let _ = writeln!(
             out,
@@ -167,5 +167,23 @@ impl Viewer {
                 return;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn header_says_how_old_the_newest_frame_is_or_that_none_came() {
+        let mut face = Box::new(FaceAttitude::ZEROED);
+        let mut out = String::new();
+        render(&face, None, &mut out);
+        assert!(out.contains("(no new frame this cycle)") && !out.contains("NaN"), "{out}");
+        face.wall_clock_ns = 1_700_000_000_002_500_000;
+        face.newest_frame_ns = 1_700_000_000_000_000_000;
+        out.clear();
+        render(&face, None, &mut out);
+        assert!(out.contains("(newest frame 2.5 ms before publish)"), "{out}");
     }
 }
