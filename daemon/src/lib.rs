@@ -8,7 +8,7 @@
 //! - [`engine`]: the pure core: frames -> per-support inputs -> solved attitudes and flags.
 //! - [`run`]: the cycle loop with the source, the iceoryx2 ports, timing and statistics.
 //! - [`histogram`]: fixed-size latency histograms.
-//! - [`rt`]: optional mlockall / SCHED_FIFO / CPU affinity.
+//! - [`rt`]: optional mlockall / SCHED_FIFO / CPU affinity, and the monotonic clock of the cycle.
 //! - [`witness`]: the optional stall witness that tells platform stalls from overrunning work.
 //! - [`notify`]: allocation-free systemd notification.
 //! - [`view`]: the one-screen live view (a subscriber), for the demo and `shieldpose status`.

@@ -1,4 +1,5 @@
-//! Optional real-time set-up (from `[realtime]`): lock memory, SCHED_FIFO, CPU affinity. Each
+//! Optional real-time set-up (from `[realtime]`): lock memory, SCHED_FIFO, CPU affinity (and the
+//! monotonic clock read the cycle and the stall witness share, [`monotonic_ns`]). Each
 //! step that the process is not permitted to take is reported with a clear warning and skipped;
 //! the daemon runs on without it.
 
@@ -69,4 +70,16 @@ pub fn apply(cfg: &RealtimeConfig) -> RealtimeReport {
         }
     }
     report
+}
+
+/// `CLOCK_MONOTONIC` in ns (the clock of [`std::time::Instant`] on Linux), read directly: the
+/// cycle reads it once per solved support and the stall witness at every wake-up, and
+/// `Instant::elapsed` adds a checked `Timespec` subtraction and a `Duration` to `u128`
+/// conversion to each read.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `clock_gettime` writes into the timespec it is given; CLOCK_MONOTONIC always exists
+    // on Linux, so it cannot fail (and on failure `ts` stays zero: a bounded wrong time, no UB).
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }

@@ -9,6 +9,7 @@
 use crate::engine::{CycleSummary, Engine};
 use crate::histogram::Histogram;
 use crate::notify::Notifier as SdNotifier;
+use crate::rt::monotonic_ns;
 use crate::witness::StallWitness;
 use iceoryx2::node::NodeView;
 use iceoryx2::port::notifier::Notifier;
@@ -176,7 +177,7 @@ pub struct Daemon {
     stats: Publisher<ipc::Service, DaemonStats, ()>,
     event: Notifier<ipc::Service>,
     sd: SdNotifier,
-    /// [`monotonic_ns`] at start: the published `monotonic_ns` and solve times count from it.
+    /// [`crate::rt::monotonic_ns`] at start: the published `monotonic_ns` and solve times count from it.
     mono_base_ns: u64,
     cycle: u64,
     work_hist: Histogram,
@@ -201,17 +202,6 @@ pub struct Daemon {
 
 fn wall_ns() -> u64 {
     SystemClock.now_ns()
-}
-
-/// `CLOCK_MONOTONIC` in ns (the clock of [`Instant`] on Linux), read directly: the cycle reads it
-/// once per solved support, and `Instant::elapsed` adds a checked `Timespec` subtraction and a
-/// `Duration` to `u128` conversion to each read.
-fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: `clock_gettime` writes into the timespec it is given; CLOCK_MONOTONIC always exists
-    // on Linux, so it cannot fail (and on failure `ts` stays zero: a bounded wrong time, no UB).
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
 /// Removes the iceoryx2 resources of dead nodes (a `kill -9`ed earlier instance), so that a

@@ -16,6 +16,7 @@
 //! witness (it preempts user code at once, kernel code at the next preemption point); the
 //! daemon's system calls are short (a `recvmmsg` of at most 32 frames), far below a period.
 
+use crate::rt::monotonic_ns;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
@@ -51,13 +52,6 @@ pub struct StallWitness {
     shared: Arc<Shared>,
     thread: Option<JoinHandle<()>>,
     period: Duration,
-}
-
-fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: `ts` is a valid timespec to write to.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
 fn sleep_until_ns(at: u64) {
