@@ -658,7 +658,7 @@ mod tests {
     /// A lowered canopy (no roof load) sags at the tip under its own weight spread along it: of
     /// the size of the bare overhang cantilever under that weight's share, `q a^4 / (8 EI)`
     /// with `q = W / s_E` (the rotation at G adds to it), where a point load at the centre of
-    /// gravity, 300 mm ahead of G, would give a tenth of it.
+    /// gravity, 300 mm ahead of G, would give under a fifth of it.
     #[test]
     fn self_weight_sags_the_overhang() {
         let g = Geometry::paper();
