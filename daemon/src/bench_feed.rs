@@ -3,11 +3,7 @@
 //! used by the daemon itself.
 
 use shieldpose_adapters::candump::parse_line;
-use shieldpose_adapters::{CanFrame, ReceivedFrame, Source};
-
-fn wall_ns() -> u64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
-}
+use shieldpose_adapters::{CanFrame, Clock, ReceivedFrame, Source, SystemClock};
 
 /// A looping candump log of `steps` 10 ms steps for supports 1..=`supports` of the default frame
 /// layout, in which every support's lengths and pressures change every step (the worst case:
@@ -57,7 +53,7 @@ impl Source for MemoryFrames {
         if self.frames.is_empty() {
             return Ok(0);
         }
-        let now = wall_ns();
+        let now = SystemClock.now_ns();
         for slot in out.iter_mut() {
             *slot = ReceivedFrame { timestamp_ns: now, frame: self.frames[self.next] };
             self.next = (self.next + 1) % self.frames.len();

@@ -18,7 +18,7 @@
 //! `--feed`: only those of them).
 
 use iceoryx2::prelude::*;
-use shieldpose_adapters::{CandumpOptions, CandumpSource, Pace, Source};
+use shieldpose_adapters::{CandumpOptions, CandumpSource, Clock, Pace, Source, SystemClock};
 use shieldpose_config::DaemonConfig;
 use shieldpose_shm_types::{FaceAttitude, PublishEvent, ServiceNames};
 use shieldposed::bench_feed::{MemoryFrames, log_for};
@@ -28,7 +28,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 fn wall_ns() -> u64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
+    SystemClock.now_ns()
 }
 
 /// Where the bench daemon's frames come from.
