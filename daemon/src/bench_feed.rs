@@ -7,18 +7,24 @@ use shieldpose_adapters::{CanFrame, Clock, ReceivedFrame, Source, SystemClock};
 
 /// A looping candump log of `steps` 10 ms steps for supports 1..=`supports` of the default frame
 /// layout, in which every support's lengths and pressures change every step (the worst case:
-/// every support is solved every cycle). Leaked, so sources can borrow it for the process's life.
+/// every support is solved every cycle). The columns move 0.5 mm per step (50 mm/s, a column's
+/// usual speed) up for half the steps and back down for the other half, so the loop closes
+/// without a jump: a log that ran one way and wrapped would move every support by
+/// `steps / 2` mm in one cycle, a pose change no face makes, and time that cycle's re-solves
+/// instead of the steady work. Leaked, so sources can borrow it for the process's life.
 pub fn log_for(supports: u32, steps: u32) -> &'static str {
     let mut s = String::new();
     let hex = |b: &[u8]| b.iter().map(|x| format!("{x:02X}")).collect::<String>();
     for k in 0..steps {
         let t = 1_700_000_000.0 + f64::from(k) * 0.01;
+        // Up and back down: 0, 1, .., steps / 2, .., 1.
+        let stroke = k.min(steps - k);
         for n in 1..=supports {
-            let len = 1700.0 + 0.5 * f64::from(k) + f64::from(n % 50);
+            let len = 1700.0 + 0.5 * f64::from(stroke) + f64::from(n % 50);
             let um = |v: f64| ((v * 1000.0) as u32).to_le_bytes();
             let front: Vec<u8> = um(len).iter().chain(um(len - 1.0).iter()).copied().collect();
             let rear: Vec<u8> = um(len - 4.0).iter().chain(um(len - 5.0).iter()).copied().collect();
-            let p = (2000 + k % 500) as u16;
+            let p = (2000 + stroke) as u16;
             let pres: Vec<u8> = [p, p + 3, p - 20, p - 17].iter().flat_map(|v| v.to_le_bytes()).collect();
             s.push_str(&format!("({t:.6}) can0 {:03X}#{}\n", 0x180 + n, hex(&front)));
             s.push_str(&format!("({t:.6}) can0 {:03X}#{}\n", 0x280 + n, hex(&rear)));

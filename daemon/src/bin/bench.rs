@@ -6,6 +6,9 @@
 //!    binary frames handed over from memory (the engine's work for what a SocketCAN read loop
 //!    delivers; the reads themselves are not in it, this host has no CAN) and with the candump
 //!    text log replayed (every line parsed each cycle, as `cargo run` and the replay tests do).
+//!    Beside each, a same-run control: a fixed register-only computation about as long as the
+//!    cycle's median, run after every cycle; its spread is the platform's (on a VM, the
+//!    hypervisor's), which bounds what any cycle of that length can reach at p99.
 //! 2. Frame-to-subscriber latency with replay as fast as possible, measured in a subscriber
 //!    process woken by the event service, side by side in the same run with a bare iceoryx2
 //!    publish-to-subscribe of the same 64 KiB payload: the ratio is the daemon's overhead.
@@ -88,21 +91,50 @@ impl Percentiles {
     }
 }
 
+/// A fixed register-only computation (a dependent chain of `rounds` multiply-adds, no memory
+/// traffic, no system call): the same-run control for the cycle's tail. Every run of it is the
+/// same work, so whatever spreads its times (interrupts, the hypervisor taking the vCPU, frequency
+/// changes) is the platform's, not the daemon's.
+#[inline(never)]
+fn control_work(rounds: u64) -> f64 {
+    let (a, b) = (std::hint::black_box(0.999_999_9), std::hint::black_box(1e-7));
+    let mut x = std::hint::black_box(1.0_f64);
+    for _ in 0..rounds {
+        x = x * a + b;
+    }
+    x
+}
+
 fn cycle_work(supports: u32, feed: Feed) {
     let mut d = daemon_fed(supports, 10.0, &format!("bw{}x{supports}", std::process::id()), feed);
     // Exact percentiles (sorted samples), not the daemon's histogram: its 10 us buckets above
     // 100 us are too coarse to tell a 5 % change at 255 supports. Reserved before the cycles run.
     let mut times: Vec<u64> = Vec::with_capacity(10_000);
+    let mut control: Vec<u64> = Vec::with_capacity(10_000);
+    let mut warm: Vec<u64> = Vec::with_capacity(300);
     for _ in 0..300 {
+        let t = Instant::now();
         d.cycle().unwrap();
+        warm.push(t.elapsed().as_nanos() as u64);
     }
+    // The control takes about as long as a cycle's median: calibrated on the warm-up's.
+    let target_ns = Percentiles::of(&mut warm).p50_ns.max(1_000);
+    let probe = 100_000;
+    let t = Instant::now();
+    std::hint::black_box(control_work(probe));
+    let rounds = (probe as f64 * target_ns as f64 / t.elapsed().as_nanos().max(1) as f64) as u64;
     for _ in 0..10_000 {
         let t = Instant::now();
         let s = d.cycle().unwrap();
         times.push(t.elapsed().as_nanos() as u64);
         assert_eq!(s.solved, supports, "every support changes every cycle");
+        // Interleaved with the cycles, so both see the same minutes of the machine.
+        let t = Instant::now();
+        std::hint::black_box(control_work(rounds));
+        control.push(t.elapsed().as_nanos() as u64);
     }
     let s = Percentiles::of(&mut times);
+    let c = Percentiles::of(&mut control);
     let fed = match feed {
         Feed::Candump => "candump text",
         Feed::Memory => "binary frames",
@@ -113,6 +145,14 @@ fn cycle_work(supports: u32, feed: Feed) {
         us(s.p99_ns),
         us(s.max_ns),
         us(s.p50_ns) / f64::from(supports)
+    );
+    println!(
+        "  control, fixed register-only work interleaved:        p50 {:7.1} us  p99 {:7.1} us  max {:7.1} us  (p99/p50 {:.2} vs the cycle's {:.2})",
+        us(c.p50_ns),
+        us(c.p99_ns),
+        us(c.max_ns),
+        c.p99_ns as f64 / c.p50_ns.max(1) as f64,
+        s.p99_ns as f64 / s.p50_ns.max(1) as f64
     );
 }
 
