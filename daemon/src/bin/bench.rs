@@ -11,14 +11,16 @@
 //!    hypervisor's), which bounds what any cycle of that length can reach at p99.
 //! 2. Frame-to-subscriber latency with replay as fast as possible, measured in a subscriber
 //!    process woken by the event service, side by side in the same run with a bare iceoryx2
-//!    publish-to-subscribe of the same 64 KiB payload: the ratio is the daemon's overhead.
+//!    publish-to-subscribe of the same 64 KiB payload: the ratio is the daemon's overhead. Also
+//!    against the bare figure plus the daemon's own work in those cycles (timed around the same
+//!    calls), the form of the target (within 2x of bare iceoryx2 plus the solve).
 //! 3. A paced run at 100 Hz with 256 supports changing every cycle: deadline misses, CPU use of
 //!    the process, and the frame rate that fits in 5 % of one core; peak RSS.
 //!
 //! `cargo run --release -p shieldposed --bin shieldposed-bench -- [--paced-cycles N] [--fifo PRIO]
-//! [--cpu N] [--cycle-only] [--supports 1|64|255] [--feed memory|candump]` (`--cpu N` with
-//! `--fifo`: pinned to CPU N; `--cycle-only`: the cycle work figures of 1 only; `--supports`,
-//! `--feed`: only those of them).
+//! [--cpu N] [--cycle-only | --latency-only] [--supports 1|64|255] [--feed memory|candump]`
+//! (`--cpu N` with `--fifo`: pinned to CPU N; `--cycle-only`: the cycle work figures of 1 only;
+//! `--latency-only`: the latency figures of 2 only; `--supports`, `--feed`: only those of 1).
 
 use iceoryx2::prelude::*;
 use shieldpose_adapters::{CandumpOptions, CandumpSource, Clock, Pace, Source, SystemClock};
@@ -218,8 +220,13 @@ fn latency(supports: u32) {
     let child = spawn_subscriber(&inst, count, false);
     std::thread::sleep(Duration::from_millis(300));
     let mut next = Instant::now();
+    // The cycles' own work, timed around the same calls whose samples the subscriber measures:
+    // the target is the bare publish-to-subscribe plus this (the solve, decode and write).
+    let mut work: Vec<u64> = Vec::with_capacity(count + 500);
     for _ in 0..count + 500 {
+        let t = Instant::now();
         d.cycle().unwrap();
+        work.push(t.elapsed().as_nanos() as u64);
         next += Duration::from_millis(1);
         if let Some(w) = next.checked_duration_since(Instant::now()) {
             std::thread::sleep(w);
@@ -258,6 +265,7 @@ fn latency(supports: u32) {
         }
     }
     let bare = read_result(child);
+    let w = Percentiles::of(&mut work);
     println!(
         "frame-to-subscriber latency, {supports} supports, 1 kHz: shieldposed p50 {:.1} us p99 {:.1} us | bare iceoryx2 \
          publish-to-subscribe p50 {:.1} us p99 {:.1} us | ratio p50 {:.2} p99 {:.2}",
@@ -267,6 +275,13 @@ fn latency(supports: u32) {
         us(bare.1),
         ours.0 as f64 / bare.0.max(1) as f64,
         ours.1 as f64 / bare.1.max(1) as f64
+    );
+    println!(
+        "  against bare + the same cycles' work (p50 {:.1} us, p99 {:.1} us): p50 {:.2}x, p99 {:.2}x (target: within 2x)",
+        us(w.p50_ns),
+        us(w.p99_ns),
+        ours.0 as f64 / (bare.0 + w.p50_ns).max(1) as f64,
+        ours.1 as f64 / (bare.1 + w.p99_ns).max(1) as f64
     );
 }
 
@@ -327,11 +342,12 @@ fn paced(supports: u32, cycles: u64) {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    // Also in the subscriber children (else each warns that it runs without a config file).
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     if args.get(1).map(String::as_str) == Some("--subscribe") {
         subscriber(&args[2], args[3].parse().unwrap(), args.iter().any(|a| a == "--bare"));
         return;
     }
-    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let paced_cycles = args
         .iter()
         .position(|a| a == "--paced-cycles")
@@ -364,6 +380,10 @@ fn main() {
     let only_supports: Option<u32> =
         args.iter().position(|a| a == "--supports").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok());
     let only_feed = args.iter().position(|a| a == "--feed").and_then(|i| args.get(i + 1)).map(String::as_str);
+    if args.iter().any(|a| a == "--latency-only") {
+        latency(64);
+        return;
+    }
     for n in [1, 64, 255].into_iter().filter(|n| only_supports.is_none_or(|o| o == *n)) {
         if only_feed.is_none_or(|f| f == "memory") {
             cycle_work(n, Feed::Memory);
