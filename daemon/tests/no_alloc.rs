@@ -6,16 +6,26 @@
 //! "Introduce `Rc` with custom allocator", open). The test pins exactly that: every allocation in
 //! the measured cycles has that size, and there is at most one per loaned sample. glibc serves
 //! such a same-size allocate/free pair from its per-thread cache in constant time.
+//!
+//! Only the cycle's thread (the test thread, which runs every cycle) counts: libtest's main
+//! thread records the running test in a `HashMap` after spawning the test's thread, and on a
+//! loaded machine that insert can land inside the measured cycles (seen in the adapters' same
+//! test); it is not the code under test, and no other thread runs the cycle.
 
 use shieldpose_adapters::{CandumpOptions, CandumpSource, Pace, Source};
 use shieldpose_config::DaemonConfig;
 use shieldposed::run::{Daemon, SourceOpener};
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 struct Counting;
 
-static COUNTING: AtomicBool = AtomicBool::new(false);
+thread_local! {
+    /// Set on the test thread while it measures (a `const` `Cell`: no allocation, no destructor,
+    /// so the allocator may read it).
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
 static ALLOCS: AtomicU64 = AtomicU64::new(0);
 /// Counted allocations of any other size than iceoryx2's per-loan `Rc`.
 static OTHER: AtomicU64 = AtomicU64::new(0);
@@ -26,12 +36,12 @@ static TRACE: AtomicBool = AtomicBool::new(false);
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if COUNTING.with(Cell::get) {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
             if layout.size() != ICEORYX2_LOAN_RC_BYTES {
                 OTHER.fetch_add(1, Ordering::Relaxed);
             }
-            if TRACE.load(Ordering::Relaxed) && COUNTING.swap(false, Ordering::SeqCst) {
+            if TRACE.load(Ordering::Relaxed) && COUNTING.with(|c| c.replace(false)) {
                 eprintln!(
                     "first allocation ({} bytes):\n{}",
                     layout.size(),
@@ -47,7 +57,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if COUNTING.with(Cell::get) {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
             OTHER.fetch_add(1, Ordering::Relaxed);
         }
@@ -96,11 +106,11 @@ fn ten_thousand_cycles_without_allocation() {
     let frames_before = d.engine().counters().frames;
     let stats_before = d.stats_samples();
     TRACE.store(std::env::var_os("NO_ALLOC_TRACE").is_some(), Ordering::SeqCst);
-    COUNTING.store(true, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
     for _ in 0..10_000 {
         d.cycle().unwrap();
     }
-    COUNTING.store(false, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(false));
     let allocs = ALLOCS.load(Ordering::SeqCst);
     let frames = d.engine().counters().frames - frames_before;
     let solves = d.engine().counters().solves;
