@@ -99,6 +99,12 @@ pub struct BlindCase {
     /// Fitted link compliance over the true mean link compliance, when elastic is true and named
     /// (information only: for the twin the elastic models do not map 1:1).
     pub link_compliance_ratio: Option<f64>,
+    /// Whether the true beta_e lies in the fit's 95 % interval (when true and named).
+    pub beta_in_ci95: Option<bool>,
+    /// Whether the true clearance (mean of both classes) lies in the fit's 95 % interval.
+    pub clearance_in_ci95: Option<bool>,
+    /// Whether both true sensor offsets lie in their fit's 95 % intervals.
+    pub offsets_in_ci95: Option<bool>,
 }
 
 /// Summary of a blind check.
@@ -128,6 +134,11 @@ pub struct BlindReport {
     pub max_clearance_rel_error: Option<f64>,
     /// Largest offset error (mm).
     pub max_offset_abs_error_mm: Option<f64>,
+    /// Of the cases with the parameter true and named, how many had the truth inside the fit's
+    /// 95 % interval, as (inside, cases), for beta_e, clearance and the offsets: whether the
+    /// errors are what the data's information allows (about 95 % inside) or a bias the
+    /// intervals do not cover (model mismatch).
+    pub ci95_coverage: [(usize, usize); 3],
     /// Datasets that could not be made or diagnosed, with the reason.
     pub failures: Vec<String>,
 }
@@ -180,8 +191,12 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64, g: &Geometry) ->
     let truth_label = label(&te);
     let verdict: Vec<Effect> = d.verdict.iter().filter_map(|n| Effect::from_name(n)).collect();
     let verdict_label = label(&verdict);
-    let param = |name: &str, p: &str| {
-        d.effects.iter().find(|e| e.name == name && e.selected).and_then(|e| e.params.get(p).copied())
+    let selected = |name: &str| d.effects.iter().find(|e| e.name == name && e.selected);
+    let param = |name: &str, p: &str| selected(name).and_then(|e| e.params.get(p).copied());
+    // Whether `truth` lies in the 95 % interval of `p` (an open bound is unbounded).
+    let inside = |name: &str, p: &str, truth: f64| {
+        let [lo, hi] = *selected(name)?.ci95.get(p)?;
+        Some(lo.is_none_or(|lo| truth >= lo) && hi.is_none_or(|hi| truth <= hi))
     };
     let _ = g;
     let beta_rel_error = truth.beta_e_mpa.and_then(|b| param("compression", "beta_e_mpa").map(|v| (v - b).abs() / b));
@@ -197,7 +212,15 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64, g: &Geometry) ->
     let link_compliance_ratio = truth
         .elastic_mm_per_mn
         .and_then(|l| param("elastic", "link_compliance_mm_per_mn").map(|v| v / (0.5 * (l[0] + l[1]))));
+    let beta_in_ci95 = truth.beta_e_mpa.and_then(|b| inside("compression", "beta_e_mpa", b));
+    let clearance_in_ci95 = truth.clearance_mm.and_then(|c| inside("clearance", "clearance_mm", 0.5 * (c[0] + c[1])));
+    let offsets_in_ci95 = truth.offsets_mm.and_then(|o| {
+        Some(inside("sensor_offset", "front_offset_mm", o[0])? && inside("sensor_offset", "rear_offset_mm", o[1])?)
+    });
     BlindCase {
+        beta_in_ci95,
+        clearance_in_ci95,
+        offsets_in_ci95,
         link_compliance_ratio,
         seed,
         truth: truth.clone(),
@@ -236,10 +259,20 @@ fn summarize(source: &dyn DatasetSource, noise: Noise, cases: Vec<BlindCase>, fa
         max_beta_rel_error: max_opt(&|c| c.beta_rel_error),
         max_clearance_rel_error: max_opt(&|c| c.clearance_rel_error),
         max_offset_abs_error_mm: max_opt(&|c| c.offset_abs_error_mm),
+        ci95_coverage: [
+            coverage(&cases, |c| c.beta_in_ci95),
+            coverage(&cases, |c| c.clearance_in_ci95),
+            coverage(&cases, |c| c.offsets_in_ci95),
+        ],
         confusion,
         cases,
         failures,
     }
+}
+
+/// (cases with the truth inside, cases with a flag) over `cases`.
+fn coverage(cases: &[BlindCase], flag: impl Fn(&BlindCase) -> Option<bool>) -> (usize, usize) {
+    cases.iter().filter_map(flag).fold((0, 0), |(k, n), inside| (k + usize::from(inside), n + 1))
 }
 
 impl BlindReport {
@@ -307,6 +340,15 @@ impl BlindReport {
             s,
             "sensor offset error, worst         {}",
             self.max_offset_abs_error_mm.map_or("n/a".to_string(), |v| format!("{v:.3} mm"))
+        );
+        let cov = |(k, n): (usize, usize)| if n == 0 { "n/a".to_string() } else { format!("{k} of {n}") };
+        let [b, k, o] = self.ci95_coverage;
+        let _ = writeln!(
+            s,
+            "truth inside the fit's 95 % interval  bulk modulus {}, clearance {}, offsets {}",
+            cov(b),
+            cov(k),
+            cov(o)
         );
         let ratios: Vec<f64> = self.cases.iter().filter_map(|c| c.link_compliance_ratio).collect();
         if !ratios.is_empty() {

@@ -362,5 +362,14 @@ mod tests {
         let mut small = TwinSource::new(Geometry::paper(), 120);
         let r = blind_check(&mut small, &Geometry::paper(), &Options::default(), 2, Noise::FIELD, 3);
         assert!(r.failures.is_empty() && r.independent && r.cases.len() == 2, "{}", r.to_text());
+        // Interval coverage counts only cases that carry the flag.
+        for (k, (inside, n)) in r.ci95_coverage.into_iter().enumerate() {
+            let flagged = r
+                .cases
+                .iter()
+                .filter(|c| [c.beta_in_ci95, c.clearance_in_ci95, c.offsets_in_ci95][k].is_some())
+                .count();
+            assert!(inside <= n && n == flagged, "{:?}", r.ci95_coverage);
+        }
     }
 }
