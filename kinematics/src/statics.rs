@@ -75,6 +75,8 @@ struct Frame {
     e2: Vec2,
     uac: Vec2,
     ubd: Vec2,
+    /// u(theta6), the canopy's direction F->G.
+    u6: Vec2,
     wc: f64,
     ws: f64,
     gc: Vec2,
@@ -93,6 +95,7 @@ impl Geometry {
             e2: (pt.f - pt.h) / pose.rear_mm,
             uac: (pt.c - pt.a) / self.p.rear_link_mm,
             ubd: (pt.d - pt.b) / self.p.front_link_mm,
+            u6,
             wc: m.canopy_kg * m.gravity_mps2,
             ws: m.shield_kg * m.gravity_mps2,
             gc: pt.g + u6 * m.canopy_cg_mm[0] - perp(u6) * m.canopy_cg_mm[1],
@@ -141,7 +144,7 @@ impl Geometry {
             return None;
         }
         let load_x = (roof >= MIN_ROOF_LOAD_N).then(|| e.x + m / roof);
-        Some(self.assemble(pose, [front_column_n, rear_column_n], roof, -m, load_x, [ex, ey, n_ac, n_bd]))
+        Some(Self::assemble(pose, &fr, [front_column_n, rear_column_n], roof, -m, load_x, [ex, ey, n_ac, n_bd]))
     }
 
     /// The other direction: column group forces (and link and pin forces) that carry a roof load
@@ -202,13 +205,14 @@ impl Geometry {
         let rhs = Vector6::new(0.0, fr.wc + roof_load_n, -(m_wc + m_r), 0.0, fr.ws, -m_ws);
         let x = a.lu().solve(&rhs)?;
         let lx = (roof_load_n >= MIN_ROOF_LOAD_N).then_some(load_x);
-        Some(self.assemble(pose, [x[4], x[5]], roof_load_n, m_r, lx, [x[0], x[1], x[2], x[3]]))
+        Some(Self::assemble(pose, &fr, [x[4], x[5]], roof_load_n, m_r, lx, [x[0], x[1], x[2], x[3]]))
     }
 
-    /// Packs a solution: `columns` = (F1, F2), `inner` = (Ex, Ey, N_AC, N_BD).
+    /// Packs a solution: `columns` = (F1, F2), `inner` = (Ex, Ey, N_AC, N_BD), with the frame
+    /// `fr` the solve used.
     fn assemble(
-        &self,
         pose: &Pose,
+        fr: &Frame,
         columns: [f64; 2],
         roof: f64,
         roof_moment: f64,
@@ -217,8 +221,7 @@ impl Geometry {
     ) -> Statics {
         let [f1, f2] = columns;
         let [ex, ey, n_ac, n_bd] = inner;
-        let fr = self.frame(pose);
-        let u6 = (pose.points.g - pose.points.f) / self.p.canopy_fg_mm;
+        let u6 = fr.u6;
         let tip_x = pose.points.tip.x;
         Statics {
             front_column_n: f1,
