@@ -1,11 +1,12 @@
 //! Criterion benchmarks of the solvers: warm forward along a trajectory (0.5 mm steps, as a
-//! sensor stream moves), cold forward, inverse, and the attitude Jacobian.
+//! sensor stream moves), one support at a time and `FORWARD_BATCH` at once, cold forward,
+//! inverse, and the attitude Jacobian.
 //!
 //! Run: `cargo bench -p shieldpose-kinematics`. The peer (SciPy's fsolve on the paper's 8-equation
 //! system) is `bench/peer_fsolve.py`, which also runs `shieldpose bench` in the same run.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use shieldpose_kinematics::{Geometry, WarmStart};
+use shieldpose_kinematics::{FORWARD_BATCH, Geometry, WarmStart};
 use std::hint::black_box;
 
 /// A smooth trajectory through the working range: both columns move ~0.5 mm per step, out of
@@ -29,6 +30,20 @@ fn benches(c: &mut Criterion) {
             let (f, r) = path[k % path.len()];
             k += 1;
             black_box(g.forward(black_box(f), black_box(r), &mut warm))
+        })
+    });
+    // FORWARD_BATCH supports, each on the same trajectory a quarter turn (or 1/N) apart: one call
+    // solves them all, so the time per support is the reported time over FORWARD_BATCH.
+    c.bench_function("forward_warm_batch", |b| {
+        let mut warm = [WarmStart::default(); FORWARD_BATCH];
+        let offset = path.len() / FORWARD_BATCH;
+        let mut k = 0usize;
+        b.iter(|| {
+            let at = |j: usize| path[(k + j * offset) % path.len()];
+            let front = std::array::from_fn(|j| at(j).0);
+            let rear = std::array::from_fn(|j| at(j).1);
+            k += 1;
+            black_box(g.forward_batch(black_box(&front), black_box(&rear), &mut warm))
         })
     });
     c.bench_function("forward_cold", |b| {

@@ -2,8 +2,12 @@
 //! bench's trajectory (0.5 mm steps). Run under callgrind twice (e.g. N = 0 and N = 200000) and
 //! divide the difference by N for instructions per warm solve, a figure immune to the machine's
 //! speed drift: `valgrind --tool=callgrind target/release/examples/warm_count 200000`.
+//!
+//! `warm_count N batch` makes the same count for `Geometry::forward_batch`: `N` solves in
+//! `N / FORWARD_BATCH` calls, each support on the trajectory a `1 / FORWARD_BATCH` turn apart from
+//! the next (as the criterion bench `forward_warm_batch`).
 
-use shieldpose_kinematics::{Geometry, WarmStart};
+use shieldpose_kinematics::{FORWARD_BATCH, Geometry, WarmStart};
 use std::hint::black_box;
 
 fn main() {
@@ -16,6 +20,28 @@ fn main() {
             (1750.0 + 330.0 * t.sin(), 1750.0 + 330.0 * (t + 0.3).sin())
         })
         .collect();
+    if std::env::args().nth(2).as_deref() == Some("batch") {
+        let mut warm = [WarmStart::default(); FORWARD_BATCH];
+        let offset = steps / FORWARD_BATCH;
+        let at = |k: usize, j: usize| path[(k + j * offset) % steps];
+        let call = |k: usize, warm: &mut [WarmStart; FORWARD_BATCH]| {
+            let front = std::array::from_fn(|j| at(k, j).0);
+            let rear = std::array::from_fn(|j| at(k, j).1);
+            g.forward_batch(black_box(&front), black_box(&rear), warm)
+        };
+        black_box(call(0, &mut warm));
+        let (mut iterations, mut height) = (0u64, 0.0);
+        for k in 1..=n / FORWARD_BATCH {
+            for sol in call(k, &mut warm) {
+                iterations += u64::from(sol.iterations);
+                height += sol.pose.map_or(0.0, |p| p.height_mm);
+            }
+        }
+        println!(
+            "{n} warm solves in batches of {FORWARD_BATCH}, {iterations} Newton iterations, height sum {height:.6}"
+        );
+        return;
+    }
     let mut warm = WarmStart::default();
     // The first solve is cold; start counting from a warm state.
     black_box(g.forward(path[0].0, path[0].1, &mut warm));

@@ -53,56 +53,101 @@ mod imp {
 
 pub use imp::*;
 
+use crate::lanes::{Blend, Real};
+use nalgebra::Vector2;
+
 /// Unit vector at angle `a` (rad): `u(a) = (cos a, sin a)`, the paper's direction convention.
 #[inline(always)]
-pub fn unit(a: f64) -> crate::Vec2 {
-    let (s, c) = sin_cos(a);
-    crate::Vec2::new(c, s)
+pub fn unit<R: Real>(a: R) -> Vector2<R> {
+    let (s, c) = a.sin_cos();
+    Vector2::new(c, s)
 }
 
 /// `v` turned by +90 degrees: `perp(x, y) = (-y, x)`; `d/da u(a) = perp(u(a))`.
 #[inline(always)]
-pub fn perp(v: crate::Vec2) -> crate::Vec2 {
-    crate::Vec2::new(-v.y, v.x)
+pub fn perp<R: Real>(v: Vector2<R>) -> Vector2<R> {
+    Vector2::new(-v.y, v.x)
 }
 
 /// z-component of the planar cross product `a x b`; positive when `b` is counter-clockwise of `a`.
 #[inline(always)]
-pub fn cross(a: crate::Vec2, b: crate::Vec2) -> f64 {
+pub fn cross<R: Real>(a: Vector2<R>, b: Vector2<R>) -> R {
     a.x * b.y - a.y * b.x
+}
+
+/// The dot product `a.b` (as nalgebra's `a.dot(&b)`, for every [`Real`]).
+#[inline(always)]
+pub fn dot<R: Real>(a: Vector2<R>, b: Vector2<R>) -> R {
+    a.x * b.x + a.y * b.y
+}
+
+/// The squared length `|v|^2` (as nalgebra's `v.norm_squared()`, for every [`Real`]).
+#[inline(always)]
+pub fn norm2<R: Real>(v: Vector2<R>) -> R {
+    v.x * v.x + v.y * v.y
 }
 
 /// Euclidean length of `v`.
 #[inline(always)]
-pub fn norm(v: crate::Vec2) -> f64 {
-    sqrt(v.x * v.x + v.y * v.y)
+pub fn norm<R: Real>(v: Vector2<R>) -> R {
+    (v.x * v.x + v.y * v.y).sqrt()
 }
 
 /// `a` reduced to `[0, 2*pi)`.
 #[inline(always)]
-pub fn wrap_tau(a: f64) -> f64 {
+pub fn wrap_tau<R: Real>(a: R) -> R {
     use core::f64::consts::TAU;
     // The solver's angles are within one turn of the range; `%` (a libm fmod call) only otherwise.
-    if a < 0.0 {
-        if a >= -TAU { a + TAU } else { (a % TAU) + TAU }
-    } else if a >= TAU {
-        if a < 2.0 * TAU { a - TAU } else { a % TAU }
-    } else {
-        a
-    }
+    R::branch(
+        a.lt(0.0),
+        #[inline(always)]
+        || {
+            R::branch(
+                a.ge(-TAU),
+                #[inline(always)]
+                || a + TAU,
+                #[inline(always)]
+                || a.rem(TAU) + TAU,
+            )
+        },
+        #[inline(always)]
+        || {
+            R::branch(
+                a.ge(TAU),
+                #[inline(always)]
+                || {
+                    R::branch(
+                        a.lt(2.0 * TAU),
+                        #[inline(always)]
+                        || a - TAU,
+                        #[inline(always)]
+                        || a.rem(TAU),
+                    )
+                },
+                #[inline(always)]
+                || a,
+            )
+        },
+    )
 }
 
 /// Direction angle of `v` normalised to `[0, 2*pi)`, the range the paper's angles live in.
 #[inline(always)]
-pub fn angle_of(v: crate::Vec2) -> f64 {
-    let a = atan2(v.y, v.x);
-    if a < 0.0 { a + core::f64::consts::TAU } else { a }
+pub fn angle_of<R: Real>(v: Vector2<R>) -> R {
+    let a = v.y.atan2(v.x);
+    R::branch(
+        a.lt(0.0),
+        #[inline(always)]
+        || a + core::f64::consts::TAU,
+        #[inline(always)]
+        || a,
+    )
 }
 
 /// `v` rotated by the angle whose cosine and sine are `c`, `s`.
 #[inline(always)]
-pub fn rotate(v: crate::Vec2, c: f64, s: f64) -> crate::Vec2 {
-    crate::Vec2::new(c * v.x - s * v.y, s * v.x + c * v.y)
+pub fn rotate<R: Real>(v: Vector2<R>, c: R, s: R) -> Vector2<R> {
+    Vector2::new(c * v.x - s * v.y, s * v.x + c * v.y)
 }
 
 /// Intersection of the circle about `p` with radius `rp` and the circle about `q` with radius `rq`.
@@ -118,30 +163,29 @@ pub fn rotate(v: crate::Vec2, c: f64, s: f64) -> crate::Vec2 {
 #[inline(always)]
 pub fn circle_intersection(p: crate::Vec2, rp: f64, q: crate::Vec2, rq: f64, branch: f64) -> Option<crate::Vec2> {
     let d = q - p;
-    circle_intersection_d(p, rp, d, d.x * d.x + d.y * d.y, rq, branch)
+    let (x, meet) = circle_intersection_d(p, rp, d, d.x * d.x + d.y * d.y, rq, branch);
+    meet.then_some(x)
 }
 
 /// [`circle_intersection`] with `d = q - p` and its squared length `dist2` given by the caller
-/// (who may have `dist2` sooner than from `d`).
+/// (who may have `dist2` sooner than from `d`), for every [`Real`]: the point and whether the
+/// circles meet (where they do not, the point is meaningless, NaN or infinite).
 #[inline(always)]
-pub fn circle_intersection_d(
-    p: crate::Vec2,
+pub fn circle_intersection_d<R: Real>(
+    p: Vector2<R>,
     rp: f64,
-    d: crate::Vec2,
-    dist2: f64,
+    d: Vector2<R>,
+    dist2: R,
     rq: f64,
     branch: f64,
-) -> Option<crate::Vec2> {
-    if dist2 <= 0.0 || !dist2.is_finite() {
-        return None;
-    }
-    let inv2 = 1.0 / dist2;
-    let along = (rp * rp - rq * rq + dist2) * (0.5 * inv2);
-    let across2 = rp * rp * inv2 - along * along;
-    if across2.is_nan() || across2 < 0.0 {
-        return None;
-    }
-    Some(p + d * along + perp(d) * (branch * sqrt(across2)))
+) -> (Vector2<R>, R::Mask) {
+    let ok = dist2.gt(0.0) & dist2.is_finite();
+    let inv2 = R::from(1.0) / dist2;
+    let along = (dist2 + (rp * rp - rq * rq)) * (inv2 * 0.5);
+    let across2 = inv2 * (rp * rp) - along * along;
+    // `across2 >= 0` is false for NaN as well.
+    let x = p + d * along + perp(d) * (across2.sqrt() * branch);
+    (x, ok & across2.ge(0.0))
 }
 
 /// Steps below this (rad) are taken by rotation with truncated Taylor series (error below 1e-25).
@@ -155,60 +199,87 @@ const MICRO_RAD: f64 = 1e-5;
 
 /// `(sin d, cos d)` for |d| < [`SMALL_RAD`] from their Taylor series, to below 1e-25.
 #[inline(always)]
-fn small_sin_cos(d: f64) -> (f64, f64) {
+fn small_sin_cos<R: Real>(d: R) -> (R, R) {
+    let one = R::from(1.0);
     let d2 = d * d;
-    if d2 < TINY_RAD * TINY_RAD {
+    R::branch(
+        d2.lt(TINY_RAD * TINY_RAD),
         // Warm Newton steps are mostly this small: two terms each leave errors below
         // d^7/5040 and d^6/720 (< 2e-25 and < 2e-21 at 1e-3 rad), far below an ulp of 1.
-        return (d * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0))), 1.0 - d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0)));
-    }
-    let s = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
-    let c = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))));
-    (s, c)
+        #[inline(always)]
+        || (d * (one - d2 * (1.0 / 6.0) * (one - d2 * (1.0 / 20.0))), one - d2 * 0.5 * (one - d2 * (1.0 / 12.0))),
+        #[inline(always)]
+        || {
+            let s = d * (one - d2 / 6.0 * (one - d2 / 20.0 * (one - d2 / 42.0 * (one - d2 / 72.0))));
+            let c = one - d2 / 2.0 * (one - d2 / 12.0 * (one - d2 / 30.0 * (one - d2 / 56.0 * (one - d2 / 90.0))));
+            (s, c)
+        },
+    )
 }
 
 /// `asin y` for |y| < [`SMALL_RAD`] from its series, to below 1e-22: the angle between two unit
 /// vectors whose cross product is `y` (no division, unlike `atan(y / x)`).
 #[inline(always)]
-fn small_asin(y: f64) -> f64 {
+fn small_asin<R: Real>(y: R) -> R {
+    let c = R::from;
     let y2 = y * y;
-    if y2 < TINY_RAD * TINY_RAD {
+    R::branch(
+        y2.lt(TINY_RAD * TINY_RAD),
         // Error below 5 y^7 / 112 (< 5e-23 at 1e-3).
-        return y * (1.0 + y2 * (1.0 / 6.0 + y2 * (3.0 / 40.0)));
-    }
-    y * (1.0 + y2 * (1.0 / 6.0 + y2 * (3.0 / 40.0 + y2 * (5.0 / 112.0 + y2 * (35.0 / 1152.0 + y2 * (63.0 / 2816.0))))))
+        #[inline(always)]
+        || y * (c(1.0) + y2 * (c(1.0 / 6.0) + y2 * (3.0 / 40.0))),
+        #[inline(always)]
+        || {
+            y * (c(1.0)
+                + y2 * (c(1.0 / 6.0)
+                    + y2 * (c(3.0 / 40.0) + y2 * (c(5.0 / 112.0) + y2 * (c(35.0 / 1152.0) + y2 * (63.0 / 2816.0))))))
+        },
+    )
 }
 
 /// An angle together with its unit vector, so that small steps (the warm solver's) need no
 /// transcendental function: the vector is turned by the step and the angle of a nearby direction
 /// is found from its small offset. Large steps fall back to the exact functions.
+///
+/// For one support `R` is `f64`; the batched solver keeps one per support in each lane.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Angle {
+pub struct Angle<R = f64> {
     /// The angle (rad), not reduced to a range.
-    pub rad: f64,
+    pub rad: R,
     /// `u(rad)`.
-    pub u: crate::Vec2,
+    pub u: Vector2<R>,
 }
 
-impl Angle {
+impl<R: Real> Blend<R> for Angle<R> {
+    #[inline(always)]
+    fn blend(m: R::Mask, a: Self, b: Self) -> Self {
+        Angle { rad: R::select(m, a.rad, b.rad), u: Blend::blend(m, a.u, b.u) }
+    }
+}
+
+impl<R: Real> Angle<R> {
     /// The angle `rad` with its unit vector computed exactly.
     #[inline(always)]
-    pub fn new(rad: f64) -> Self {
+    pub fn new(rad: R) -> Self {
         Angle { rad, u: unit(rad) }
     }
 
     /// `self + d`.
     #[inline(always)]
-    pub fn add(self, d: f64) -> Self {
-        if d.abs() < SMALL_RAD {
-            let (s, c) = small_sin_cos(d);
-            let v = rotate(self.u, c, s);
-            // One Newton step of 1/sqrt keeps |u| = 1 to round-off without a square root.
-            let k = 0.5 * (3.0 - (v.x * v.x + v.y * v.y));
-            Angle { rad: self.rad + d, u: v * k }
-        } else {
-            Angle::new(self.rad + d)
-        }
+    pub fn add(self, d: R) -> Self {
+        R::branch(
+            d.abs().lt(SMALL_RAD),
+            #[inline(always)]
+            || {
+                let (s, c) = small_sin_cos(d);
+                let v = rotate(self.u, c, s);
+                // One Newton step of 1/sqrt keeps |u| = 1 to round-off without a square root.
+                let k = R::from(0.5) * (R::from(3.0) - (v.x * v.x + v.y * v.y));
+                Angle { rad: self.rad + d, u: v * k }
+            },
+            #[inline(always)]
+            || Angle::new(self.rad + d),
+        )
     }
 
     /// `self + d` like [`Angle::add`], but the rotated vector is not brought back to unit length:
@@ -216,20 +287,24 @@ impl Angle {
     /// the warm predictor, whose state is renormalised ([`Angle::normalised`]) when it is stored,
     /// so that the renormalisation is off the dependency chain from one solve to the next.
     #[inline(always)]
-    pub fn add_unnormalised(self, d: f64) -> Self {
-        if d.abs() < SMALL_RAD {
-            let (s, c) = small_sin_cos(d);
-            Angle { rad: self.rad + d, u: rotate(self.u, c, s) }
-        } else {
-            Angle::new(self.rad + d)
-        }
+    pub fn add_unnormalised(self, d: R) -> Self {
+        R::branch(
+            d.abs().lt(SMALL_RAD),
+            #[inline(always)]
+            || {
+                let (s, c) = small_sin_cos(d);
+                Angle { rad: self.rad + d, u: rotate(self.u, c, s) }
+            },
+            #[inline(always)]
+            || Angle::new(self.rad + d),
+        )
     }
 
     /// The same angle with `u` brought back to unit length by one Newton step of 1/sqrt (exact to
     /// round-off for |u| within a few ulps of 1, as small-step rotations leave it).
     #[inline(always)]
     pub fn normalised(self) -> Self {
-        let k = 0.5 * (3.0 - (self.u.x * self.u.x + self.u.y * self.u.y));
+        let k = R::from(0.5) * (R::from(3.0) - (self.u.x * self.u.x + self.u.y * self.u.y));
         Angle { rad: self.rad, u: self.u * k }
     }
 
@@ -240,16 +315,37 @@ impl Angle {
     /// length: an exact rotation keeps |u| = 1 to an ulp or two, and the warm state is
     /// renormalised when it is stored ([`Angle::normalised`]), so the error cannot grow.
     #[inline(always)]
-    pub fn add_correction(self, d: f64) -> Self {
-        if d.abs() < MICRO_RAD {
-            let d2 = d * d;
-            let (s, c) = (d - d * d2 * (1.0 / 6.0), 1.0 - 0.5 * d2);
-            Angle { rad: self.rad + d, u: rotate(self.u, c, s) }
-        } else {
-            self.add(d)
-        }
+    pub fn add_correction(self, d: R) -> Self {
+        R::branch(
+            d.abs().lt(MICRO_RAD),
+            #[inline(always)]
+            || {
+                let d2 = d * d;
+                let (s, c) = (d - d * d2 * (1.0 / 6.0), R::from(1.0) - R::from(0.5) * d2);
+                Angle { rad: self.rad + d, u: rotate(self.u, c, s) }
+            },
+            #[inline(always)]
+            || self.add(d),
+        )
     }
 
+    /// The angle of the unit vector `v`, continued from `self` when `v` is close to `self.u`,
+    /// else `angle_of(v)`. Both vectors are unit, so their cross product is the sine of the step.
+    #[inline(always)]
+    pub fn follow(self, v: Vector2<R>) -> Angle<R> {
+        let y = cross(self.u, v);
+        let x = dot(self.u, v);
+        R::branch(
+            x.gt(0.0) & y.abs().lt(SMALL_RAD),
+            #[inline(always)]
+            || Angle { rad: self.rad + small_asin(y), u: v },
+            #[inline(always)]
+            || Angle { rad: angle_of(v), u: v },
+        )
+    }
+}
+
+impl Angle {
     /// The same direction with `rad` recomputed from `u` (kept within half a turn of the old
     /// value): the geometry is built from `u`, so `rad` is brought back to it, bounding the
     /// rounding that small steps accumulate in `rad`.
@@ -258,19 +354,6 @@ impl Angle {
         let a = atan2(self.u.y, self.u.x);
         let turns = floor((self.rad - a) / core::f64::consts::TAU + 0.5);
         Angle { rad: a + turns * core::f64::consts::TAU, u: self.u }
-    }
-
-    /// The angle of the unit vector `v`, continued from `self` when `v` is close to `self.u`,
-    /// else `angle_of(v)`. Both vectors are unit, so their cross product is the sine of the step.
-    #[inline(always)]
-    pub fn follow(self, v: crate::Vec2) -> Angle {
-        let y = cross(self.u, v);
-        let x = self.u.dot(&v);
-        if x > 0.0 && y.abs() < SMALL_RAD {
-            Angle { rad: self.rad + small_asin(y), u: v }
-        } else {
-            Angle { rad: angle_of(v), u: v }
-        }
     }
 }
 

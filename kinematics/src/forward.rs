@@ -24,10 +24,15 @@
 //!
 //! Every result carries a [`Status`]; no input produces a NaN or a panic.
 
-use crate::fmath::{Angle, angle_of, circle_intersection, cross, norm, perp, rotate, sqrt, unit, wrap_tau};
+use crate::fmath::{Angle, angle_of, circle_intersection, cross, dot, norm, norm2, perp, rotate, unit, wrap_tau};
 use crate::geometry::{COLD_SAMPLES, Geometry, NEAR_MAX_STEP_RAD, NEAR_MIN_TRANSMISSION, ShieldState};
+use crate::lanes::{Lane, Lanes, Real, splat2};
 use crate::{Matrix2, Vec2};
 use core::f64::consts::PI;
+use nalgebra::Vector2;
+
+/// Number of supports [`Geometry::forward_batch`] solves at once (one per SIMD lane).
+pub const FORWARD_BATCH: usize = 4;
 
 /// Outcome of a solve. Anything but [`Status::Converged`] must not be used as good data.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -80,59 +85,62 @@ impl core::fmt::Display for Status {
     }
 }
 
-/// Absolute positions of every pin (mm) in the frame of [`crate::geometry`].
+/// Absolute positions of every pin (mm) in the frame of [`crate::geometry`] (`R` as in [`Pose`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PinPoints {
+pub struct PinPoints<R = f64> {
     /// A: rear link base pin.
-    pub a: Vec2,
+    pub a: Vector2<R>,
     /// B: front link base pin.
-    pub b: Vec2,
+    pub b: Vector2<R>,
     /// C: rear link - shield pin.
-    pub c: Vec2,
+    pub c: Vector2<R>,
     /// D: front link - shield pin.
-    pub d: Vec2,
+    pub d: Vector2<R>,
     /// E: shield - canopy pin.
-    pub e: Vec2,
+    pub e: Vector2<R>,
     /// F: rear column canopy socket.
-    pub f: Vec2,
+    pub f: Vector2<R>,
     /// G: front column canopy socket.
-    pub g: Vec2,
+    pub g: Vector2<R>,
     /// H: rear column base socket.
-    pub h: Vec2,
+    pub h: Vector2<R>,
     /// I: front column base socket.
-    pub i: Vec2,
+    pub i: Vector2<R>,
     /// Canopy tip (its height above the floor is the support height h, Eq. (4)).
-    pub tip: Vec2,
+    pub tip: Vector2<R>,
 }
 
 /// A solved attitude of the support.
+///
+/// `R` is `f64`; the crate's batched solver ([`Geometry::forward_batch`]) builds the poses of
+/// several supports at once in the same type, one support per lane.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Pose {
+pub struct Pose<R = f64> {
     /// Front column length S1 = |G - I| (mm).
-    pub front_mm: f64,
+    pub front_mm: R,
     /// Rear column length S2 = |F - H| (mm).
-    pub rear_mm: f64,
+    pub rear_mm: R,
     /// Support height h: the canopy tip above the floor (mm), Eq. (4).
-    pub height_mm: f64,
+    pub height_mm: R,
     /// Canopy pitch = pi - theta6 (rad), positive head-up (tip higher than the heel).
-    pub pitch_rad: f64,
+    pub pitch_rad: R,
     /// theta1..theta8 (rad, `[0, 2*pi)`): rear link A->C, front link B->D, shield C->D, shield
     /// C->E, canopy E->G, canopy F->G, rear column H->F, front column I->G (Fig. 2).
-    pub theta_rad: [f64; 8],
+    pub theta_rad: [R; 8],
     /// Every pin.
-    pub points: PinPoints,
+    pub points: PinPoints<R>,
     /// Smallest transmission sine of the pose: the four-bar's (angle between B->D and C->D), the
     /// canopy's (angle at G between G->E and G->I), the normalised determinant of the loop
     /// Jacobian, and the sine of the climb angle of the shield-canopy pin E (it turns negative
     /// past the top of E's coupler curve, where the attitude folds over). 1 is best; 0 or less is
     /// a toggle position.
-    pub min_transmission: f64,
+    pub min_transmission: R,
     /// d(height_mm, pitch_rad) / d(front_mm, rear_mm) at this pose (see
     /// [`Geometry::attitude_jacobian`]); NaN at a singular pose.
-    pub jacobian: Matrix2,
+    pub jacobian: nalgebra::Matrix2<R>,
 }
 
-impl Pose {
+impl Pose<f64> {
     /// Canopy pitch in degrees, positive head-up.
     pub fn pitch_deg(&self) -> f64 {
         self.pitch_rad.to_degrees()
@@ -205,11 +213,14 @@ impl WarmStart {
                 *a = a.resync();
             }
         }
-        let (d1, d2) = (s1 - self.s[0], s2 - self.s[1]);
-        let m = &self.dq_ds;
-        // `q` was renormalised when it was stored, and one small rotation keeps it unit to an ulp or
-        // two (the Newton correction adds one more): the renormalisation is off this chain.
-        Some([q[0].add_unnormalised(m[0] * d1 + m[1] * d2), q[1].add_unnormalised(m[2] * d1 + m[3] * d2)])
+        Some(predicted(q, self.s, self.dq_ds, s1, s2))
+    }
+
+    /// Whether [`Geometry::forward_batch`] may solve this support in a lane: it is warm and its
+    /// next prediction does not resynchronise the angles (every 1024th, done by the scalar path).
+    #[inline(always)]
+    fn lane_ready(&self) -> bool {
+        self.q.is_some() && self.since_exact + 1 < RESYNC_EVERY
     }
 
     #[inline(always)]
@@ -227,6 +238,40 @@ impl WarmStart {
     pub fn is_warm(&self) -> bool {
         self.q.is_some()
     }
+}
+
+/// The warm predictor of [`WarmStart::predict`], for every [`Real`]: the solution `q` at lengths
+/// `s` with `dq/dS = m` (row-major), moved to first order to the lengths `s1`, `s2`.
+#[inline(always)]
+fn predicted<R: Real>(q: [Angle<R>; 2], s: [R; 2], m: [R; 4], s1: R, s2: R) -> [Angle<R>; 2] {
+    let (d1, d2) = (s1 - s[0], s2 - s[1]);
+    // `q` was renormalised when it was stored, and one small rotation keeps it unit to an ulp or
+    // two (the Newton correction adds one more): the renormalisation is off this chain.
+    [q[0].add_unnormalised(m[0] * d1 + m[1] * d2), q[1].add_unnormalised(m[2] * d1 + m[3] * d2)]
+}
+
+/// `f` of the warm state of support `src[k]` in lane `k`.
+#[inline(always)]
+fn gather<const N: usize>(warm: &[WarmStart; N], src: &[usize; N], f: impl Fn(&WarmStart) -> f64) -> Lanes<N> {
+    Lanes::from_fn(|k| f(&warm[src[k]]))
+}
+
+/// The angle `f` of the warm state of support `src[k]` in lane `k`.
+#[inline(always)]
+fn gather_angle<const N: usize>(
+    warm: &[WarmStart; N],
+    src: &[usize; N],
+    f: impl Fn(&WarmStart) -> Angle,
+) -> Angle<Lanes<N>> {
+    let (rad, x, y) =
+        (gather(warm, src, |w| f(w).rad), gather(warm, src, |w| f(w).u.x), gather(warm, src, |w| f(w).u.y));
+    Angle { rad, u: Vector2::new(x, y) }
+}
+
+/// The largest loop-closure residual (mm) at loop state `s` for lengths `s1`, `s2`.
+#[inline(always)]
+fn residual<R: Real>(s: &LoopState<R>, s1: R, s2: R) -> R {
+    (s.lg - s1).abs().max((s.lf - s2).abs())
 }
 
 /// A sign-change bracket narrowed by the Illinois variant of regula falsi: the secant through the
@@ -290,39 +335,42 @@ impl Brackets {
 
 /// Loop state at one (theta1, theta6).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct LoopState {
-    pub st: ShieldState,
-    pub u5: Vec2,
-    pub u6: Vec2,
-    pub g: Vec2,
-    pub f: Vec2,
-    pub gi: Vec2,
-    pub fh: Vec2,
-    pub lg: f64,
-    pub lf: f64,
+pub(crate) struct LoopState<R = f64> {
+    pub st: ShieldState<R>,
+    pub u5: Vector2<R>,
+    pub u6: Vector2<R>,
+    pub g: Vector2<R>,
+    pub f: Vector2<R>,
+    pub gi: Vector2<R>,
+    pub fh: Vector2<R>,
+    pub lg: R,
+    pub lf: R,
 }
 
 impl Geometry {
     /// The mechanism at (theta1, theta6): shield from the four-bar, canopy from its angle.
     #[inline(always)]
     pub(crate) fn loop_state(&self, theta1: f64, theta6: f64) -> Option<LoopState> {
-        self.loop_state_u(unit(theta1), unit(theta6))
+        let (s, closes) = self.loop_state_u(unit(theta1), unit(theta6));
+        closes.then_some(s)
     }
 
-    /// [`Geometry::loop_state`] at the directions u1 = u(theta1), u6 = u(theta6).
+    /// [`Geometry::loop_state`] at the directions u1 = u(theta1), u6 = u(theta6), for every
+    /// [`Real`]: the state and whether the four-bar closes there.
     #[inline(always)]
-    pub(crate) fn loop_state_u(&self, u1: Vec2, u6: Vec2) -> Option<LoopState> {
-        Some(self.loop_state_from(self.shield_u(u1)?, u6))
+    pub(crate) fn loop_state_u<R: Real>(&self, u1: Vector2<R>, u6: Vector2<R>) -> (LoopState<R>, R::Mask) {
+        let (st, closes) = self.shield_u(u1);
+        (self.loop_state_from(st, u6), closes)
     }
 
     /// [`Geometry::loop_state`] with the shield's state `st` given, canopy at u6 = u(theta6).
     #[inline(always)]
-    pub(crate) fn loop_state_from(&self, st: ShieldState, u6: Vec2) -> LoopState {
-        let u5 = rotate(u6, self.rot5.0, self.rot5.1);
-        let g = st.e + u5 * self.p.canopy_eg_mm;
-        let f = g - u6 * self.p.canopy_fg_mm;
-        let gi = g - self.i;
-        let fh = f - self.h;
+    pub(crate) fn loop_state_from<R: Real>(&self, st: ShieldState<R>, u6: Vector2<R>) -> LoopState<R> {
+        let u5 = rotate(u6, R::from(self.rot5.0), R::from(self.rot5.1));
+        let g = st.e + u5 * R::from(self.p.canopy_eg_mm);
+        let f = g - u6 * R::from(self.p.canopy_fg_mm);
+        let gi = g - splat2(self.i);
+        let fh = f - splat2(self.h);
         LoopState { st, u5, u6, g, f, gi, fh, lg: norm(gi), lf: norm(fh) }
     }
 
@@ -334,15 +382,15 @@ impl Geometry {
     /// matrix: no square root or division but the one for its determinant is on its dependency
     /// chain.
     #[inline(always)]
-    pub(crate) fn loop_jacobian_scaled(&self, s: &LoopState) -> Matrix2 {
-        let dg_dt6 = perp(s.u5) * self.p.canopy_eg_mm;
-        let df_dt6 = dg_dt6 - perp(s.u6) * self.p.canopy_fg_mm;
+    pub(crate) fn loop_jacobian_scaled<R: Real>(&self, s: &LoopState<R>) -> nalgebra::Matrix2<R> {
+        let dg_dt6 = perp(s.u5) * R::from(self.p.canopy_eg_mm);
+        let df_dt6 = dg_dt6 - perp(s.u6) * R::from(self.p.canopy_fg_mm);
         // a.de_scaled = den (a.dc) + w3_scaled (a.ce_perp): the dot products do not wait for
         // de_scaled, only the last multiply-add waits for den and w3_scaled.
         let st = &s.st;
-        let k11 = st.den * s.gi.dot(&st.dc) + st.w3_scaled * s.gi.dot(&st.ce_perp);
-        let k21 = st.den * s.fh.dot(&st.dc) + st.w3_scaled * s.fh.dot(&st.ce_perp);
-        Matrix2::new(k11, s.gi.dot(&dg_dt6), k21, s.fh.dot(&df_dt6))
+        let k11 = st.den * dot(s.gi, st.dc) + st.w3_scaled * dot(s.gi, st.ce_perp);
+        let k21 = st.den * dot(s.fh, st.dc) + st.w3_scaled * dot(s.fh, st.ce_perp);
+        nalgebra::Matrix2::new(k11, dot(s.gi, dg_dt6), k21, dot(s.fh, df_dt6))
     }
 
     /// Solves the attitude for front and rear column lengths `front_mm` (S1) and `rear_mm` (S2),
@@ -358,7 +406,8 @@ impl Geometry {
             return Solution::failed(Status::InvalidInput, 0);
         }
         if let Some(q0) = warm.predict(front_mm, rear_mm) {
-            if let Some((q, s)) = self.newton_one_step(front_mm, rear_mm, q0) {
+            let (q, s, settled) = self.newton_one_step(front_mm, rear_mm, q0);
+            if settled {
                 let (sol, j, out) = self.finish(q, &s, Some(&warm.out), front_mm, rear_mm, 1);
                 warm.store(q, out, front_mm, rear_mm, j.as_ref());
                 return sol;
@@ -397,6 +446,102 @@ impl Geometry {
                 Solution::failed(status, it)
             }
         }
+    }
+
+    /// Solves [`FORWARD_BATCH`] independent supports at once: support `k` has column lengths
+    /// `front_mm[k]`, `rear_mm[k]` and warm-start state `warm[k]`. Each result, and each state
+    /// afterwards, is bit for bit what [`Geometry::forward`] gives for that support alone.
+    ///
+    /// Why: one warm solve is a chain of dependent divisions and square roots, so a processor runs
+    /// it at a fraction of its throughput; the supports of a face are independent, and solving them
+    /// side by side, one per SIMD lane, overlaps their chains. The supports on the usual warm
+    /// course (one Newton step from the prediction) are solved in lanes; any other (cold, invalid
+    /// input, a step that does not settle, the periodic resynchronisation) is solved afterwards by
+    /// [`Geometry::forward`] itself. The lanes run the scalar solver's own code (generic over its
+    /// number type) with the same operations in the same order: no fused multiply-add, so no
+    /// rounding differs. With `std` on x86-64 the lanes use AVX2 where the processor has it
+    /// (detected at run time); elsewhere the same code is built for the baseline instruction set.
+    ///
+    /// No allocation, no I/O; the work is bounded as for [`Geometry::forward`].
+    #[inline]
+    pub fn forward_batch(
+        &self,
+        front_mm: &[f64; FORWARD_BATCH],
+        rear_mm: &[f64; FORWARD_BATCH],
+        warm: &mut [WarmStart; FORWARD_BATCH],
+    ) -> [Solution; FORWARD_BATCH] {
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { self.forward_batch_avx2(front_mm, rear_mm, warm) };
+        }
+        self.forward_lanes::<FORWARD_BATCH>(front_mm, rear_mm, warm)
+    }
+
+    /// [`Geometry::forward_batch`] built for AVX2 (four `f64` lanes per instruction), without FMA:
+    /// the lanes stay bit-identical to the scalar solve.
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    #[target_feature(enable = "avx2")]
+    fn forward_batch_avx2(
+        &self,
+        front_mm: &[f64; FORWARD_BATCH],
+        rear_mm: &[f64; FORWARD_BATCH],
+        warm: &mut [WarmStart; FORWARD_BATCH],
+    ) -> [Solution; FORWARD_BATCH] {
+        self.forward_lanes::<FORWARD_BATCH>(front_mm, rear_mm, warm)
+    }
+
+    /// The body of [`Geometry::forward_batch`] for `N` lanes, inlined into each instruction-set
+    /// variant.
+    #[inline(always)]
+    fn forward_lanes<const N: usize>(
+        &self,
+        front_mm: &[f64; N],
+        rear_mm: &[f64; N],
+        warm: &mut [WarmStart; N],
+    ) -> [Solution; N] {
+        let ready: [bool; N] =
+            core::array::from_fn(|k| front_mm[k].is_finite() && rear_mm[k].is_finite() && warm[k].lane_ready());
+        let mut done = [false; N];
+        let mut sols = [Solution::failed(Status::InvalidInput, 0); N];
+        if let Some(first) = ready.iter().position(|&r| r) {
+            // A lane not ready computes the first ready one's solve (and is then solved alone), so
+            // that every lane takes the usual course.
+            let src: [usize; N] = core::array::from_fn(|k| if ready[k] { k } else { first });
+            let w = &*warm;
+            // `lane_ready` checked that each source lane holds a solution (the default is never used).
+            let q = [0, 1].map(|j| gather_angle(w, &src, |w| w.q.map_or(w.out[j], |q| q[j])));
+            let s1 = Lanes::<N>::from_fn(|k| front_mm[src[k]]);
+            let s2 = Lanes::<N>::from_fn(|k| rear_mm[src[k]]);
+            let s = [0, 1].map(|j| gather(w, &src, |w| w.s[j]));
+            let m = [0, 1, 2, 3].map(|j| gather(w, &src, |w| w.dq_ds[j]));
+            let q0 = predicted(q, s, m, s1, s2);
+            let (q, ls, settled) = self.newton_one_step(s1, s2, q0);
+            let settled: [bool; N] = core::array::from_fn(|k| settled.get(k));
+            if settled.iter().zip(&ready).any(|(&a, &b)| a && b) {
+                let prev = [0, 1, 2, 3].map(|j| gather_angle(&*warm, &src, |w| w.out[j]));
+                let (pose, j_inv, regular, out) = self.pose_at(&ls, q, Some(&prev));
+                let res = residual(&ls, s1, s2);
+                for k in 0..N {
+                    if !(ready[k] && settled[k]) {
+                        continue;
+                    }
+                    sols[k] = self.classify(pose.lane(k), res.lane(k), front_mm[k], rear_mm[k], 1);
+                    let w = &mut warm[k];
+                    // What `WarmStart::predict` did on this course, then the store of `forward`.
+                    w.since_exact += 1;
+                    let j = regular.get(k).then(|| j_inv.lane(k));
+                    w.store(q.map(|a| a.lane(k)), out.map(|a| a.lane(k)), front_mm[k], rear_mm[k], j.as_ref());
+                    done[k] = true;
+                }
+            }
+        }
+        for k in 0..N {
+            if !done[k] {
+                sols[k] = self.forward(front_mm[k], rear_mm[k], &mut warm[k]);
+            }
+        }
+        sols
     }
 
     /// Solves without any previous solution (see the module docs for how the guess is found).
@@ -598,63 +743,61 @@ impl Geometry {
     /// F - H, so the lengths' square roots, which only feed the convergence test, are off its
     /// dependency chain. `h1`, `h2` are S1^2 / 2, S2^2 / 2. Returns the steps of theta1 and theta6
     /// and the theta1 step divided by the four-bar's `den` (free here, see
-    /// [`Geometry::shield_u_near`]); `None` where the Jacobian is singular.
+    /// [`Geometry::shield_u_near`]), and whether the Jacobian is regular (where it is singular the
+    /// steps are meaningless).
     #[inline(always)]
-    fn newton_step(&self, s: &LoopState, h1: f64, h2: f64) -> Option<(f64, f64, f64)> {
+    fn newton_step<R: Real>(&self, s: &LoopState<R>, h1: R, h2: R) -> ((R, R, R), R::Mask) {
         let k = self.loop_jacobian_scaled(s);
         let det = k.m11 * k.m22 - k.m12 * k.m21;
-        if det == 0.0 || !det.is_finite() {
-            return None;
-        }
-        let rs = [0.5 * s.gi.norm_squared() - h1, 0.5 * s.fh.norm_squared() - h2];
+        let regular = det.ne(0.0) & det.is_finite();
+        let rs = [R::from(0.5) * norm2(s.gi) - h1, R::from(0.5) * norm2(s.fh) - h2];
         // K^-1 of the unscaled matrix is diag(den, 1) times the scaled one's.
-        let inv = 1.0 / det;
+        let inv = R::from(1.0) / det;
         let dq0_over_den = -(k.m22 * rs[0] - k.m12 * rs[1]) * inv;
-        Some((dq0_over_den * s.st.den, -(-k.m21 * rs[0] + k.m11 * rs[1]) * inv, dq0_over_den))
+        ((dq0_over_den * s.st.den, -(-k.m21 * rs[0] + k.m11 * rs[1]) * inv, dq0_over_den), regular)
     }
 
     /// Whether the canopy at loop state `s` is on the support's assembly branch (the Newton
     /// iteration moves it freely).
     #[inline(always)]
-    fn on_canopy_branch(&self, s: &LoopState) -> bool {
-        cross(self.i - s.st.e, s.g - s.st.e) * self.p.canopy_branch > 0.0
+    fn on_canopy_branch<R: Real>(&self, s: &LoopState<R>) -> R::Mask {
+        (cross(splat2::<R>(self.i) - s.st.e, s.g - s.st.e) * self.p.canopy_branch).gt(0.0)
     }
 
     /// The usual course of [`Geometry::newton`] on the warm path, written out straight: from the
-    /// predicted `q0` one full Newton step reaches the tolerance on the support's branch. `None`
-    /// for anything else (converged at `q0` already, a singular Jacobian, a step that does not
-    /// close or does not reach the tolerance); the caller then runs [`Geometry::newton`] from
-    /// `q0`, so every result is exactly that of the general iteration (which takes the same full
-    /// step first and accepts it by the same test).
+    /// predicted `q0` one full Newton step reaches the tolerance on the support's branch. Returns
+    /// the solution, its loop state and whether it is that: false for anything else (converged at
+    /// `q0` already, a singular Jacobian, a step that does not close or does not reach the
+    /// tolerance), where the caller runs [`Geometry::newton`] from `q0`, so every result is exactly
+    /// that of the general iteration (which takes the same full step first and accepts it by the
+    /// same test). Where the answer is false the rest is meaningless (NaN, say).
     #[inline(always)]
-    fn newton_one_step(&self, s1: f64, s2: f64, q0: [Angle; 2]) -> Option<([Angle; 2], LoopState)> {
+    fn newton_one_step<R: Real>(&self, s1: R, s2: R, q0: [Angle<R>; 2]) -> ([Angle<R>; 2], LoopState<R>, R::Mask) {
         let tol = self.p.solver.tolerance_mm;
-        let s = self.loop_state_u(q0[0].u, q0[1].u)?;
-        let (h1, h2) = (0.5 * s1 * s1, 0.5 * s2 * s2);
+        let (s, closes) = self.loop_state_u(q0[0].u, q0[1].u);
+        let (h1, h2) = (R::from(0.5) * s1 * s1, R::from(0.5) * s2 * s2);
         // Converged at q0 already (the general iteration then takes no step) needs
         // |lg - s1| <= tol, so |lg^2 - s1^2| / 2 = |lg - s1| (lg + s1) / 2 <= tol (|s1| + tol / 2):
         // tested with a factor 2 of margin (the rounding of the squares is ~1e-9 mm^2, the bound
         // ~1e-7 mm^2) and without the lengths' square roots. The prediction's residual is orders
         // above the tolerance, so this rarely falls back.
-        let (rs1, rs2) = (0.5 * s.gi.norm_squared() - h1, 0.5 * s.fh.norm_squared() - h2);
-        if rs1.abs() <= 2.0 * tol * (s1.abs() + tol) && rs2.abs() <= 2.0 * tol * (s2.abs() + tol) {
-            return None;
-        }
-        let (dq0, dq1, dq0_over_den) = self.newton_step(&s, h1, h2)?;
+        let (rs1, rs2) = (R::from(0.5) * norm2(s.gi) - h1, R::from(0.5) * norm2(s.fh) - h2);
+        let at_q0 =
+            rs1.abs().le(R::from(2.0 * tol) * (s1.abs() + tol)) & rs2.abs().le(R::from(2.0 * tol) * (s2.abs() + tol));
+        let ((dq0, dq1, dq0_over_den), regular) = self.newton_step(&s, h1, h2);
         let q = [q0[0].add_correction(dq0), q0[1].add_correction(dq1)];
         // The usual tiny correction, away from a four-bar toggle: D by one Newton step from its
         // first-order move (no division or square root on the chain); else the closed form.
-        let st = if dq0.abs() < NEAR_MAX_STEP_RAD && s.st.transmission >= NEAR_MIN_TRANSMISSION {
-            self.shield_u_near(q[0].u, &s.st, dq0_over_den, 1.0 / s.st.den)?
-        } else {
-            self.shield_u(q[0].u)?
-        };
+        let (st, closes_n) = R::branch(
+            dq0.abs().lt(NEAR_MAX_STEP_RAD) & s.st.transmission.ge(NEAR_MIN_TRANSMISSION),
+            #[inline(always)]
+            || self.shield_u_near(q[0].u, &s.st, dq0_over_den, R::from(1.0) / s.st.den),
+            #[inline(always)]
+            || self.shield_u(q[0].u),
+        );
         let sn = self.loop_state_from(st, q[1].u);
-        if (sn.lg - s1).abs().max((sn.lf - s2).abs()) <= tol && self.on_canopy_branch(&sn) {
-            Some((q, sn))
-        } else {
-            None
-        }
+        let settled = residual(&sn, s1, s2).le(tol) & self.on_canopy_branch(&sn);
+        (q, sn, closes & !at_q0 & regular & closes_n & settled)
     }
 
     /// Damped Newton on r(theta1, theta6) = 0 from `q0`. `Some` with the solution and iteration
@@ -664,7 +807,10 @@ impl Geometry {
         let tol = self.p.solver.tolerance_mm;
         let (h1, h2) = (0.5 * s1 * s1, 0.5 * s2 * s2);
         let mut q = q0;
-        let mut s = self.loop_state_u(q[0].u, q[1].u)?;
+        let (mut s, closes) = self.loop_state_u(q[0].u, q[1].u);
+        if !closes {
+            return None;
+        }
         let mut rn = (s.lg - s1).abs().max((s.lf - s2).abs());
         let mut it = 0u32;
         loop {
@@ -675,12 +821,15 @@ impl Geometry {
                 return None;
             }
             it += 1;
-            let (dq0, dq1, _) = self.newton_step(&s, h1, h2)?;
+            let ((dq0, dq1, _), regular) = self.newton_step(&s, h1, h2);
+            if !regular {
+                return None;
+            }
             let mut lambda = 1.0;
             let mut accepted = false;
             for _ in 0..12 {
                 let qn = [q[0].add(lambda * dq0), q[1].add(lambda * dq1)];
-                if let Some(sn) = self.loop_state_u(qn[0].u, qn[1].u) {
+                if let (sn, true) = self.loop_state_u(qn[0].u, qn[1].u) {
                     let rnn = (sn.lg - s1).abs().max((sn.lf - s2).abs());
                     if rnn < rn || rnn <= tol {
                         q = qn;
@@ -715,8 +864,13 @@ impl Geometry {
         s2: f64,
         iterations: u32,
     ) -> (Solution, Option<Matrix2>, [Angle; 4]) {
-        let residual_mm = (s.lg - s1).abs().max((s.lf - s2).abs());
-        let (pose, j, out) = self.pose_at(s, q, prev);
+        let (pose, j, regular, out) = self.pose_at(s, q, prev);
+        (self.classify(pose, residual(s, s1, s2), s1, s2, iterations), regular.then_some(j), out)
+    }
+
+    /// The solution with the closed `pose` at lengths `s1`, `s2`, by its status.
+    #[inline(always)]
+    fn classify(&self, pose: Pose, residual_mm: f64, s1: f64, s2: f64, iterations: u32) -> Solution {
         // The stroke is checked on the given lengths: the solved ones agree to the tolerance, and a
         // length exactly at a stroke end must not flip with the last bit of the iteration.
         let status = if !(self.p.columns.in_stroke(s1) && self.p.columns.in_stroke(s2)) {
@@ -728,27 +882,28 @@ impl Geometry {
         } else {
             Status::Converged
         };
-        (Solution { status, pose: Some(pose), iterations, residual_mm }, j, out)
+        Solution { status, pose: Some(pose), iterations, residual_mm }
     }
 
-    /// Every output of a pose from its loop state, and the inverse of the loop Jacobian there
-    /// (`None` where it is singular).
+    /// Every output of a pose from its loop state, for every [`Real`], and the inverse of the loop
+    /// Jacobian there with whether it exists (it does not where the Jacobian is singular).
     ///
     /// With `prev` (the warm path) the link angles are continued from the previous solution's by
     /// their small offsets ([`Angle::follow`]) instead of four `atan2` calls.
     #[inline(always)]
-    pub(crate) fn pose_at(
+    pub(crate) fn pose_at<R: Real>(
         &self,
-        s: &LoopState,
-        q: [Angle; 2],
-        prev: Option<&[Angle; 4]>,
-    ) -> (Pose, Option<Matrix2>, [Angle; 4]) {
+        s: &LoopState<R>,
+        q: [Angle<R>; 2],
+        prev: Option<&[Angle<R>; 4]>,
+    ) -> (Pose<R>, nalgebra::Matrix2<R>, R::Mask, [Angle<R>; 4]) {
         let p = &self.p;
-        let tip = s.g + s.u6 * p.tip_along_mm - perp(s.u6) * p.tip_up_mm;
-        let (inv_lg, inv_lf) = (1.0 / s.lg, 1.0 / s.lf);
+        let c = R::from;
+        let tip = s.g + s.u6 * c(p.tip_along_mm) - perp(s.u6) * c(p.tip_up_mm);
+        let (inv_lg, inv_lf) = (c(1.0) / s.lg, c(1.0) / s.lf);
         let dirs = [
-            (s.st.d - self.b) * self.recip.front_link,
-            (s.st.d - s.st.c) * self.recip.cd,
+            (s.st.d - splat2(self.b)) * c(self.recip.front_link),
+            (s.st.d - s.st.c) * c(self.recip.cd),
             s.fh * inv_lf,
             s.gi * inv_lg,
         ];
@@ -773,53 +928,85 @@ impl Geometry {
         // M = K^-1 diag(|G - I|, |F - H|): one division, for 1 / det K, and none by den.
         let k = self.loop_jacobian_scaled(s);
         let kdet = k.m11 * k.m22 - k.m12 * k.m21;
-        let m = if kdet != 0.0 && kdet.is_finite() {
-            let inv = 1.0 / kdet;
-            let (a, b) = (s.lg * inv, s.lf * inv);
-            Some(Matrix2::new(k.m22 * a, -k.m12 * b, -k.m21 * a, k.m11 * b))
-        } else {
-            None
-        };
-        let j_inv = m.map(|m| Matrix2::new(m.m11 * s.st.den, m.m12 * s.st.den, m.m21, m.m22));
+        let regular = kdet.ne(0.0) & kdet.is_finite();
+        let inv = c(1.0) / kdet;
+        let (a, b) = (s.lg * inv, s.lf * inv);
+        let m = nalgebra::Matrix2::new(k.m22 * a, -k.m12 * b, -k.m21 * a, k.m11 * b);
+        let j_inv = nalgebra::Matrix2::new(m.m11 * s.st.den, m.m12 * s.st.den, m.m21, m.m22);
         // Normalised determinant det J / (|J e1| |J e2|): the column scale 1 / den cancels, and with
         // the squared lengths lg2, lf2 it is det K lg lf / sqrt((lf2 K11^2 + lg2 K21^2)
         // (lf2 K12^2 + lg2 K22^2)), so it waits for no 1 / lg.
-        let (lg2, lf2) = (s.gi.norm_squared(), s.fh.norm_squared());
+        let (lg2, lf2) = (norm2(s.gi), norm2(s.fh));
         let c1 = lf2 * (k.m11 * k.m11) + lg2 * (k.m21 * k.m21);
         let c2 = lf2 * (k.m12 * k.m12) + lg2 * (k.m22 * k.m22);
-        let jdet = (kdet * (s.lg * s.lf) / sqrt(c1 * c2)).abs();
+        let jdet = (kdet * (s.lg * s.lf) / (c1 * c2).sqrt()).abs();
         let canopy_t = (cross(s.g - s.st.e, s.gi) * (inv_lg * self.recip.canopy_eg)).abs();
         // E's direction of motion: the attitude map (S1, S2) -> (h, pitch) is singular where E
         // moves horizontally (the top of the coupler curve) and folds over beyond it. dE/dtheta1
         // is den * dE/dtheta1 / den; the direction needs only den's sign.
         let de = s.st.de_scaled;
         let rise_t = de.y / norm(de) * s.st.den.signum();
-        let jacobian = self.attitude_jacobian_at(s, m.as_ref());
-        let mut min_t = s.st.transmission.min(canopy_t).min(jdet).min(rise_t);
-        if !min_t.is_finite() {
-            min_t = 0.0;
-        }
+        let jacobian = self.attitude_jacobian_at(s, &m, regular);
+        let min_t = s.st.transmission.min(canopy_t).min(jdet).min(rise_t);
+        let min_t = R::select(min_t.is_finite(), min_t, c(0.0));
         let pose = Pose {
             front_mm: s.lg,
             rear_mm: s.lf,
             height_mm: tip.y,
-            pitch_rad: PI - theta6,
+            pitch_rad: c(PI) - theta6,
             theta_rad: theta,
             points: PinPoints {
-                a: self.a,
-                b: self.b,
+                a: splat2(self.a),
+                b: splat2(self.b),
                 c: s.st.c,
                 d: s.st.d,
                 e: s.st.e,
                 f: s.f,
                 g: s.g,
-                h: self.h,
-                i: self.i,
+                h: splat2(self.h),
+                i: splat2(self.i),
                 tip,
             },
             min_transmission: min_t,
             jacobian,
         };
-        (pose, j_inv, out)
+        (pose, j_inv, regular, out)
+    }
+}
+
+impl<const N: usize> Lane for Angle<Lanes<N>> {
+    type One = Angle;
+    #[inline(always)]
+    fn lane(&self, i: usize) -> Angle {
+        Angle { rad: self.rad.lane(i), u: self.u.lane(i) }
+    }
+}
+
+impl<const N: usize> Lane for Pose<Lanes<N>> {
+    type One = Pose;
+    #[inline(always)]
+    fn lane(&self, i: usize) -> Pose {
+        let p = &self.points;
+        Pose {
+            front_mm: self.front_mm.lane(i),
+            rear_mm: self.rear_mm.lane(i),
+            height_mm: self.height_mm.lane(i),
+            pitch_rad: self.pitch_rad.lane(i),
+            theta_rad: self.theta_rad.map(|t| t.lane(i)),
+            points: PinPoints {
+                a: p.a.lane(i),
+                b: p.b.lane(i),
+                c: p.c.lane(i),
+                d: p.d.lane(i),
+                e: p.e.lane(i),
+                f: p.f.lane(i),
+                g: p.g.lane(i),
+                h: p.h.lane(i),
+                i: p.i.lane(i),
+                tip: p.tip.lane(i),
+            },
+            min_transmission: self.min_transmission.lane(i),
+            jacobian: self.jacobian.lane(i),
+        }
     }
 }

@@ -17,8 +17,10 @@
 //! `[0, 2*pi)`. Lengths in mm, angles in rad, masses in kg, forces in N, pressures in MPa (N/mm^2).
 
 use crate::column::ColumnSpec;
-use crate::fmath::{acos, angle_of, circle_intersection_d, cross, norm, perp, sin_cos, unit};
+use crate::fmath::{acos, angle_of, circle_intersection_d, cross, dot, norm, norm2, perp, sin_cos, unit};
+use crate::lanes::{Blend, Real, splat2};
 use crate::{GeometryError, Vec2};
+use nalgebra::Vector2;
 
 /// Number of rear-link angles at which the shield's four-bar is tabulated for the cold start.
 pub(crate) const COLD_SAMPLES: usize = 32;
@@ -138,26 +140,46 @@ pub(crate) struct ShieldSample {
 /// The state of the base-link-shield four-bar A-B-D-C at one rear-link angle theta1, solved in
 /// closed form (circle intersection), with its derivative in theta1.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct ShieldState {
-    pub c: Vec2,
-    pub d: Vec2,
-    pub e: Vec2,
+pub(crate) struct ShieldState<R = f64> {
+    pub c: Vector2<R>,
+    pub d: Vector2<R>,
+    pub e: Vector2<R>,
     /// dE/dtheta1.
-    pub de: Vec2,
+    pub de: Vector2<R>,
     /// `den * dE/dtheta1`, with `den = perp(D - B).(D - C)` (nonzero away from a four-bar toggle):
     /// dE/dtheta1 without its division, for the Newton step, where the scale cancels.
-    pub de_scaled: Vec2,
+    pub de_scaled: Vector2<R>,
     /// `den`, the four-bar's velocity denominator (its sign is fixed on the assembly branch).
-    pub den: f64,
+    pub den: R,
     /// dC/dtheta1 = L_AC perp(u(theta1)).
-    pub dc: Vec2,
+    pub dc: Vector2<R>,
     /// `den` times the shield's angular rate dtheta3/dtheta1.
-    pub w3_scaled: f64,
+    pub w3_scaled: R,
     /// perp(E - C): `de_scaled = den dc + w3_scaled ce_perp`, kept apart so that a product with
     /// `de_scaled` can be distributed over two independent terms (a shorter dependency chain).
-    pub ce_perp: Vec2,
+    pub ce_perp: Vector2<R>,
     /// Sine of the angle between B->D and C->D (0 at a four-bar toggle).
-    pub transmission: f64,
+    pub transmission: R,
+}
+
+impl<R: Real> Blend<R> for ShieldState<R> {
+    #[inline(always)]
+    fn blend(m: R::Mask, a: Self, b: Self) -> Self {
+        let v = |x, y| Blend::blend(m, x, y);
+        let r = |x, y| R::select(m, x, y);
+        ShieldState {
+            c: v(a.c, b.c),
+            d: v(a.d, b.d),
+            e: v(a.e, b.e),
+            de: v(a.de, b.de),
+            de_scaled: v(a.de_scaled, b.de_scaled),
+            den: r(a.den, b.den),
+            dc: v(a.dc, b.dc),
+            w3_scaled: r(a.w3_scaled, b.w3_scaled),
+            ce_perp: v(a.ce_perp, b.ce_perp),
+            transmission: r(a.transmission, b.transmission),
+        }
+    }
 }
 
 /// Pre-computed reciprocals and limits of a [`Geometry`] for the warm solve path.
@@ -322,19 +344,23 @@ impl Geometry {
     /// w3 perp(D - C)). `None` where the loop cannot close.
     #[inline(always)]
     pub(crate) fn shield(&self, theta1: f64) -> Option<ShieldState> {
-        self.shield_u(unit(theta1))
+        let (st, closes) = self.shield_u(unit(theta1));
+        closes.then_some(st)
     }
 
-    /// [`Geometry::shield`] at the rear-link direction `u1` = u(theta1).
+    /// [`Geometry::shield`] at the rear-link direction `u1` = u(theta1), for every [`Real`]: the
+    /// state and whether the four-bar closes (where it does not, the state is meaningless).
     #[inline(always)]
-    pub(crate) fn shield_u(&self, u1: Vec2) -> Option<ShieldState> {
+    pub(crate) fn shield_u<R: Real>(&self, u1: Vector2<R>) -> (ShieldState<R>, R::Mask) {
         let p = &self.p;
-        let c = self.a + u1 * p.rear_link_mm;
+        let c = splat2::<R>(self.a) + u1 * R::from(p.rear_link_mm);
         // |B - C|^2 = |B - A|^2 + L_AC^2 - 2 L_AC (B - A).u1: one dot product after u1, sooner
         // than through C and B - C.
-        let bc2 = self.recip.bc2_base - self.recip.bc2_dir.dot(&u1);
-        let d = circle_intersection_d(c, p.shield_cd_mm, self.b - c, bc2, p.front_link_mm, p.shield_branch)?;
-        self.shield_at(u1, c, d)
+        let bc2 = R::from(self.recip.bc2_base) - dot(splat2(self.recip.bc2_dir), u1);
+        let (d, meet) =
+            circle_intersection_d(c, p.shield_cd_mm, splat2::<R>(self.b) - c, bc2, p.front_link_mm, p.shield_branch);
+        let (st, ok) = self.shield_at(u1, c, d);
+        (st, meet & ok)
     }
 
     /// [`Geometry::shield_u`] for a rear-link direction `u1` a tiny step `t_over_den * prev.den`
@@ -355,54 +381,53 @@ impl Geometry {
     /// and D within 4e-12 mm of the closed form's (the two round-offs, along the intersection's
     /// ill-conditioned direction near the transmission bound).
     #[inline(always)]
-    pub(crate) fn shield_u_near(
+    pub(crate) fn shield_u_near<R: Real>(
         &self,
-        u1: Vec2,
-        prev: &ShieldState,
-        t_over_den: f64,
-        inv_den: f64,
-    ) -> Option<ShieldState> {
+        u1: Vector2<R>,
+        prev: &ShieldState<R>,
+        t_over_den: R,
+        inv_den: R,
+    ) -> (ShieldState<R>, R::Mask) {
         let p = &self.p;
-        let c = self.a + u1 * p.rear_link_mm;
+        let b = splat2::<R>(self.b);
+        let c = splat2::<R>(self.a) + u1 * R::from(p.rear_link_mm);
         // den D' = (C'.(D - C)) perp(D - B) (see `shield_at`), so D moves by that times step / den.
-        let (cd0, bd0) = (prev.d - prev.c, prev.d - self.b);
-        let dp = prev.d + perp(bd0) * (prev.dc.dot(&cd0) * t_over_den);
-        let (cd, bd) = (dp - c, dp - self.b);
-        let ra = 0.5 * (cd.norm_squared() - p.shield_cd_mm * p.shield_cd_mm);
-        let rb = 0.5 * (bd.norm_squared() - p.front_link_mm * p.front_link_mm);
+        let (cd0, bd0) = (prev.d - prev.c, prev.d - b);
+        let dp = prev.d + perp(bd0) * (dot(prev.dc, cd0) * t_over_den);
+        let (cd, bd) = (dp - c, dp - b);
+        let ra = R::from(0.5) * (norm2(cd) - p.shield_cd_mm * p.shield_cd_mm);
+        let rb = R::from(0.5) * (norm2(bd) - p.front_link_mm * p.front_link_mm);
         // Rows D - C, D - B; their determinant is cross(D - C, D - B) = -den at the start, whose
         // reciprocal one Newton step of 1/x takes from `inv_den` (the step changes den by ~1e-5).
         let den = cross(bd, cd);
-        let inv = inv_den * (2.0 - den * inv_den);
-        let d = dp + Vec2::new(bd.y * ra - cd.y * rb, cd.x * rb - bd.x * ra) * inv;
+        let inv = inv_den * (R::from(2.0) - den * inv_den);
+        let d = dp + Vector2::new(bd.y * ra - cd.y * rb, cd.x * rb - bd.x * ra) * inv;
         self.shield_at(u1, c, d)
     }
 
-    /// The rest of the four-bar's state once C and D are known.
+    /// The rest of the four-bar's state once C and D are known, and whether it is regular there
+    /// (not at a toggle, where the velocities are undefined).
     #[inline(always)]
-    fn shield_at(&self, u1: Vec2, c: Vec2, d: Vec2) -> Option<ShieldState> {
+    fn shield_at<R: Real>(&self, u1: Vector2<R>, c: Vector2<R>, d: Vector2<R>) -> (ShieldState<R>, R::Mask) {
         let p = &self.p;
         let cd = d - c;
         // E - C = L_CE u(theta3 - offset) = (D - C) turned by -offset and scaled by L_CE / L_CD.
-        let ce = crate::fmath::rotate(cd, self.rot4_ce.0, self.rot4_ce.1);
+        let ce = crate::fmath::rotate(cd, R::from(self.rot4_ce.0), R::from(self.rot4_ce.1));
         let e = c + ce;
-        let dc = perp(u1) * p.rear_link_mm;
-        let bd = d - self.b;
+        let dc = perp(u1) * R::from(p.rear_link_mm);
+        let bd = d - splat2(self.b);
         // (D' - C') . (D - C) = 0 with D' = w2 perp(D - B)  =>  w2 = C'.(D-C) / (perp(D-B).(D-C)).
-        let den = perp(bd).dot(&cd);
-        if den == 0.0 {
-            return None;
-        }
+        let den = dot(perp(bd), cd);
         let transmission = (cross(bd, cd) * self.recip.bd_cd).abs();
         // With w2 = C'.(D - C) / den and w3 = (D' - C').perp(D - C) / L_CD^2, the velocities
         // scaled by den need no division: den D' = (C'.(D - C)) perp(D - B), so (with
         // perp(a).perp(b) = a.b) den w3 = ((C'.(D - C)) ((D - B).(D - C)) - den C'.perp(D - C)) / L_CD^2,
         // a few independent products, and den E' = den C' + (den w3) perp(E - C).
-        let w3_scaled = (dc.dot(&cd) * bd.dot(&cd) - den * dc.dot(&perp(cd))) * self.recip.cd2;
+        let w3_scaled = (dot(dc, cd) * dot(bd, cd) - den * dot(dc, perp(cd))) * self.recip.cd2;
         let ce_perp = perp(ce);
         let de_scaled = dc * den + ce_perp * w3_scaled;
-        let de = de_scaled * (1.0 / den);
-        Some(ShieldState { c, d, e, de, de_scaled, den, dc, w3_scaled, ce_perp, transmission })
+        let de = de_scaled * (R::from(1.0) / den);
+        (ShieldState { c, d, e, de, de_scaled, den, dc, w3_scaled, ce_perp, transmission }, den.ne(0.0))
     }
 
     /// theta1 of the highest E on the arc: a coarse scan then golden-section refinement.
@@ -577,8 +602,9 @@ mod tests {
             }
             for step in [1e-8, -2e-7, 9.9e-7, -9.9e-7] {
                 let u1 = unit(t + step);
-                let exact = g.shield_u(u1).unwrap();
-                let near = g.shield_u_near(u1, &prev, step / prev.den, 1.0 / prev.den).unwrap();
+                let (exact, closes) = g.shield_u(u1);
+                let (near, regular) = g.shield_u_near(u1, &prev, step / prev.den, 1.0 / prev.den);
+                assert!(closes && regular);
                 worst[0] = worst[0].max((near.d - exact.d).norm());
                 let closure = |st: &ShieldState| {
                     ((st.d - st.c).norm() - g.p.shield_cd_mm).abs().max(((st.d - g.b).norm() - g.p.front_link_mm).abs())

@@ -9,6 +9,7 @@ use crate::fmath::{perp, sqrt};
 use crate::forward::LoopState;
 use crate::forward::Pose;
 use crate::geometry::Geometry;
+use crate::lanes::Real;
 
 /// One standard deviation of height and pitch implied by column-length sensor noise.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,17 +32,35 @@ impl Geometry {
 
     /// The attitude Jacobian from a loop state and `m = K^-1 diag(|G - I|, |F - H|)`, the inverse
     /// of its loop Jacobian without the row factor `den` (see [`Geometry::loop_jacobian_scaled`]):
-    /// J^-1 = diag(den, 1) m, and den times dE_y/dtheta1 is `de_scaled.y`. NaN when the loop
-    /// Jacobian is singular (`None`).
+    /// J^-1 = diag(den, 1) m, and den times dE_y/dtheta1 is `de_scaled.y`. NaN where the loop
+    /// Jacobian is singular (`regular` false), for every [`Real`].
     #[inline(always)]
-    pub(crate) fn attitude_jacobian_at(&self, s: &LoopState, m: Option<&Matrix2>) -> Matrix2 {
-        let Some(&inv) = m else {
-            return Matrix2::from_element(f64::NAN);
-        };
+    pub(crate) fn attitude_jacobian_at<R: Real>(
+        &self,
+        s: &LoopState<R>,
+        m: &nalgebra::Matrix2<R>,
+        regular: R::Mask,
+    ) -> nalgebra::Matrix2<R> {
         let p = &self.p;
-        // tip = E + L_EG u5 + along u6 - up perp(u6);  d/dtheta6 of perp(u) is -u.
-        let dtip_dt6 = perp(s.u5) * p.canopy_eg_mm + perp(s.u6) * p.tip_along_mm + s.u6 * p.tip_up_mm;
-        Matrix2::new(s.st.de_scaled.y, dtip_dt6.y, 0.0, -1.0) * inv
+        let c = R::from;
+        R::branch(
+            regular,
+            #[inline(always)]
+            || {
+                // tip = E + L_EG u5 + along u6 - up perp(u6);  d/dtheta6 of perp(u) is -u.
+                let dtip_dt6 = perp(s.u5) * c(p.canopy_eg_mm) + perp(s.u6) * c(p.tip_along_mm) + s.u6 * c(p.tip_up_mm);
+                // (de_scaled.y, dtip_dt6.y; 0, -1) m, term by term as nalgebra's product orders it.
+                let (a11, a12, a21, a22) = (s.st.de_scaled.y, dtip_dt6.y, c(0.0), c(-1.0));
+                nalgebra::Matrix2::new(
+                    a11 * m.m11 + a12 * m.m21,
+                    a11 * m.m12 + a12 * m.m22,
+                    a21 * m.m11 + a22 * m.m21,
+                    a21 * m.m12 + a22 * m.m22,
+                )
+            },
+            #[inline(always)]
+            || nalgebra::Matrix2::from_element(c(f64::NAN)),
+        )
     }
 }
 

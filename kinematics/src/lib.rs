@@ -39,10 +39,11 @@ pub mod forward;
 pub mod geometry;
 pub mod inverse;
 pub mod jacobian;
+mod lanes;
 pub mod statics;
 
 pub use column::ColumnSpec;
-pub use forward::{PinPoints, Pose, Solution, Status, WarmStart};
+pub use forward::{FORWARD_BATCH, PinPoints, Pose, Solution, Status, WarmStart};
 pub use geometry::{Geometry, GeometryParams, MassParams, SolverParams};
 pub use jacobian::{AttitudeSigma, propagate_sigma};
 pub use statics::{Imbalance, MIN_ROOF_LOAD_N, Statics};

@@ -1,0 +1,470 @@
+//! The warm solver's arithmetic for one support or for several at once.
+//!
+//! The solver's math is written once, generic over [`Real`]: for one support it runs on `f64`, for
+//! [`Lanes`] supports at once ([`crate::Geometry::forward_batch`]) on `Lanes<N>`, one `f64` per
+//! support, whose operations are plain per-lane loops that LLVM turns into SIMD instructions. The
+//! supports' dependency chains (divisions and square roots, latency-bound in a single solve) then
+//! run side by side.
+//!
+//! Every lane operation is the IEEE operation of the scalar path on that lane, in the same order
+//! (Rust never fuses a multiply and an add), so each lane's result is bit for bit the scalar
+//! solve's. Where the scalar code branches, [`Real::branch`] takes the branch when every lane agrees
+//! and otherwise computes both sides and keeps, per lane, the side the scalar code would have
+//! taken. Where the scalar code gives up (a loop that does not close, a singular Jacobian), the
+//! generic code returns a [`Real::Mask`] of the lanes that succeeded instead of `None`; failed
+//! lanes are solved again by the scalar path.
+
+use crate::fmath;
+use core::fmt::Debug;
+use core::ops::{Add, AddAssign, BitAnd, BitOr, Div, DivAssign, Mul, MulAssign, Neg, Not, Sub, SubAssign};
+use nalgebra::Vector2;
+
+/// Per-lane truth values of a comparison: `bool` for one support, [`LaneMask`] for several.
+pub(crate) trait Mask: Copy + BitAnd<Output = Self> + BitOr<Output = Self> + Not<Output = Self> {
+    /// Whether every lane is true.
+    fn all(self) -> bool;
+    /// Whether any lane is true.
+    fn any(self) -> bool;
+}
+
+impl Mask for bool {
+    #[inline(always)]
+    fn all(self) -> bool {
+        self
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self
+    }
+}
+
+/// A real number of the solver: `f64` (one support) or [`Lanes`] (one `f64` per support). The
+/// operations are those of `f64` lane by lane; comparisons give a [`Real::Mask`].
+pub(crate) trait Real:
+    Copy
+    + Debug
+    + PartialEq
+    + 'static
+    + From<f64>
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+    + DivAssign
+    + Add<f64, Output = Self>
+    + Sub<f64, Output = Self>
+    + Mul<f64, Output = Self>
+    + Div<f64, Output = Self>
+{
+    /// The lanes' truth values.
+    type Mask: Mask + Blend<Self>;
+    /// Square root (correctly rounded, as the platform's or `libm`'s).
+    fn sqrt(self) -> Self;
+    /// Absolute value.
+    fn abs(self) -> Self;
+    /// `f64::signum`.
+    fn signum(self) -> Self;
+    /// `f64::min` (the other operand where one is NaN).
+    fn min(self, o: Self) -> Self;
+    /// `f64::max` (the other operand where one is NaN).
+    fn max(self, o: Self) -> Self;
+    /// Sine and cosine ([`fmath::sin_cos`]).
+    fn sin_cos(self) -> (Self, Self);
+    /// `atan2(self, x)` ([`fmath::atan2`]).
+    fn atan2(self, x: Self) -> Self;
+    /// The remainder `self % m`.
+    fn rem(self, m: f64) -> Self;
+    /// `self < o`.
+    fn lt(self, o: impl Into<Self>) -> Self::Mask;
+    /// `self <= o`.
+    fn le(self, o: impl Into<Self>) -> Self::Mask;
+    /// `self > o`.
+    fn gt(self, o: impl Into<Self>) -> Self::Mask;
+    /// `self >= o`.
+    fn ge(self, o: impl Into<Self>) -> Self::Mask;
+    /// `self != o`.
+    fn ne(self, o: impl Into<Self>) -> Self::Mask;
+    /// Neither NaN nor infinite.
+    fn is_finite(self) -> Self::Mask;
+    /// `a` where `m`, else `b`, lane by lane.
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// `if m { a() } else { b() }`, lane by lane: for one support a plain branch; for several, `a`
+    /// alone when every lane takes it, `b` alone when none does, else both, blended by `m`.
+    fn branch<T: Blend<Self>>(m: Self::Mask, a: impl FnOnce() -> T, b: impl FnOnce() -> T) -> T;
+}
+
+/// A value made of [`Real`]s that can be picked lane by lane from two (for [`Real::branch`]).
+pub(crate) trait Blend<R: Real>: Sized {
+    /// `a` in the lanes where `m` holds, else `b`.
+    fn blend(m: R::Mask, a: Self, b: Self) -> Self;
+}
+
+impl<R: Real> Blend<R> for R {
+    #[inline(always)]
+    fn blend(m: R::Mask, a: R, b: R) -> R {
+        R::select(m, a, b)
+    }
+}
+
+impl Blend<f64> for bool {
+    #[inline(always)]
+    fn blend(m: bool, a: bool, b: bool) -> bool {
+        if m { a } else { b }
+    }
+}
+
+impl<R: Real, A: Blend<R>, B: Blend<R>> Blend<R> for (A, B) {
+    #[inline(always)]
+    fn blend(m: R::Mask, a: Self, b: Self) -> Self {
+        (A::blend(m, a.0, b.0), B::blend(m, a.1, b.1))
+    }
+}
+
+impl<R: Real> Blend<R> for Vector2<R> {
+    #[inline(always)]
+    fn blend(m: R::Mask, a: Self, b: Self) -> Self {
+        Vector2::new(R::select(m, a.x, b.x), R::select(m, a.y, b.y))
+    }
+}
+
+impl<R: Real> Blend<R> for nalgebra::Matrix2<R> {
+    #[inline(always)]
+    fn blend(m: R::Mask, a: Self, b: Self) -> Self {
+        a.zip_map(&b, |x, y| R::select(m, x, y))
+    }
+}
+
+impl Real for f64 {
+    type Mask = bool;
+    #[inline(always)]
+    fn sqrt(self) -> f64 {
+        fmath::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> f64 {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn signum(self) -> f64 {
+        f64::signum(self)
+    }
+    #[inline(always)]
+    fn min(self, o: f64) -> f64 {
+        f64::min(self, o)
+    }
+    #[inline(always)]
+    fn max(self, o: f64) -> f64 {
+        f64::max(self, o)
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (f64, f64) {
+        fmath::sin_cos(self)
+    }
+    #[inline(always)]
+    fn atan2(self, x: f64) -> f64 {
+        fmath::atan2(self, x)
+    }
+    #[inline(always)]
+    fn rem(self, m: f64) -> f64 {
+        self % m
+    }
+    #[inline(always)]
+    fn lt(self, o: impl Into<f64>) -> bool {
+        self < o.into()
+    }
+    #[inline(always)]
+    fn le(self, o: impl Into<f64>) -> bool {
+        self <= o.into()
+    }
+    #[inline(always)]
+    fn gt(self, o: impl Into<f64>) -> bool {
+        self > o.into()
+    }
+    #[inline(always)]
+    fn ge(self, o: impl Into<f64>) -> bool {
+        self >= o.into()
+    }
+    #[inline(always)]
+    fn ne(self, o: impl Into<f64>) -> bool {
+        self != o.into()
+    }
+    #[inline(always)]
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
+    }
+    #[inline(always)]
+    fn select(m: bool, a: f64, b: f64) -> f64 {
+        if m { a } else { b }
+    }
+    #[inline(always)]
+    fn branch<T: Blend<f64>>(m: bool, a: impl FnOnce() -> T, b: impl FnOnce() -> T) -> T {
+        if m { a() } else { b() }
+    }
+}
+
+/// `N` independent `f64`s, one per support; every operation is the `f64` one on each lane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(32))]
+pub(crate) struct Lanes<const N: usize>(pub [f64; N]);
+
+/// Per-lane truth values of [`Lanes`]: all bits set (-1) for true, 0 for false, as SIMD
+/// comparisons give them, so that comparing, selecting and testing stay in vector registers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(32))]
+pub(crate) struct LaneMask<const N: usize>(pub [i64; N]);
+
+impl<const N: usize> LaneMask<N> {
+    /// Whether lane `i` is true.
+    #[inline(always)]
+    pub fn get(self, i: usize) -> bool {
+        self.0[i] != 0
+    }
+}
+
+impl<const N: usize> Lanes<N> {
+    /// Lane `i` is `f(i)`.
+    #[inline(always)]
+    pub fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+        Lanes(core::array::from_fn(f))
+    }
+
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        let mut r = self.0;
+        for x in &mut r {
+            *x = f(*x);
+        }
+        Lanes(r)
+    }
+
+    #[inline(always)]
+    fn zip(self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        let mut r = self.0;
+        for (x, y) in r.iter_mut().zip(o.0) {
+            *x = f(*x, y);
+        }
+        Lanes(r)
+    }
+
+    #[inline(always)]
+    fn test(self, o: Self, f: impl Fn(f64, f64) -> bool) -> LaneMask<N> {
+        let mut r = [0; N];
+        for (i, m) in r.iter_mut().enumerate() {
+            *m = -i64::from(f(self.0[i], o.0[i]));
+        }
+        LaneMask(r)
+    }
+}
+
+impl<const N: usize> From<f64> for Lanes<N> {
+    #[inline(always)]
+    fn from(x: f64) -> Self {
+        Lanes([x; N])
+    }
+}
+
+macro_rules! lane_ops {
+    ($($op:ident $f:ident $opa:ident $fa:ident),*) => {$(
+        impl<const N: usize> $op for Lanes<N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                self.zip(o, |a, b| $op::$f(a, b))
+            }
+        }
+        impl<const N: usize> $op<f64> for Lanes<N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: f64) -> Self {
+                self.map(|a| $op::$f(a, o))
+            }
+        }
+        impl<const N: usize> $opa for Lanes<N> {
+            #[inline(always)]
+            fn $fa(&mut self, o: Self) {
+                *self = $op::$f(*self, o);
+            }
+        }
+    )*};
+}
+lane_ops!(Add add AddAssign add_assign, Sub sub SubAssign sub_assign, Mul mul MulAssign mul_assign, Div div DivAssign div_assign);
+
+impl<const N: usize> Neg for Lanes<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        self.map(|a| -a)
+    }
+}
+
+macro_rules! mask_ops {
+    ($($op:ident $f:ident),*) => {$(
+        impl<const N: usize> $op for LaneMask<N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                let mut r = self.0;
+                for (x, y) in r.iter_mut().zip(o.0) {
+                    *x = $op::$f(*x, y);
+                }
+                LaneMask(r)
+            }
+        }
+    )*};
+}
+mask_ops!(BitAnd bitand, BitOr bitor);
+
+impl<const N: usize> Not for LaneMask<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn not(self) -> Self {
+        LaneMask(self.0.map(|x| !x))
+    }
+}
+
+impl<const N: usize> Mask for LaneMask<N> {
+    #[inline(always)]
+    fn all(self) -> bool {
+        self.0.iter().fold(-1, |a, &x| a & x) != 0
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self.0.iter().fold(0, |a, &x| a | x) != 0
+    }
+}
+
+impl<const N: usize> Blend<Lanes<N>> for LaneMask<N> {
+    #[inline(always)]
+    fn blend(m: LaneMask<N>, a: Self, b: Self) -> Self {
+        (m & a) | (!m & b)
+    }
+}
+
+impl<const N: usize> Real for Lanes<N> {
+    type Mask = LaneMask<N>;
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        self.map(fmath::sqrt)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        self.map(f64::abs)
+    }
+    #[inline(always)]
+    fn signum(self) -> Self {
+        self.map(f64::signum)
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        self.zip(o, f64::min)
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        self.zip(o, f64::max)
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        let (mut s, mut c) = ([0.0; N], [0.0; N]);
+        for i in 0..N {
+            (s[i], c[i]) = fmath::sin_cos(self.0[i]);
+        }
+        (Lanes(s), Lanes(c))
+    }
+    #[inline(always)]
+    fn atan2(self, x: Self) -> Self {
+        self.zip(x, fmath::atan2)
+    }
+    #[inline(always)]
+    fn rem(self, m: f64) -> Self {
+        self.map(|a| a % m)
+    }
+    #[inline(always)]
+    fn lt(self, o: impl Into<Self>) -> LaneMask<N> {
+        self.test(o.into(), |a, b| a < b)
+    }
+    #[inline(always)]
+    fn le(self, o: impl Into<Self>) -> LaneMask<N> {
+        self.test(o.into(), |a, b| a <= b)
+    }
+    #[inline(always)]
+    fn gt(self, o: impl Into<Self>) -> LaneMask<N> {
+        self.test(o.into(), |a, b| a > b)
+    }
+    #[inline(always)]
+    fn ge(self, o: impl Into<Self>) -> LaneMask<N> {
+        self.test(o.into(), |a, b| a >= b)
+    }
+    #[inline(always)]
+    fn ne(self, o: impl Into<Self>) -> LaneMask<N> {
+        self.test(o.into(), |a, b| a != b)
+    }
+    #[inline(always)]
+    fn is_finite(self) -> LaneMask<N> {
+        self.test(self, |a, _| a.is_finite())
+    }
+    #[inline(always)]
+    fn select(m: LaneMask<N>, a: Self, b: Self) -> Self {
+        let mut r = b.0;
+        for (i, x) in r.iter_mut().enumerate() {
+            *x = f64::from_bits((a.0[i].to_bits() & m.0[i] as u64) | (x.to_bits() & !m.0[i] as u64));
+        }
+        Lanes(r)
+    }
+    #[inline(always)]
+    fn branch<T: Blend<Self>>(m: LaneMask<N>, a: impl FnOnce() -> T, b: impl FnOnce() -> T) -> T {
+        const { assert!(N > 0, "a lane type has at least one lane") };
+        // Each side has one call site, so that LLVM inlines it (the sides are large, and a second
+        // call site would leave them out of line, where their loops are not vectorised).
+        let ra = if m.any() { Some(a()) } else { None };
+        let rb = if m.all() { None } else { Some(b()) };
+        match (ra, rb) {
+            (Some(x), Some(y)) => T::blend(m, x, y),
+            (Some(x), None) | (None, Some(x)) => x,
+            // SAFETY: unreachable: with N > 0 lanes (asserted above) `m.any()` is false only
+            // where a lane is false, and then `m.all()` is false as well.
+            (None, None) => unsafe { core::hint::unreachable_unchecked() },
+        }
+    }
+}
+
+/// The constant vector `v` in every lane.
+#[inline(always)]
+pub(crate) fn splat2<R: Real>(v: crate::Vec2) -> Vector2<R> {
+    Vector2::new(R::from(v.x), R::from(v.y))
+}
+
+/// Lane `i` of a value made of [`Lanes`]: the scalar value of support `i`.
+pub(crate) trait Lane {
+    /// The one-support value.
+    type One;
+    /// Lane `i`.
+    fn lane(&self, i: usize) -> Self::One;
+}
+
+impl<const N: usize> Lane for Lanes<N> {
+    type One = f64;
+    #[inline(always)]
+    fn lane(&self, i: usize) -> f64 {
+        self.0[i]
+    }
+}
+
+impl<const N: usize> Lane for Vector2<Lanes<N>> {
+    type One = crate::Vec2;
+    #[inline(always)]
+    fn lane(&self, i: usize) -> crate::Vec2 {
+        crate::Vec2::new(self.x.0[i], self.y.0[i])
+    }
+}
+
+impl<const N: usize> Lane for nalgebra::Matrix2<Lanes<N>> {
+    type One = crate::Matrix2;
+    #[inline(always)]
+    fn lane(&self, i: usize) -> crate::Matrix2 {
+        self.map(|x| x.0[i])
+    }
+}
