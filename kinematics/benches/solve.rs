@@ -6,7 +6,7 @@
 //! system) is `bench/peer_fsolve.py`, which also runs `shieldpose bench` in the same run.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use shieldpose_kinematics::{FORWARD_BATCH, Geometry, WarmStart};
+use shieldpose_kinematics::{FORWARD_BATCH, Geometry, Solution, WarmStart};
 use std::hint::black_box;
 
 /// A smooth trajectory through the working range: both columns move ~0.5 mm per step, out of
@@ -36,6 +36,7 @@ fn benches(c: &mut Criterion) {
     // solves them all, so the time per support is the reported time over FORWARD_BATCH.
     c.bench_function("forward_warm_batch", |b| {
         let mut warm = [WarmStart::default(); FORWARD_BATCH];
+        let mut out = [Solution::default(); FORWARD_BATCH];
         let offset = path.len() / FORWARD_BATCH;
         let mut k = 0usize;
         b.iter(|| {
@@ -43,7 +44,8 @@ fn benches(c: &mut Criterion) {
             let front = std::array::from_fn(|j| at(j).0);
             let rear = std::array::from_fn(|j| at(j).1);
             k += 1;
-            black_box(g.forward_batch(black_box(&front), black_box(&rear), &mut warm))
+            g.forward_batch(black_box(&front), black_box(&rear), &mut warm, &mut out);
+            black_box(&out);
         })
     });
     c.bench_function("forward_cold", |b| {

@@ -7,7 +7,7 @@
 //! `N / FORWARD_BATCH` calls, each support on the trajectory a `1 / FORWARD_BATCH` turn apart from
 //! the next (as the criterion bench `forward_warm_batch`).
 
-use shieldpose_kinematics::{FORWARD_BATCH, Geometry, WarmStart};
+use shieldpose_kinematics::{FORWARD_BATCH, Geometry, Solution, WarmStart};
 use std::hint::black_box;
 
 fn main() {
@@ -24,15 +24,17 @@ fn main() {
         let mut warm = [WarmStart::default(); FORWARD_BATCH];
         let offset = steps / FORWARD_BATCH;
         let at = |k: usize, j: usize| path[(k + j * offset) % steps];
-        let call = |k: usize, warm: &mut [WarmStart; FORWARD_BATCH]| {
+        let mut out = [Solution::default(); FORWARD_BATCH];
+        let call = |k: usize, warm: &mut [WarmStart; FORWARD_BATCH], out: &mut [Solution; FORWARD_BATCH]| {
             let front = std::array::from_fn(|j| at(k, j).0);
             let rear = std::array::from_fn(|j| at(k, j).1);
-            g.forward_batch(black_box(&front), black_box(&rear), warm)
+            g.forward_batch(black_box(&front), black_box(&rear), warm, out)
         };
-        black_box(call(0, &mut warm));
+        call(0, &mut warm, &mut out);
         let (mut iterations, mut height) = (0u64, 0.0);
         for k in 1..=n / FORWARD_BATCH {
-            for sol in call(k, &mut warm) {
+            call(k, &mut warm, &mut out);
+            for sol in &out {
                 iterations += u64::from(sol.iterations);
                 height += sol.pose.map_or(0.0, |p| p.height_mm);
             }

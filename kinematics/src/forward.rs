@@ -161,6 +161,14 @@ pub struct Solution {
     pub residual_mm: f64,
 }
 
+impl Default for Solution {
+    /// A placeholder before any solve (for output arrays such as [`Geometry::forward_batch`]'s):
+    /// no pose, status [`Status::NotConverged`], so never mistaken for good data.
+    fn default() -> Self {
+        Solution::failed(Status::NotConverged, 0)
+    }
+}
+
 impl Solution {
     pub(crate) const fn failed(status: Status, iterations: u32) -> Self {
         Solution { status, pose: None, iterations, residual_mm: 0.0 }
@@ -449,8 +457,9 @@ impl Geometry {
     }
 
     /// Solves [`FORWARD_BATCH`] independent supports at once: support `k` has column lengths
-    /// `front_mm[k]`, `rear_mm[k]` and warm-start state `warm[k]`. Each result, and each state
-    /// afterwards, is bit for bit what [`Geometry::forward`] gives for that support alone.
+    /// `front_mm[k]`, `rear_mm[k]` and warm-start state `warm[k]`; its solution is written to
+    /// `out[k]`. Each result, and each state afterwards, is bit for bit what
+    /// [`Geometry::forward`] gives for that support alone.
     ///
     /// Why: one warm solve is a chain of dependent divisions and square roots, so a processor runs
     /// it at a fraction of its throughput; the supports of a face are independent, and solving them
@@ -469,13 +478,14 @@ impl Geometry {
         front_mm: &[f64; FORWARD_BATCH],
         rear_mm: &[f64; FORWARD_BATCH],
         warm: &mut [WarmStart; FORWARD_BATCH],
-    ) -> [Solution; FORWARD_BATCH] {
+        out: &mut [Solution; FORWARD_BATCH],
+    ) {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor has AVX2 (checked just above).
-            return unsafe { self.forward_batch_avx2(front_mm, rear_mm, warm) };
+            return unsafe { self.forward_batch_avx2(front_mm, rear_mm, warm, out) };
         }
-        self.forward_lanes::<FORWARD_BATCH>(front_mm, rear_mm, warm)
+        self.forward_lanes::<FORWARD_BATCH>(front_mm, rear_mm, warm, out)
     }
 
     /// [`Geometry::forward_batch`] built for AVX2 (four `f64` lanes per instruction), without FMA:
@@ -487,8 +497,9 @@ impl Geometry {
         front_mm: &[f64; FORWARD_BATCH],
         rear_mm: &[f64; FORWARD_BATCH],
         warm: &mut [WarmStart; FORWARD_BATCH],
-    ) -> [Solution; FORWARD_BATCH] {
-        self.forward_lanes::<FORWARD_BATCH>(front_mm, rear_mm, warm)
+        out: &mut [Solution; FORWARD_BATCH],
+    ) {
+        self.forward_lanes::<FORWARD_BATCH>(front_mm, rear_mm, warm, out)
     }
 
     /// The body of [`Geometry::forward_batch`] for `N` lanes, inlined into each instruction-set
@@ -499,11 +510,11 @@ impl Geometry {
         front_mm: &[f64; N],
         rear_mm: &[f64; N],
         warm: &mut [WarmStart; N],
-    ) -> [Solution; N] {
+        sols: &mut [Solution; N],
+    ) {
         let ready: [bool; N] =
             core::array::from_fn(|k| front_mm[k].is_finite() && rear_mm[k].is_finite() && warm[k].lane_ready());
         let mut done = [false; N];
-        let mut sols = [Solution::failed(Status::InvalidInput, 0); N];
         if let Some(first) = ready.iter().position(|&r| r) {
             // A lane not ready computes the first ready one's solve (and is then solved alone), so
             // that every lane takes the usual course.
@@ -541,7 +552,6 @@ impl Geometry {
                 sols[k] = self.forward(front_mm[k], rear_mm[k], &mut warm[k]);
             }
         }
-        sols
     }
 
     /// Solves without any previous solution (see the module docs for how the guess is found).
@@ -1008,5 +1018,158 @@ impl<const N: usize> Lane for Pose<Lanes<N>> {
             min_transmission: self.min_transmission.lane(i),
             jacobian: self.jacobian.lane(i),
         }
+    }
+}
+
+#[cfg(test)]
+mod batch_tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    const B: usize = FORWARD_BATCH;
+    const _: () = assert!(B == 4, "the strategies below make four supports");
+
+    /// Every bit of a solution, pose included (angles, pins, Jacobian).
+    fn bits(s: &Solution) -> Vec<u64> {
+        let mut v = vec![s.status as u64, u64::from(s.iterations), s.residual_mm.to_bits()];
+        if let Some(p) = &s.pose {
+            let pts = &p.points;
+            let pins = [pts.a, pts.b, pts.c, pts.d, pts.e, pts.f, pts.g, pts.h, pts.i, pts.tip];
+            v.extend([p.front_mm, p.rear_mm, p.height_mm, p.pitch_rad, p.min_transmission].map(f64::to_bits));
+            v.extend(p.theta_rad.map(f64::to_bits));
+            v.extend(pins.iter().flat_map(|q| [q.x.to_bits(), q.y.to_bits()]));
+            v.extend(p.jacobian.iter().map(|x| x.to_bits()));
+        }
+        v
+    }
+
+    /// The warm state, bit for bit (its fields are all `f64`, `u32` and `Option`).
+    fn state_bits(w: &WarmStart) -> Vec<u64> {
+        let angle = |a: &Angle| [a.rad.to_bits(), a.u.x.to_bits(), a.u.y.to_bits()];
+        let mut v = vec![u64::from(w.q.is_some()), u64::from(w.since_exact)];
+        if let Some(q) = &w.q {
+            v.extend(q.iter().flat_map(angle));
+        }
+        v.extend(w.s.map(f64::to_bits));
+        v.extend(w.dq_ds.map(f64::to_bits));
+        v.extend(w.out.iter().flat_map(angle));
+        v
+    }
+
+    /// One cycle's input of one support.
+    #[derive(Debug, Clone, Copy)]
+    enum Step {
+        /// Both columns move by these (mm): the usual warm course for small moves.
+        Move(f64, f64),
+        /// A jump to these lengths (mm): one step does not settle it.
+        Jump(f64, f64),
+        /// A NaN or infinite reading.
+        Invalid(f64),
+        /// The support's state is forgotten (the next solve is cold).
+        Reset,
+    }
+
+    fn step() -> impl Strategy<Value = Step> {
+        prop_oneof![
+            40 => (-2.0f64..2.0, -2.0f64..2.0).prop_map(|(a, b)| Step::Move(a, b)),
+            2 => (1100.0f64..2400.0, 1100.0f64..2400.0).prop_map(|(a, b)| Step::Jump(a, b)),
+            1 => prop_oneof![Just(f64::NAN), Just(f64::INFINITY), Just(f64::NEG_INFINITY)].prop_map(Step::Invalid),
+            1 => Just(Step::Reset),
+        ]
+    }
+
+    /// Runs `B` supports from `starts` through `steps` with the scalar solver, with
+    /// `Geometry::forward_batch` (AVX2 where the machine has it) and with the batch built for the
+    /// baseline instruction set, and requires all three to agree bit for bit, solutions and warm
+    /// states. Returns how many lanes were on the warm one-step course before the solve and how
+    /// many were not.
+    fn agree(g: &Geometry, starts: [(f64, f64); B], steps: &[[Step; B]]) -> Result<(usize, usize), TestCaseError> {
+        let mut at = starts;
+        let (mut ws, mut wb, mut wp) =
+            ([WarmStart::default(); B], [WarmStart::default(); B], [WarmStart::default(); B]);
+        let (mut ob, mut op) = ([Solution::default(); B], [Solution::default(); B]);
+        let (mut laned, mut alone) = (0, 0);
+        for (n, row) in steps.iter().enumerate() {
+            let mut input = at;
+            for k in 0..B {
+                match row[k] {
+                    Step::Move(a, b) => {
+                        at[k] = ((at[k].0 + a).clamp(1100.0, 2400.0), (at[k].1 + b).clamp(1100.0, 2400.0));
+                        input[k] = at[k];
+                    }
+                    Step::Jump(a, b) => {
+                        at[k] = (a, b);
+                        input[k] = at[k];
+                    }
+                    Step::Invalid(x) => input[k] = if k % 2 == 0 { (x, at[k].1) } else { (at[k].0, x) },
+                    Step::Reset => {
+                        ws[k].reset();
+                        wb[k].reset();
+                        wp[k].reset();
+                    }
+                }
+                if ws[k].lane_ready() && input[k].0.is_finite() && input[k].1.is_finite() {
+                    laned += 1;
+                } else {
+                    alone += 1;
+                }
+            }
+            let front = input.map(|x| x.0);
+            let rear = input.map(|x| x.1);
+            g.forward_batch(&front, &rear, &mut wb, &mut ob);
+            g.forward_lanes::<B>(&front, &rear, &mut wp, &mut op);
+            for k in 0..B {
+                let s = g.forward(front[k], rear[k], &mut ws[k]);
+                prop_assert_eq!(bits(&ob[k]), bits(&s), "step {} support {}: {:?} vs {:?}", n, k, ob[k], s);
+                prop_assert_eq!(bits(&op[k]), bits(&s), "baseline build, step {} support {}", n, k);
+                prop_assert_eq!(state_bits(&wb[k]), state_bits(&ws[k]), "warm state, step {} support {}", n, k);
+                prop_assert_eq!(
+                    state_bits(&wp[k]),
+                    state_bits(&ws[k]),
+                    "baseline warm state, step {} support {}",
+                    n,
+                    k
+                );
+            }
+        }
+        Ok((laned, alone))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(96))]
+        /// Random warm trajectories across the workspace (and past it: lengths out of stroke and
+        /// where the support cannot close, near toggles, jumps, invalid readings, resets): every
+        /// batched solution and warm state is the scalar solver's, bit for bit.
+        #[test]
+        fn batch_is_bit_identical_to_scalar(
+            starts in proptest::array::uniform4((1150.0f64..2350.0, 1150.0f64..2350.0)),
+            steps in proptest::collection::vec(proptest::array::uniform4(step()), 1..60),
+        ) {
+            agree(&Geometry::paper(), starts, &steps)?;
+        }
+    }
+
+    /// 3000 cycles of four supports on smooth trajectories at different speeds (through the
+    /// resynchronisation every 1024 warm solves, and with one support's readings missing now and
+    /// then): bit for bit the scalar solver, with most lanes on the one-step course.
+    #[test]
+    fn long_batched_run_matches_scalar() {
+        let g = Geometry::paper();
+        let steps: Vec<[Step; B]> = (0..3000)
+            .map(|n| {
+                core::array::from_fn(|k| {
+                    let speed = 0.2 + 0.3 * k as f64;
+                    let t = n as f64 * 1e-3 * speed;
+                    if k == 3 && n % 500 == 499 {
+                        Step::Invalid(f64::NAN)
+                    } else {
+                        Step::Move(speed * t.cos(), speed * (1.3 * t + 0.5).sin())
+                    }
+                })
+            })
+            .collect();
+        let starts = [(1750.0, 1750.0), (1600.0, 1900.0), (2000.0, 1700.0), (1400.0, 1450.0)];
+        let (laned, alone) = agree(&g, starts, &steps).unwrap();
+        assert!(laned > 11_900 && alone >= 4, "{laned} solves in lanes, {alone} alone");
     }
 }
