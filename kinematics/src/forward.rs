@@ -537,7 +537,11 @@ impl Geometry {
                     if !(ready[k] && settled[k]) {
                         continue;
                     }
-                    sols[k] = self.classify(pose.lane(k), res.lane(k), front_mm[k], rear_mm[k], 1);
+                    // Written in place (a pose is 300 bytes): what `finish` returns for this support.
+                    let sol = &mut sols[k];
+                    let p = sol.pose.insert(pose.lane(k));
+                    sol.status = self.status_of(p, front_mm[k], rear_mm[k]);
+                    (sol.iterations, sol.residual_mm) = (1, res.lane(k));
                     let w = &mut warm[k];
                     // What `WarmStart::predict` did on this course, then the store of `forward`.
                     w.since_exact += 1;
@@ -875,15 +879,16 @@ impl Geometry {
         iterations: u32,
     ) -> (Solution, Option<Matrix2>, [Angle; 4]) {
         let (pose, j, regular, out) = self.pose_at(s, q, prev);
-        (self.classify(pose, residual(s, s1, s2), s1, s2, iterations), regular.then_some(j), out)
+        let status = self.status_of(&pose, s1, s2);
+        (Solution { status, pose: Some(pose), iterations, residual_mm: residual(s, s1, s2) }, regular.then_some(j), out)
     }
 
-    /// The solution with the closed `pose` at lengths `s1`, `s2`, by its status.
+    /// The status of the closed `pose` at lengths `s1`, `s2`.
     #[inline(always)]
-    fn classify(&self, pose: Pose, residual_mm: f64, s1: f64, s2: f64, iterations: u32) -> Solution {
+    fn status_of(&self, pose: &Pose, s1: f64, s2: f64) -> Status {
         // The stroke is checked on the given lengths: the solved ones agree to the tolerance, and a
         // length exactly at a stroke end must not flip with the last bit of the iteration.
-        let status = if !(self.p.columns.in_stroke(s1) && self.p.columns.in_stroke(s2)) {
+        if !(self.p.columns.in_stroke(s1) && self.p.columns.in_stroke(s2)) {
             Status::OutOfStroke
         } else if pose.pitch_rad.abs() > self.recip.max_pitch_rad {
             Status::PitchLimit
@@ -891,8 +896,7 @@ impl Geometry {
             Status::Toggle
         } else {
             Status::Converged
-        };
-        Solution { status, pose: Some(pose), iterations, residual_mm }
+        }
     }
 
     /// Every output of a pose from its loop state, for every [`Real`], and the inverse of the loop
