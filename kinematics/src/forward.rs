@@ -271,9 +271,9 @@ fn gather_angle<const N: usize>(
     src: &[usize; N],
     f: impl Fn(&WarmStart) -> Angle,
 ) -> Angle<Lanes<N>> {
-    let (rad, x, y) =
-        (gather(warm, src, |w| f(w).rad), gather(warm, src, |w| f(w).u.x), gather(warm, src, |w| f(w).u.y));
-    Angle { rad, u: Vector2::new(x, y) }
+    let a: [Angle; N] = core::array::from_fn(|k| f(&warm[src[k]]));
+    let lanes = |g: fn(&Angle) -> f64| Lanes::from_fn(|k| g(&a[k]));
+    Angle { rad: lanes(|a| a.rad), u: Vector2::new(lanes(|a| a.u.x), lanes(|a| a.u.y)) }
 }
 
 /// The largest loop-closure residual (mm) at loop state `s` for lengths `s1`, `s2`.
