@@ -9,7 +9,7 @@ use core::mem::MaybeUninit;
 
 use shieldpose_adapters::{CanId, DecodeCounters, DecodeErrorKind, FrameMap, Quantity, Reading, ReceivedFrame};
 use shieldpose_config::daemon::CheckConfig;
-use shieldpose_kinematics::{Geometry, Status, WarmStart, propagate_sigma};
+use shieldpose_kinematics::{FORWARD_BATCH, Geometry, Solution, Status, WarmStart, propagate_sigma};
 use shieldpose_shm_types::{FaceAttitude, MAX_SUPPORTS, SolverOutcome, SupportAttitude, SupportStatus};
 
 /// Distinct extended unknown ids tracked (standard ids are tracked in a full bitset).
@@ -241,21 +241,14 @@ impl Engine {
         clock: &impl Fn() -> u64,
     ) -> (&'f mut FaceAttitude, CycleSummary) {
         let mut sum = CycleSummary::default();
-        // The clock read that ended the previous support's solve, when nothing ran since: a run of
-        // solves (every support changing) takes one clock read per support, not two.
-        let mut mark: Option<u64> = None;
         let Engine { geometry, sigma_mm, checks, stale_ns, slots, counters, .. } = self;
         let (geometry, sigma_mm, checks, stale_ns) = (&*geometry, *sigma_mm, &*checks, *stale_ns);
+        solve_dirty(geometry, sigma_mm, checks, slots, clock);
         let face = FaceAttitude::write_in_place(slot, slots.len(), |k, entry| {
             let slot = &mut slots[k];
             let solved = slot.dirty;
             if solved {
                 slot.dirty = false;
-                let t0 = mark.unwrap_or_else(clock);
-                solve_slot(geometry, sigma_mm, checks, slot);
-                let t1 = clock();
-                slot.last.solve_time_ns = t1.saturating_sub(t0);
-                mark = Some(t1);
                 counters.solves += 1;
                 sum.solved += 1;
                 if slot.last.status.intersects(SOLVE_FAILURE) {
@@ -266,7 +259,6 @@ impl Engine {
             // The one copy of the support's attitude: from the engine's state into the sample.
             let out = entry.write(slot.last);
             if !solved {
-                mark = None;
                 out.status.insert(SupportStatus::HELD);
                 out.solver_iterations = 0;
                 out.solve_time_ns = 0;
@@ -312,9 +304,63 @@ fn value(i: &Input) -> f64 {
     if i.seen { i.value } else { f64::NAN }
 }
 
-/// Solves one support from its inputs into `slot.last` (flags from the solve and the checks;
-/// the caller adds freshness flags and the solve time).
-fn solve_slot(g: &Geometry, sigma_mm: f64, checks: &CheckConfig, slot: &mut Slot) {
+/// Solves the supports whose inputs changed (`dirty`, left set for the write pass) into their
+/// `last` attitude, [`FORWARD_BATCH`] at a time through [`Geometry::forward_batch`] (the solver's
+/// dependency chains overlap across supports; the results are bit for bit those of one-by-one
+/// solves), the last few one by one. A support's solve time is its share of its group's (from
+/// the first one's inputs to the last one's outputs); a support with a length missing is not
+/// solved (time 0).
+fn solve_dirty(g: &Geometry, sigma_mm: f64, checks: &CheckConfig, slots: &mut [Slot], clock: &impl Fn() -> u64) {
+    let mut group = [0usize; FORWARD_BATCH];
+    let (mut front, mut rear) = ([0.0; FORWARD_BATCH], [0.0; FORWARD_BATCH]);
+    let mut sols = [Solution::default(); FORWARD_BATCH];
+    let (mut n, mut t0) = (0, 0);
+    for k in 0..slots.len() {
+        if !slots[k].dirty {
+            continue;
+        }
+        if n == 0 {
+            t0 = clock();
+        }
+        let Some((f, r)) = prepare_slot(checks, &mut slots[k]) else {
+            slots[k].last.solve_time_ns = 0;
+            continue;
+        };
+        (group[n], front[n], rear[n]) = (k, f, r);
+        n += 1;
+        if n == FORWARD_BATCH {
+            let mut warm = group.map(|k| slots[k].warm);
+            g.forward_batch(&front, &rear, &mut warm, &mut sols);
+            for (j, &k) in group.iter().enumerate() {
+                slots[k].warm = warm[j];
+                finish_slot(g, sigma_mm, &mut slots[k], &sols[j]);
+            }
+            share_time(slots, &group, clock().saturating_sub(t0));
+            n = 0;
+        }
+    }
+    if n > 0 {
+        for j in 0..n {
+            let slot = &mut slots[group[j]];
+            let sol = g.forward(front[j], rear[j], &mut slot.warm);
+            finish_slot(g, sigma_mm, slot, &sol);
+        }
+        share_time(slots, &group[..n], clock().saturating_sub(t0));
+    }
+}
+
+/// Each support of `group` took an equal share of `elapsed_ns`.
+fn share_time(slots: &mut [Slot], group: &[usize], elapsed_ns: u64) {
+    let share = elapsed_ns / group.len() as u64;
+    for &k in group {
+        slots[k].last.solve_time_ns = share;
+    }
+}
+
+/// The inputs of one support into `slot.last` (flags from the checks), and the front and rear
+/// column lengths to solve for; `None` where a length is missing (the attitude is then final:
+/// not solved). The caller adds freshness flags and the solve time.
+fn prepare_slot(checks: &CheckConfig, slot: &mut Slot) -> Option<(f64, f64)> {
     // Built where it is kept (no copy of the 256-byte attitude on the way).
     let a = &mut slot.last;
     *a = SupportAttitude::unsolved(u16::from(slot.id));
@@ -359,9 +405,16 @@ fn solve_slot(g: &Geometry, sigma_mm: f64, checks: &CheckConfig, slot: &mut Slot
         a.status.insert(SupportStatus::MISSING);
         a.solver_outcome = SolverOutcome::NotRun.code();
         slot.warm.reset();
-        return;
+        return None;
     }
-    let sol = g.forward(a.front_column_mm, a.rear_column_mm, &mut slot.warm);
+    Some((a.front_column_mm, a.rear_column_mm))
+}
+
+/// The solution `sol` of one support, prepared by [`prepare_slot`], into `slot.last` (flags from
+/// the solve, pose, uncertainty, forces and statics).
+fn finish_slot(g: &Geometry, sigma_mm: f64, slot: &mut Slot, sol: &Solution) {
+    let a = &mut slot.last;
+    let pressures_seen = slot.pressure.iter().all(|i| i.seen);
     a.solver_iterations = sol.iterations;
     let (flag, outcome) = match sol.status {
         Status::Converged => (SupportStatus::EMPTY, SolverOutcome::Converged),
