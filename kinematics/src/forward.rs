@@ -468,8 +468,9 @@ impl Geometry {
     /// input, a step that does not settle, the periodic resynchronisation) is solved afterwards by
     /// [`Geometry::forward`] itself. The lanes run the scalar solver's own code (generic over its
     /// number type) with the same operations in the same order: no fused multiply-add, so no
-    /// rounding differs. With `std` on x86-64 the lanes use AVX2 where the processor has it
-    /// (detected at run time); elsewhere the same code is built for the baseline instruction set.
+    /// rounding differs. With `std` on x86-64 the lanes use AVX-512 (F and VL, on 256-bit vectors)
+    /// or AVX2 where the processor has it (detected at run time); elsewhere the same code is built
+    /// for the baseline instruction set.
     ///
     /// No allocation, no I/O; the work is bounded as for [`Geometry::forward`].
     #[inline]
@@ -481,10 +482,32 @@ impl Geometry {
         out: &mut [Solution; FORWARD_BATCH],
     ) {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has AVX2 (checked just above).
-            return unsafe { self.forward_batch_avx2(front_mm, rear_mm, warm, out) };
+        {
+            if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl") {
+                // SAFETY: the processor has AVX-512F and VL (checked just above).
+                return unsafe { self.forward_batch_avx512(front_mm, rear_mm, warm, out) };
+            }
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor has AVX2 (checked just above).
+                return unsafe { self.forward_batch_avx2(front_mm, rear_mm, warm, out) };
+            }
         }
+        self.forward_lanes::<FORWARD_BATCH>(front_mm, rear_mm, warm, out)
+    }
+
+    /// [`Geometry::forward_batch`] built for AVX-512 with 256-bit vectors (VL): the same four
+    /// lanes per instruction as AVX2, but 32 vector registers instead of 16, so that far fewer of
+    /// the solve's values are spilled to the stack. Rust never fuses a multiply and an add (FMA
+    /// comes with AVX-512F but is not used): the lanes stay bit-identical to the scalar solve.
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    #[target_feature(enable = "avx512f,avx512vl")]
+    fn forward_batch_avx512(
+        &self,
+        front_mm: &[f64; FORWARD_BATCH],
+        rear_mm: &[f64; FORWARD_BATCH],
+        warm: &mut [WarmStart; FORWARD_BATCH],
+        out: &mut [Solution; FORWARD_BATCH],
+    ) {
         self.forward_lanes::<FORWARD_BATCH>(front_mm, rear_mm, warm, out)
     }
 
@@ -1082,16 +1105,36 @@ mod batch_tests {
         ]
     }
 
-    /// Runs `B` supports from `starts` through `steps` with the scalar solver, with
-    /// `Geometry::forward_batch` (AVX2 where the machine has it) and with the batch built for the
-    /// baseline instruction set, and requires all three to agree bit for bit, solutions and warm
+    /// The batch variants checked: as dispatched (AVX-512 or AVX2 where the machine has it), the
+    /// AVX2 build where the machine has AVX2, and the build for the baseline instruction set.
+    const VARIANTS: [&str; 3] = ["dispatched", "avx2", "baseline"];
+
+    fn run_variant(
+        g: &Geometry,
+        v: usize,
+        front: &[f64; B],
+        rear: &[f64; B],
+        w: &mut [WarmStart; B],
+        o: &mut [Solution; B],
+    ) {
+        match v {
+            0 => g.forward_batch(front, rear, w, o),
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
+            // SAFETY: the processor has AVX2 (checked in the guard).
+            1 if std::is_x86_feature_detected!("avx2") => unsafe { g.forward_batch_avx2(front, rear, w, o) },
+            _ => g.forward_lanes::<B>(front, rear, w, o),
+        }
+    }
+
+    /// Runs `B` supports from `starts` through `steps` with the scalar solver and with each of
+    /// [`VARIANTS`] of the batch, and requires them all to agree bit for bit, solutions and warm
     /// states. Returns how many lanes were on the warm one-step course before the solve and how
     /// many were not.
     fn agree(g: &Geometry, starts: [(f64, f64); B], steps: &[[Step; B]]) -> Result<(usize, usize), TestCaseError> {
         let mut at = starts;
-        let (mut ws, mut wb, mut wp) =
-            ([WarmStart::default(); B], [WarmStart::default(); B], [WarmStart::default(); B]);
-        let (mut ob, mut op) = ([Solution::default(); B], [Solution::default(); B]);
+        let mut ws = [WarmStart::default(); B];
+        let mut wv = [[WarmStart::default(); B]; VARIANTS.len()];
+        let mut ov = [[Solution::default(); B]; VARIANTS.len()];
         let (mut laned, mut alone) = (0, 0);
         for (n, row) in steps.iter().enumerate() {
             let mut input = at;
@@ -1108,8 +1151,7 @@ mod batch_tests {
                     Step::Invalid(x) => input[k] = if k % 2 == 0 { (x, at[k].1) } else { (at[k].0, x) },
                     Step::Reset => {
                         ws[k].reset();
-                        wb[k].reset();
-                        wp[k].reset();
+                        wv.iter_mut().for_each(|w| w[k].reset());
                     }
                 }
                 if ws[k].lane_ready() && input[k].0.is_finite() && input[k].1.is_finite() {
@@ -1120,20 +1162,23 @@ mod batch_tests {
             }
             let front = input.map(|x| x.0);
             let rear = input.map(|x| x.1);
-            g.forward_batch(&front, &rear, &mut wb, &mut ob);
-            g.forward_lanes::<B>(&front, &rear, &mut wp, &mut op);
+            for v in 0..VARIANTS.len() {
+                run_variant(g, v, &front, &rear, &mut wv[v], &mut ov[v]);
+            }
             for k in 0..B {
                 let s = g.forward(front[k], rear[k], &mut ws[k]);
-                prop_assert_eq!(bits(&ob[k]), bits(&s), "step {} support {}: {:?} vs {:?}", n, k, ob[k], s);
-                prop_assert_eq!(bits(&op[k]), bits(&s), "baseline build, step {} support {}", n, k);
-                prop_assert_eq!(state_bits(&wb[k]), state_bits(&ws[k]), "warm state, step {} support {}", n, k);
-                prop_assert_eq!(
-                    state_bits(&wp[k]),
-                    state_bits(&ws[k]),
-                    "baseline warm state, step {} support {}",
-                    n,
-                    k
-                );
+                for (v, name) in VARIANTS.iter().enumerate() {
+                    let o = &ov[v][k];
+                    prop_assert_eq!(bits(o), bits(&s), "{} step {} support {}: {:?} vs {:?}", name, n, k, o, s);
+                    prop_assert_eq!(
+                        state_bits(&wv[v][k]),
+                        state_bits(&ws[k]),
+                        "{} warm state, step {} support {}",
+                        name,
+                        n,
+                        k
+                    );
+                }
             }
         }
         Ok((laned, alone))
