@@ -258,6 +258,43 @@ fn predicted<R: Real>(q: [Angle<R>; 2], s: [R; 2], m: [R; 4], s1: R, s2: R) -> [
     [q[0].add_unnormalised(m[0] * d1 + m[1] * d2), q[1].add_unnormalised(m[2] * d1 + m[3] * d2)]
 }
 
+/// Defines one instruction-set variant of [`Geometry::forward_batch`]: its body,
+/// [`Geometry::forward_lanes`], built with the target features `$features`.
+macro_rules! forward_batch_variant {
+    ($(#[$doc:meta])* $name:ident, $features:literal) => {
+        impl Geometry {
+            $(#[$doc])*
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
+            #[target_feature(enable = $features)]
+            fn $name(
+                &self,
+                front_mm: &[f64; FORWARD_BATCH],
+                rear_mm: &[f64; FORWARD_BATCH],
+                warm: &mut [WarmStart; FORWARD_BATCH],
+                out: &mut [Solution; FORWARD_BATCH],
+            ) {
+                self.forward_lanes::<FORWARD_BATCH>(front_mm, rear_mm, warm, out)
+            }
+        }
+    };
+}
+
+forward_batch_variant!(
+    /// [`Geometry::forward_batch`] built for AVX-512 with 256-bit vectors (VL): the same four
+    /// lanes per instruction as AVX2, but 32 vector registers instead of 16, so that far fewer of
+    /// the solve's values are spilled to the stack. Rust never fuses a multiply and an add (FMA
+    /// comes with AVX-512F but is not used): the lanes stay bit-identical to the scalar solve.
+    forward_batch_avx512,
+    "avx512f,avx512vl"
+);
+
+forward_batch_variant!(
+    /// [`Geometry::forward_batch`] built for AVX2 (four `f64` lanes per instruction), without FMA:
+    /// the lanes stay bit-identical to the scalar solve.
+    forward_batch_avx2,
+    "avx2"
+);
+
 /// `f` of the warm state of support `src[k]` in lane `k`.
 #[inline(always)]
 fn gather<const N: usize>(warm: &[WarmStart; N], src: &[usize; N], f: impl Fn(&WarmStart) -> f64) -> Lanes<N> {
@@ -492,36 +529,6 @@ impl Geometry {
                 return unsafe { self.forward_batch_avx2(front_mm, rear_mm, warm, out) };
             }
         }
-        self.forward_lanes::<FORWARD_BATCH>(front_mm, rear_mm, warm, out)
-    }
-
-    /// [`Geometry::forward_batch`] built for AVX-512 with 256-bit vectors (VL): the same four
-    /// lanes per instruction as AVX2, but 32 vector registers instead of 16, so that far fewer of
-    /// the solve's values are spilled to the stack. Rust never fuses a multiply and an add (FMA
-    /// comes with AVX-512F but is not used): the lanes stay bit-identical to the scalar solve.
-    #[cfg(all(feature = "std", target_arch = "x86_64"))]
-    #[target_feature(enable = "avx512f,avx512vl")]
-    fn forward_batch_avx512(
-        &self,
-        front_mm: &[f64; FORWARD_BATCH],
-        rear_mm: &[f64; FORWARD_BATCH],
-        warm: &mut [WarmStart; FORWARD_BATCH],
-        out: &mut [Solution; FORWARD_BATCH],
-    ) {
-        self.forward_lanes::<FORWARD_BATCH>(front_mm, rear_mm, warm, out)
-    }
-
-    /// [`Geometry::forward_batch`] built for AVX2 (four `f64` lanes per instruction), without FMA:
-    /// the lanes stay bit-identical to the scalar solve.
-    #[cfg(all(feature = "std", target_arch = "x86_64"))]
-    #[target_feature(enable = "avx2")]
-    fn forward_batch_avx2(
-        &self,
-        front_mm: &[f64; FORWARD_BATCH],
-        rear_mm: &[f64; FORWARD_BATCH],
-        warm: &mut [WarmStart; FORWARD_BATCH],
-        out: &mut [Solution; FORWARD_BATCH],
-    ) {
         self.forward_lanes::<FORWARD_BATCH>(front_mm, rear_mm, warm, out)
     }
 
