@@ -22,6 +22,10 @@
 //!    It is sampled on a table of the four-bar's reachable arc made once per geometry, a sign
 //!    change brackets the root, Illinois regula falsi narrows it, and the Newton step polishes.
 //!
+//! [`Geometry::forward_batch`] runs the warm path for [`FORWARD_BATCH`] independent supports at
+//! once, one per SIMD lane, with the same code (generic over its number type, see `lanes.rs`) and
+//! bit for bit the same results; the supports' latency-bound chains then overlap.
+//!
 //! Every result carries a [`Status`]; no input produces a NaN or a panic.
 
 use crate::fmath::{Angle, angle_of, circle_intersection, cross, dot, norm, norm2, perp, rotate, unit, wrap_tau};
