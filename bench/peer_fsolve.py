@@ -33,7 +33,10 @@ What it measures
       all solves of --passes passes (default 3) over the inputs.
     * shieldpose: ``bench --input F --repeat N --json`` on trajectory.csv (warm figure) and on
       random.csv (cold figure), plus its inverse figure; ``solve --batch F`` on both files for
-      accuracy.
+      accuracy. Also its batched warm figure: several supports per call (``forward_batch``, as the
+      daemon solves a face), each warm along trajectory.csv from evenly spread rows, per support;
+      its results are bit for bit the one-at-a-time solve's (kinematics' batch tests), so the
+      accuracy rows hold for it too. fsolve has no batched form: its row repeats the warm figure.
     * Accuracy, solver-neutral: the 8 residuals of every solution evaluated in mpmath at 40 digits
       (mm for the loop equations, rad for the two offsets; largest absolute value per row), and
       the height error against the mpmath-polished reference pose (reference_random.csv rows, and a
@@ -396,6 +399,10 @@ def main():
     timing_rows = [
         ["cold (random.csv)", len(random_pairs), (statistics.median(cold.times_ns), percentile(cold.times_ns, 0.99)), None],
         ["warm (trajectory.csv)", len(traj_pairs), (statistics.median(warm.times_ns), percentile(warm.times_ns, 0.99)), None],
+        # The daemon's way: several supports per call (forward_batch), per support; the peer has
+        # no batched form, so its figure is the same per-solve warm time.
+        ["warm, batched (trajectory.csv)", len(traj_pairs),
+         (statistics.median(warm.times_ns), percentile(warm.times_ns, 0.99)), None],
     ]
     accuracy = [cold, warm]
     rust_inverse = None
@@ -412,10 +419,12 @@ def main():
             b_rand = rust_bench(args.shieldpose, random_csv, args.repeat)
             timing_rows[0][3] = (b_rand["cold_forward_ns"]["median"], b_rand["cold_forward_ns"]["p99"])
             timing_rows[1][3] = (b_traj["warm_forward_ns"]["median"], b_traj["warm_forward_ns"]["p99"])
+            timing_rows[2][3] = (b_traj["warm_batch_forward_ns"]["median"], b_traj["warm_batch_forward_ns"]["p99"])
+            timing_rows[2][0] = f"warm, {b_traj['batch_supports']} per call (traj.)"
             rust_inverse = (b_traj["inverse_ns"]["median"], b_traj["inverse_ns"]["p99"])
-            accuracy.append(rust_batch(args.shieldpose, model, "shieldpose batch / random", random_csv,
+            accuracy.append(rust_batch(args.shieldpose, model, "shieldpose solve / random", random_csv,
                                        random_pairs, random_poses))
-            accuracy.append(rust_batch(args.shieldpose, model, "shieldpose batch / trajectory", traj_csv,
+            accuracy.append(rust_batch(args.shieldpose, model, "shieldpose solve / trajectory", traj_csv,
                                        traj_pairs, traj_poses))
         if args.keep_inputs:
             print(f"inputs kept in {folder}")

@@ -449,8 +449,9 @@ pub struct SupportAttitude {
     /// Reserved, zero. Keeps the layout free of implicit padding.
     pub reserved1: u32,
     /// Work time of this support's solve this cycle (ns): its input checks, forward kinematics,
-    /// statics and derived values, from the clock read that ended the previous support's solve
-    /// (or one taken just before) to the one after this; 0 when the support was held.
+    /// statics and derived values. The daemon solves supports in groups (several supports' forward
+    /// solves at once, one per SIMD lane) and times each group: a support reports an equal share of
+    /// its group's time. 0 when the support was held, or not solved (a column length missing).
     pub solve_time_ns: u64,
     /// Receive timestamp (unix ns) of the newest frame used for this support.
     pub newest_input_ns: u64,

@@ -4,11 +4,16 @@
 //!
 //! Each solve is timed alone with the monotonic clock; the clock's own cost (the median of
 //! back-to-back reads, measured first) is subtracted, so the figures are the solver's.
+//!
+//! `warm_batch_forward_ns` is the per-support time of [`Geometry::forward_batch`], the daemon's
+//! way of solving a face: `FORWARD_BATCH` supports each warm along the same trajectory, started
+//! at evenly spread rows (so the lanes hold different poses), one call timed at a time and
+//! divided by the number of supports in it.
 
 use crate::{Common, Failure};
 use anyhow::{Context, anyhow};
 use shieldpose_config::SupportConfig;
-use shieldpose_kinematics::WarmStart;
+use shieldpose_kinematics::{FORWARD_BATCH, Solution, WarmStart};
 use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -85,7 +90,25 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
             inv_ns.push((t.elapsed().as_nanos() as f64 - clock).max(0.0));
         }
     }
-    if warm_ns.is_empty() || inv_ns.is_empty() {
+    let mut batch_ns = Vec::new();
+    let n = rows.len();
+    for _ in 0..a.repeat.max(1) {
+        let start: [usize; FORWARD_BATCH] = core::array::from_fn(|j| j * n / FORWARD_BATCH);
+        let mut warm = [WarmStart::default(); FORWARD_BATCH];
+        let mut out = [Solution::default(); FORWARD_BATCH];
+        for j in 0..FORWARD_BATCH {
+            let _ = g.forward(rows[start[j]].0, rows[start[j]].1, &mut warm[j]);
+        }
+        for step in 1..n {
+            let front = start.map(|s| rows[(s + step) % n].0);
+            let rear = start.map(|s| rows[(s + step) % n].1);
+            let t = Instant::now();
+            g.forward_batch(black_box(&front), black_box(&rear), &mut warm, &mut out);
+            black_box(&out);
+            batch_ns.push((t.elapsed().as_nanos() as f64 - clock).max(0.0) / FORWARD_BATCH as f64);
+        }
+    }
+    if warm_ns.is_empty() || inv_ns.is_empty() || batch_ns.is_empty() {
         return Err(anyhow!("{}: too few solvable rows to time", a.input.display()).into());
     }
     let out = serde_json::json!({
@@ -93,6 +116,8 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
         "repeat": a.repeat,
         "clock_overhead_ns": clock,
         "warm_forward_ns": stats(warm_ns),
+        "warm_batch_forward_ns": stats(batch_ns),
+        "batch_supports": FORWARD_BATCH,
         "cold_forward_ns": stats(cold_ns),
         "inverse_ns": stats(inv_ns),
     });
