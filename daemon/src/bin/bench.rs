@@ -15,7 +15,8 @@
 //!    against the bare figure plus the daemon's own work in those cycles (timed around the same
 //!    calls), the form of the target (within 2x of bare iceoryx2 plus the solve).
 //! 3. A paced run at 100 Hz with 256 supports changing every cycle: deadline misses, CPU use of
-//!    the process, and the frame rate that fits in 5 % of one core; peak RSS.
+//!    the process, and the frame rate that fits in 5 % of one core; peak RSS. With `--fifo` and
+//!    `--cpu`, a stall witness beside it tells the platform's misses from the work's.
 //!
 //! `cargo run --release -p shieldposed --bin shieldposed-bench -- [--paced-cycles N] [--fifo PRIO]
 //! [--cpu N] [--cycle-only | --latency-only] [--supports 1|64|255] [--feed memory|candump]`
@@ -285,10 +286,12 @@ fn latency(supports: u32) {
     );
 }
 
+/// CPU time of the calling thread (the cycle's): the stall witness's wake-ups, when it runs, are
+/// not the daemon's work and stay out of the CPU share.
 fn cpu_ns() -> u64 {
     // SAFETY: getrusage writes into the struct it is given.
     let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) };
+    unsafe { libc::getrusage(libc::RUSAGE_THREAD, &mut ru) };
     let t = |tv: libc::timeval| tv.tv_sec as u64 * 1_000_000_000 + tv.tv_usec as u64 * 1000;
     t(ru.ru_utime) + t(ru.ru_stime)
 }
@@ -301,9 +304,26 @@ fn peak_rss_kib() -> u64 {
         .unwrap_or(0)
 }
 
-fn paced(supports: u32, cycles: u64) {
+/// The paced run. With `rt` (the SCHED_FIFO priority and the one CPU the bench is pinned to) a
+/// stall witness runs beside it (as `realtime.stall_witness_us` does in the daemon), and the
+/// misses are split into the platform's (the witnessed stall accounts for the overrun) and the
+/// work's.
+fn paced(supports: u32, cycles: u64, rt: Option<(u8, usize)>) {
     let mut d = daemon(supports, 10.0, &format!("bp{}", std::process::id()));
+    let witnessed = rt.and_then(|(prio, cpu)| {
+        match shieldposed::witness::StallWitness::start(Duration::from_micros(500), Some(prio), &[cpu]) {
+            Ok(w) => {
+                d.attach_witness(w);
+                Some(())
+            }
+            Err(e) => {
+                println!("stall witness not started: {e}");
+                None
+            }
+        }
+    });
     d.cycle().unwrap();
+    let before = d.summary();
     let cpu0 = cpu_ns();
     let t0 = Instant::now();
     let frames0 = d.engine().counters().frames;
@@ -330,7 +350,7 @@ fn paced(supports: u32, cycles: u64) {
     let s = h.summary();
     println!(
         "paced 100 Hz, {supports} supports all changing, {cycles} cycles ({wall:.1} s): {misses} deadline misses (2 ms), \
-         work p99 {:.1} us max {:.1} us; {:.0} frames/s at {:.1} % of one core -> {:.0} frames/s fit in 5 %; peak RSS {} KiB",
+         work p99 {:.1} us max {:.1} us; {:.0} frames/s at {:.1} % of one core (the cycle thread) -> {:.0} frames/s fit in 5 %; peak RSS {} KiB",
         us(s.p99_ns),
         us(s.max_ns),
         frames / wall,
@@ -338,6 +358,16 @@ fn paced(supports: u32, cycles: u64) {
         frames / wall * 0.05 / share.max(1e-9),
         peak_rss_kib()
     );
+    if witnessed.is_some() {
+        let after = d.summary();
+        println!(
+            "  stall witness (500 us, one priority above, same CPU): the daemon counted {} misses, {} of them the \
+             platform's (held off {:.1} ms in all during the run)",
+            after.deadline_misses - before.deadline_misses,
+            after.stalled_misses - before.stalled_misses,
+            (after.stalled_ns - before.stalled_ns) as f64 / 1e6
+        );
+    }
 }
 
 fn main() {
@@ -357,8 +387,9 @@ fn main() {
     // Node ids are 1..=255 in the CAN layout, so 255 is the largest face one bus carries.
     // `--fifo PRIO`: run the measurements under SCHED_FIFO with locked memory (as the daemon's
     // [realtime] section does), so other load on the machine cannot preempt the cycle.
+    let mut pinned: Option<(u8, usize)> = None;
     if let Some(prio) =
-        args.iter().position(|a| a == "--fifo").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok())
+        args.iter().position(|a| a == "--fifo").and_then(|i| args.get(i + 1)).and_then(|v| v.parse::<u8>().ok())
     {
         // `--cpu N`: also pin the process to CPU N (as `[realtime] cpu_affinity` does).
         let cpus = args
@@ -374,6 +405,9 @@ fn main() {
             stall_witness: None,
         });
         println!("real-time set-up: {r:?}");
+        if let (Some(p), [cpu]) = (r.fifo_priority, r.cpus.as_slice()) {
+            pinned = Some((p, *cpu));
+        }
     }
     // `--supports N`: only that face size; `--feed memory|candump`: only that feed (for A/B runs
     // of two builds alternating quickly, as this machine's speed drifts within minutes).
@@ -396,5 +430,5 @@ fn main() {
         return;
     }
     latency(64);
-    paced(255, paced_cycles);
+    paced(255, paced_cycles, pinned);
 }
