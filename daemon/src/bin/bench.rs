@@ -15,7 +15,7 @@
 //!    against the bare figure plus the daemon's own work in those cycles (timed around the same
 //!    calls), the form of the target (within 2x of bare iceoryx2 plus the solve).
 //! 3. A paced run at 100 Hz with 256 supports changing every cycle: deadline misses, CPU use of
-//!    the process, and the frame rate that fits in 5 % of one core; peak RSS. With `--fifo` and
+//!    the cycle thread, and the frame rate that fits in 5 % of one core; peak RSS. With `--fifo` and
 //!    `--cpu`, a stall witness beside it tells the platform's misses from the work's.
 //!
 //! `cargo run --release -p shieldposed --bin shieldposed-bench -- [--paced-cycles N] [--fifo PRIO]
