@@ -90,7 +90,7 @@ pub fn norm2<R: Real>(v: Vector2<R>) -> R {
 /// Euclidean length of `v`.
 #[inline(always)]
 pub fn norm<R: Real>(v: Vector2<R>) -> R {
-    (v.x * v.x + v.y * v.y).sqrt()
+    norm2(v).sqrt()
 }
 
 /// `a` reduced to `[0, 2*pi)`.
@@ -163,7 +163,7 @@ pub fn rotate<R: Real>(v: Vector2<R>, c: R, s: R) -> Vector2<R> {
 #[inline(always)]
 pub fn circle_intersection(p: crate::Vec2, rp: f64, q: crate::Vec2, rq: f64, branch: f64) -> Option<crate::Vec2> {
     let d = q - p;
-    let (x, meet) = circle_intersection_d(p, rp, d, d.x * d.x + d.y * d.y, rq, branch);
+    let (x, meet) = circle_intersection_d(p, rp, d, norm2(d), rq, branch);
     meet.then_some(x)
 }
 
@@ -272,10 +272,8 @@ impl<R: Real> Angle<R> {
             #[inline(always)]
             || {
                 let (s, c) = small_sin_cos(d);
-                let v = rotate(self.u, c, s);
-                // One Newton step of 1/sqrt keeps |u| = 1 to round-off without a square root.
-                let k = R::from(0.5) * (R::from(3.0) - (v.x * v.x + v.y * v.y));
-                Angle { rad: self.rad + d, u: v * k }
+                // Back to unit length without a square root.
+                Angle { rad: self.rad + d, u: rotate(self.u, c, s) }.normalised()
             },
             #[inline(always)]
             || Angle::new(self.rad + d),
@@ -304,7 +302,7 @@ impl<R: Real> Angle<R> {
     /// round-off for |u| within a few ulps of 1, as small-step rotations leave it).
     #[inline(always)]
     pub fn normalised(self) -> Self {
-        let k = R::from(0.5) * (R::from(3.0) - (self.u.x * self.u.x + self.u.y * self.u.y));
+        let k = R::from(0.5) * (R::from(3.0) - norm2(self.u));
         Angle { rad: self.rad, u: self.u * k }
     }
 

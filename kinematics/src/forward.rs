@@ -859,7 +859,7 @@ impl Geometry {
         if !closes {
             return None;
         }
-        let mut rn = (s.lg - s1).abs().max((s.lf - s2).abs());
+        let mut rn = residual(&s, s1, s2);
         let mut it = 0u32;
         loop {
             if rn <= tol {
@@ -878,7 +878,7 @@ impl Geometry {
             for _ in 0..12 {
                 let qn = [q[0].add(lambda * dq0), q[1].add(lambda * dq1)];
                 if let (sn, true) = self.loop_state_u(qn[0].u, qn[1].u) {
-                    let rnn = (sn.lg - s1).abs().max((sn.lf - s2).abs());
+                    let rnn = residual(&sn, s1, s2);
                     if rnn < rn || rnn <= tol {
                         q = qn;
                         s = sn;
