@@ -322,10 +322,8 @@ fn solve_dirty(g: &Geometry, sigma_mm: f64, checks: &CheckConfig, slots: &mut [S
         if n == 0 {
             t0 = clock();
         }
-        let Some((f, r)) = prepare_slot(checks, &mut slots[k]) else {
-            slots[k].last.solve_time_ns = 0;
-            continue;
-        };
+        // Not solved (a length missing): its attitude, solve time 0 included, is final.
+        let Some((f, r)) = prepare_slot(checks, &mut slots[k]) else { continue };
         (group[n], front[n], rear[n]) = (k, f, r);
         n += 1;
         if n == FORWARD_BATCH {

@@ -73,9 +73,9 @@ pub fn apply(cfg: &RealtimeConfig) -> RealtimeReport {
 }
 
 /// `CLOCK_MONOTONIC` in ns (the clock of [`std::time::Instant`] on Linux), read directly: the
-/// cycle reads it once per solved support and the stall witness at every wake-up, and
-/// `Instant::elapsed` adds a checked `Timespec` subtraction and a `Duration` to `u128`
-/// conversion to each read.
+/// cycle reads it twice per group of supports solved together and the stall witness at every
+/// wake-up, and `Instant::elapsed` adds a checked `Timespec` subtraction and a `Duration` to
+/// `u128` conversion to each read.
 pub fn monotonic_ns() -> u64 {
     let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: `clock_gettime` writes into the timespec it is given; CLOCK_MONOTONIC always exists

@@ -310,15 +310,15 @@ fn peak_rss_kib() -> u64 {
 /// work's.
 fn paced(supports: u32, cycles: u64, rt: Option<(u8, usize)>) {
     let mut d = daemon(supports, 10.0, &format!("bp{}", std::process::id()));
-    let witnessed = rt.and_then(|(prio, cpu)| {
+    let witnessed = rt.is_some_and(|(prio, cpu)| {
         match shieldposed::witness::StallWitness::start(Duration::from_micros(500), Some(prio), &[cpu]) {
             Ok(w) => {
                 d.attach_witness(w);
-                Some(())
+                true
             }
             Err(e) => {
                 println!("stall witness not started: {e}");
-                None
+                false
             }
         }
     });
@@ -358,7 +358,7 @@ fn paced(supports: u32, cycles: u64, rt: Option<(u8, usize)>) {
         frames / wall * 0.05 / share.max(1e-9),
         peak_rss_kib()
     );
-    if witnessed.is_some() {
+    if witnessed {
         let after = d.summary();
         println!(
             "  stall witness (500 us, one priority above, same CPU): the daemon counted {} misses, {} of them the \
