@@ -52,10 +52,6 @@ pub use statics::{Imbalance, MIN_ROOF_LOAD_N, Statics};
 pub type Vec2 = nalgebra::Vector2<f64>;
 /// A 2x2 matrix (Jacobians).
 pub type Matrix2 = nalgebra::Matrix2<f64>;
-/// A 3x3 matrix (the shield's equilibrium block).
-pub type Matrix3 = nalgebra::Matrix3<f64>;
-/// A 3-vector.
-pub type Vector3 = nalgebra::Vector3<f64>;
 /// A 6x6 matrix (the statics' equilibrium system).
 pub type Matrix6 = nalgebra::Matrix6<f64>;
 /// A 6-vector.

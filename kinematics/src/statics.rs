@@ -134,10 +134,22 @@ impl Geometry {
         //   [ 0      uac.x  ubd.x ] [Ey  ]   [ Ex       ]
         //   [ -1     uac.y  ubd.y ] [N_AC] = [ Ws       ]
         //   [ -ec.x  0      k_bd  ] [N_BD]   [ -m_ws - ec.y Ex ]
-        let a = crate::Matrix3::new(0.0, fr.uac.x, fr.ubd.x, -1.0, fr.uac.y, fr.ubd.y, -ec.x, 0.0, k_bd);
-        let rhs = crate::Vector3::new(ex, fr.ws, -m_ws - ec.y * ex);
-        let x = a.try_inverse()? * rhs;
-        let (ey, n_ac, n_bd) = (x[0], x[1], x[2]);
+        // The second row gives Ey = uac.y N_AC + ubd.y N_BD - Ws; put into the third, two equations
+        // in (N_AC, N_BD) are left, solved by Cramer's rule (one division; the system is singular,
+        // and the pose has no statics, where their determinant is zero):
+        //   [ uac.x          ubd.x               ] [N_AC]   [ Ex                     ]
+        //   [ -ec.x uac.y    k_bd - ec.x ubd.y   ] [N_BD] = [ -m_ws - ec.y Ex - ec.x Ws ]
+        let (u, b) = (fr.uac, fr.ubd);
+        let a22 = k_bd - ec.x * b.y;
+        let r2 = -m_ws - ec.y * ex - ec.x * fr.ws;
+        let det = u.x * a22 + b.x * (ec.x * u.y);
+        if det == 0.0 {
+            return None;
+        }
+        let inv = 1.0 / det;
+        let n_ac = (ex * a22 - b.x * r2) * inv;
+        let n_bd = (u.x * r2 + (ec.x * u.y) * ex) * inv;
+        let ey = u.y * n_ac + b.y * n_bd - fr.ws;
         // Canopy y-force: col.y + Ey - Wc - R = 0.
         let roof = col.y + ey - fr.wc;
         if !(roof.is_finite() && n_ac.is_finite() && n_bd.is_finite()) {
