@@ -237,13 +237,21 @@ impl WarmStart {
 
     #[inline(always)]
     fn store(&mut self, q: [Angle; 2], out: [Angle; 4], s1: f64, s2: f64, j_inv: Option<&Matrix2>) {
-        self.q = Some([q[0].normalised(), q[1].normalised()]);
-        self.out = out;
-        self.s = [s1, s2];
-        self.dq_ds = match j_inv {
+        let dq_ds = match j_inv {
             Some(m) => [m.m11, m.m12, m.m21, m.m22],
             None => [0.0; 4],
         };
+        self.set([q[0].normalised(), q[1].normalised()], out, s1, s2, dq_ds);
+    }
+
+    /// The fields [`WarmStart::store`] writes, with `q` renormalised and `dq_ds` (row-major, zero
+    /// where the Jacobian is singular) already made (by [`Geometry::forward_batch`] for all lanes).
+    #[inline(always)]
+    fn set(&mut self, q: [Angle; 2], out: [Angle; 4], s1: f64, s2: f64, dq_ds: [f64; 4]) {
+        self.q = Some(q);
+        self.out = out;
+        self.s = [s1, s2];
+        self.dq_ds = dq_ds;
     }
 
     /// Whether there is a previous solution to start from.
@@ -299,22 +307,65 @@ forward_batch_variant!(
     "avx2"
 );
 
-/// `f` of the warm state of support `src[k]` in lane `k`.
-#[inline(always)]
-fn gather<const N: usize>(warm: &[WarmStart; N], src: &[usize; N], f: impl Fn(&WarmStart) -> f64) -> Lanes<N> {
-    Lanes::from_fn(|k| f(&warm[src[k]]))
+/// A placeholder for the gathers of a warm state that holds no solution (never used: such a support
+/// is not solved in a lane).
+const ZERO_ANGLES: [Angle; 2] = [Angle { rad: 0.0, u: Vec2::new(1.0, 0.0) }; 2];
+
+/// The inputs of [`Geometry::forward_lanes`], support `src[k]`'s in lane `k`.
+struct LaneInputs<const N: usize> {
+    s1: Lanes<N>,
+    s2: Lanes<N>,
+    /// The warm state's fields of the same names.
+    q: [Angle<Lanes<N>>; 2],
+    s: [Lanes<N>; 2],
+    dq_ds: [Lanes<N>; 4],
+    out: [Angle<Lanes<N>>; 4],
 }
 
-/// The angle `f` of the warm state of support `src[k]` in lane `k`.
-#[inline(always)]
-fn gather_angle<const N: usize>(
+/// The results of [`Geometry::forward_lanes`] for all lanes, for [`Geometry::scatter_outputs`].
+struct LaneOutputs<const N: usize> {
+    pose: Pose<Lanes<N>>,
+    residual_mm: Lanes<N>,
+    /// The warm state's fields of the same names, as [`WarmStart::store`] makes them.
+    q: [Angle<Lanes<N>>; 2],
+    out: [Angle<Lanes<N>>; 4],
+    dq_ds: [Lanes<N>; 4],
+}
+
+/// Gathers [`LaneInputs`] from the supports' own arrays. Out of line on purpose: its results reach
+/// the solve through memory, as whole vectors. Inlined (with [`Geometry::scatter_outputs`]), the
+/// loads are single `f64`s that LLVM's SLP vectoriser follows lane by lane, and it vectorised the
+/// solve only in part, in pairs of lanes and scalars (measured under callgrind on the AVX2 build:
+/// 1117 instructions per solve instead of 916).
+#[inline(never)]
+fn gather_inputs<const N: usize>(
+    front_mm: &[f64; N],
+    rear_mm: &[f64; N],
     warm: &[WarmStart; N],
     src: &[usize; N],
-    f: impl Fn(&WarmStart) -> Angle,
-) -> Angle<Lanes<N>> {
-    let a: [Angle; N] = core::array::from_fn(|k| f(&warm[src[k]]));
-    let lanes = |g: fn(&Angle) -> f64| Lanes::from_fn(|k| g(&a[k]));
-    Angle { rad: lanes(|a| a.rad), u: Vector2::new(lanes(|a| a.u.x), lanes(|a| a.u.y)) }
+) -> LaneInputs<N> {
+    let w: [&WarmStart; N] = core::array::from_fn(|k| &warm[src[k]]);
+    // `lane_ready` checked that each source lane holds a solution (the fallback is never used).
+    let q = w.map(|w| w.q.as_ref().unwrap_or(&ZERO_ANGLES));
+    // Each field built whole in place (no zeroed array first, no copy out).
+    let lanes = |f: &dyn Fn(usize) -> f64| Lanes(core::array::from_fn(f));
+    let angle = |f: &dyn Fn(usize) -> Angle| Angle {
+        rad: lanes(&|k| f(k).rad),
+        u: Vector2::new(lanes(&|k| f(k).u.x), lanes(&|k| f(k).u.y)),
+    };
+    LaneInputs {
+        s1: lanes(&|k| front_mm[src[k]]),
+        s2: lanes(&|k| rear_mm[src[k]]),
+        q: [angle(&|k| q[k][0]), angle(&|k| q[k][1])],
+        s: [lanes(&|k| w[k].s[0]), lanes(&|k| w[k].s[1])],
+        dq_ds: [
+            lanes(&|k| w[k].dq_ds[0]),
+            lanes(&|k| w[k].dq_ds[1]),
+            lanes(&|k| w[k].dq_ds[2]),
+            lanes(&|k| w[k].dq_ds[3]),
+        ],
+        out: [angle(&|k| w[k].out[0]), angle(&|k| w[k].out[1]), angle(&|k| w[k].out[2]), angle(&|k| w[k].out[3])],
+    }
 }
 
 /// The largest loop-closure residual (mm) at loop state `s` for lengths `s1`, `s2`.
@@ -553,42 +604,62 @@ impl Geometry {
             // A lane not ready computes the first ready one's solve (and is then solved alone), so
             // that every lane takes the usual course.
             let src: [usize; N] = core::array::from_fn(|k| if ready[k] { k } else { first });
-            let w = &*warm;
-            // `lane_ready` checked that each source lane holds a solution (the default is never used).
-            let q = [0, 1].map(|j| gather_angle(w, &src, |w| w.q.map_or(w.out[j], |q| q[j])));
-            let s1 = Lanes::<N>::from_fn(|k| front_mm[src[k]]);
-            let s2 = Lanes::<N>::from_fn(|k| rear_mm[src[k]]);
-            let s = [0, 1].map(|j| gather(w, &src, |w| w.s[j]));
-            let m = [0, 1, 2, 3].map(|j| gather(w, &src, |w| w.dq_ds[j]));
+            let LaneInputs { s1, s2, q, s, dq_ds: m, out: prev } = gather_inputs(front_mm, rear_mm, warm, &src);
             let q0 = predicted(q, s, m, s1, s2);
             let (q, ls, settled) = self.newton_one_step(s1, s2, q0);
-            let settled: [bool; N] = core::array::from_fn(|k| settled.get(k));
-            if settled.iter().zip(&ready).any(|(&a, &b)| a && b) {
-                let prev = [0, 1, 2, 3].map(|j| gather_angle(&*warm, &src, |w| w.out[j]));
+            let solved: [bool; N] = core::array::from_fn(|k| ready[k] && settled.get(k));
+            if solved.iter().any(|&x| x) {
                 let (pose, j_inv, regular, out) = self.pose_at(&ls, q, Some(&prev));
-                let res = residual(&ls, s1, s2);
-                for k in 0..N {
-                    if !(ready[k] && settled[k]) {
-                        continue;
-                    }
-                    // Written in place (a pose is 300 bytes): what `finish` returns for this support.
-                    let sol = &mut sols[k];
-                    let p = sol.pose.insert(pose.lane(k));
-                    sol.status = self.status_of(p, front_mm[k], rear_mm[k]);
-                    (sol.iterations, sol.residual_mm) = (1, res.lane(k));
-                    let w = &mut warm[k];
-                    // What `WarmStart::predict` did on this course, then the store of `forward`.
-                    w.since_exact += 1;
-                    let j = regular.get(k).then(|| j_inv.lane(k));
-                    w.store(q.map(|a| a.lane(k)), out.map(|a| a.lane(k)), front_mm[k], rear_mm[k], j.as_ref());
-                    done[k] = true;
-                }
+                // What `WarmStart::store` computes, for all lanes at once.
+                let zero = Lanes::from(0.0);
+                let lanes = LaneOutputs {
+                    pose,
+                    residual_mm: residual(&ls, s1, s2),
+                    q: q.map(|a| a.normalised()),
+                    out,
+                    dq_ds: [j_inv.m11, j_inv.m12, j_inv.m21, j_inv.m22].map(|x| Lanes::select(regular, x, zero)),
+                };
+                self.scatter_outputs(&lanes, &solved, front_mm, rear_mm, warm, sols, &mut done);
             }
         }
         for k in 0..N {
             if !done[k] {
                 sols[k] = self.forward(front_mm[k], rear_mm[k], &mut warm[k]);
             }
+        }
+    }
+
+    /// Writes lane `k` of `lanes` to support `k`'s solution and warm state where `solved[k]`:
+    /// what [`Geometry::forward`] gives on its usual course, one Newton step from the prediction.
+    /// Out of line on purpose: `lanes` reaches it through memory, as whole vectors, and each lane
+    /// is read from there. Inlined, the lane reads are single `f64`s that LLVM's SLP vectoriser
+    /// follows back into the solve, which it then vectorises only in part.
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    fn scatter_outputs<const N: usize>(
+        &self,
+        lanes: &LaneOutputs<N>,
+        solved: &[bool; N],
+        front_mm: &[f64; N],
+        rear_mm: &[f64; N],
+        warm: &mut [WarmStart; N],
+        sols: &mut [Solution; N],
+        done: &mut [bool; N],
+    ) {
+        for k in 0..N {
+            if !solved[k] {
+                continue;
+            }
+            // Written in place (a pose is 300 bytes): what `finish` returns for this support.
+            let sol = &mut sols[k];
+            let p = sol.pose.insert(lanes.pose.lane(k));
+            sol.status = self.status_of(p, front_mm[k], rear_mm[k]);
+            (sol.iterations, sol.residual_mm) = (1, lanes.residual_mm.lane(k));
+            let w = &mut warm[k];
+            // What `WarmStart::predict` did on this course, then the store of `forward`.
+            w.since_exact += 1;
+            w.set(lanes.q.lane(k), lanes.out.lane(k), front_mm[k], rear_mm[k], lanes.dq_ds.lane(k));
+            done[k] = true;
         }
     }
 

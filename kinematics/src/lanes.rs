@@ -226,12 +226,6 @@ impl<const N: usize> LaneMask<N> {
 }
 
 impl<const N: usize> Lanes<N> {
-    /// Lane `i` is `f(i)`.
-    #[inline(always)]
-    pub fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
-        Lanes(core::array::from_fn(f))
-    }
-
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
         let mut r = self.0;
@@ -453,11 +447,21 @@ impl<const N: usize> Lane for Lanes<N> {
     }
 }
 
+impl<T: Lane, const M: usize> Lane for [T; M] {
+    type One = [T::One; M];
+    #[inline(always)]
+    fn lane(&self, i: usize) -> [T::One; M] {
+        self.each_ref().map(|x| x.lane(i))
+    }
+}
+
 impl<const N: usize> Lane for Vector2<Lanes<N>> {
     type One = crate::Vec2;
     #[inline(always)]
     fn lane(&self, i: usize) -> crate::Vec2 {
-        crate::Vec2::new(self.x.0[i], self.y.0[i])
+        // By reference: `self.x` would copy the lane vector to index into it.
+        let v = &self.data.0[0];
+        crate::Vec2::new(v[0].0[i], v[1].0[i])
     }
 }
 
@@ -465,6 +469,8 @@ impl<const N: usize> Lane for nalgebra::Matrix2<Lanes<N>> {
     type One = crate::Matrix2;
     #[inline(always)]
     fn lane(&self, i: usize) -> crate::Matrix2 {
-        self.map(|x| x.0[i])
+        // By reference: `map` would copy each element's vector to index into it.
+        let c = &self.data.0;
+        crate::Matrix2::new(c[0][0].0[i], c[1][0].0[i], c[0][1].0[i], c[1][1].0[i])
     }
 }
