@@ -1111,7 +1111,7 @@ impl<const N: usize> Lane for Pose<Lanes<N>> {
             rear_mm: self.rear_mm.lane(i),
             height_mm: self.height_mm.lane(i),
             pitch_rad: self.pitch_rad.lane(i),
-            theta_rad: self.theta_rad.map(|t| t.lane(i)),
+            theta_rad: self.theta_rad.lane(i),
             points: PinPoints {
                 a: p.a.lane(i),
                 b: p.b.lane(i),

@@ -398,7 +398,11 @@ impl<const N: usize> Real for Lanes<N> {
     }
     #[inline(always)]
     fn is_finite(self) -> LaneMask<N> {
-        self.test(self, |a, _| a.is_finite())
+        // `x - x` is +0 for a finite `x` and NaN for an infinite or NaN one: the truth values of
+        // `f64::is_finite`, in a form that stays a vector comparison. LLVM merges `is_finite` and
+        // a comparison next to it (`x > 0`, `x != 0`) into one floating-point class test, which
+        // AVX2 does lane by lane in integer registers (about 15 instructions per lane).
+        (self - self).test(Lanes([0.0; N]), |a, b| a == b)
     }
     #[inline(always)]
     fn select(m: LaneMask<N>, a: Self, b: Self) -> Self {
