@@ -652,7 +652,11 @@ impl Geometry {
             }
             // Written in place (a pose is 300 bytes): what `finish` returns for this support.
             let sol = &mut sols[k];
-            let p = sol.pose.insert(lanes.pose.lane(k));
+            let mut pose = lanes.pose.lane(k);
+            // The base pins are the geometry's (`pose_at` puts them in every lane): copied whole.
+            let pins = &mut pose.points;
+            (pins.a, pins.b, pins.h, pins.i) = (self.a, self.b, self.h, self.i);
+            let p = sol.pose.insert(pose);
             sol.status = self.status_of(p, front_mm[k], rear_mm[k]);
             (sol.iterations, sol.residual_mm) = (1, lanes.residual_mm.lane(k));
             let w = &mut warm[k];
