@@ -604,17 +604,19 @@ impl Geometry {
             // A lane not ready computes the first ready one's solve (and is then solved alone), so
             // that every lane takes the usual course.
             let src: [usize; N] = core::array::from_fn(|k| if ready[k] { k } else { first });
-            let LaneInputs { s1, s2, q, s, dq_ds: m, out: prev } = gather_inputs(front_mm, rear_mm, warm, &src);
-            let q0 = predicted(q, s, m, s1, s2);
-            let (q, ls, settled) = self.newton_one_step(s1, s2, q0);
+            // Each input is read where it is used (`prev` only for the pose): read up front, the
+            // values live on and LLVM copies them from this slot to its spill slots.
+            let inputs = gather_inputs(front_mm, rear_mm, warm, &src);
+            let q0 = predicted(inputs.q, inputs.s, inputs.dq_ds, inputs.s1, inputs.s2);
+            let (q, ls, settled) = self.newton_one_step(inputs.s1, inputs.s2, q0);
             let solved: [bool; N] = core::array::from_fn(|k| ready[k] && settled.get(k));
             if solved.iter().any(|&x| x) {
-                let (pose, j_inv, regular, out) = self.pose_at(&ls, q, Some(&prev));
+                let (pose, j_inv, regular, out) = self.pose_at(&ls, q, Some(&inputs.out));
                 // What `WarmStart::store` computes, for all lanes at once.
                 let zero = Lanes::from(0.0);
                 let lanes = LaneOutputs {
                     pose,
-                    residual_mm: residual(&ls, s1, s2),
+                    residual_mm: residual(&ls, inputs.s1, inputs.s2),
                     q: q.map(|a| a.normalised()),
                     out,
                     dq_ds: [j_inv.m11, j_inv.m12, j_inv.m21, j_inv.m22].map(|x| Lanes::select(regular, x, zero)),
