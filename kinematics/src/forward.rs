@@ -604,8 +604,9 @@ impl Geometry {
             // A lane not ready computes the first ready one's solve (and is then solved alone), so
             // that every lane takes the usual course.
             let src: [usize; N] = core::array::from_fn(|k| if ready[k] { k } else { first });
-            // Each input is read where it is used (`prev` only for the pose): read up front, the
-            // values live on and LLVM copies them from this slot to its spill slots.
+            // Each input is read from the gather's result where it is used (the tracked angles
+            // `out` only for the pose): read up front, they stay live, and LLVM copied them from
+            // this slot to spill slots.
             let inputs = gather_inputs(front_mm, rear_mm, warm, &src);
             let q0 = predicted(inputs.q, inputs.s, inputs.dq_ds, inputs.s1, inputs.s2);
             let (q, ls, settled) = self.newton_one_step(inputs.s1, inputs.s2, q0);
