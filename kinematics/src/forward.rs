@@ -91,6 +91,7 @@ impl core::fmt::Display for Status {
 
 /// Absolute positions of every pin (mm) in the frame of [`crate::geometry`] (`R` as in [`Pose`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 pub struct PinPoints<R = f64> {
     /// A: rear link base pin.
     pub a: Vector2<R>,
@@ -119,6 +120,7 @@ pub struct PinPoints<R = f64> {
 /// `R` is `f64`; the crate's batched solver ([`Geometry::forward_batch`]) builds the poses of
 /// several supports at once in the same type, one support per lane.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 pub struct Pose<R = f64> {
     /// Front column length S1 = |G - I| (mm).
     pub front_mm: R,
@@ -285,7 +287,7 @@ macro_rules! forward_batch_variant {
                 warm: &mut [WarmStart; FORWARD_BATCH],
                 out: &mut [Solution; FORWARD_BATCH],
             ) {
-                self.forward_lanes::<FORWARD_BATCH>(front_mm, rear_mm, warm, out)
+                self.forward_lanes::<FORWARD_BATCH, true>(front_mm, rear_mm, warm, out)
             }
         }
     };
@@ -365,6 +367,108 @@ fn gather_inputs<const N: usize>(
             lanes(&|k| w[k].dq_ds[3]),
         ],
         out: [angle(&|k| w[k].out[0]), angle(&|k| w[k].out[1]), angle(&|k| w[k].out[2]), angle(&|k| w[k].out[3])],
+    }
+}
+
+/// `t` as the `M` `f64`s it is made of.
+///
+/// # Safety
+/// `T` must consist of `M` `f64`s and nothing else (no padding): `f64`, arrays of such types,
+/// structs of them ([`Pose`], [`PinPoints`], [`Angle`], nalgebra's matrices, [`Lanes`]); the caller
+/// relies on their order only where it is fixed (`#[repr(C)]`) or checked. The size is checked at
+/// compile time.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[inline(always)]
+unsafe fn as_f64s_mut<T, const M: usize>(t: &mut T) -> &mut [f64; M] {
+    const { assert!(core::mem::size_of::<T>() == 8 * M) };
+    // SAFETY: the caller's contract: `T` is `M` `f64`s (size checked above), aligned as `f64`.
+    unsafe { &mut *(t as *mut T).cast::<[f64; M]>() }
+}
+
+/// `t`, made of `M` lane vectors of four `f64`s, as those vectors (one row per field, one column
+/// per lane).
+///
+/// # Safety
+/// As [`as_f64s_mut`], with `[f64; 4]` (a `Lanes<4>`) in place of `f64`.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[inline(always)]
+unsafe fn as_f64s<T, const M: usize>(t: &T) -> &[[f64; 4]; M] {
+    const { assert!(core::mem::size_of::<T>() == 32 * M) };
+    // SAFETY: the caller's contract: `T` is `M` `[f64; 4]`s (size checked above).
+    unsafe { &*(t as *const T).cast::<[[f64; 4]; M]>() }
+}
+
+/// Writes lane `k` of `src` (`M` fields of four lanes each) to `dst[k]`, four fields of the four
+/// lanes at a time by a 4x4 transpose in AVX registers. For four lanes only (`N == 4`; any other
+/// `N` writes nothing).
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn transpose4<const M: usize, const N: usize>(src: &[[f64; 4]; M], mut dst: [&mut [f64; M]; N]) {
+    use core::arch::x86_64::{
+        _mm256_loadu_pd, _mm256_permute2f128_pd, _mm256_storeu_pd, _mm256_unpackhi_pd, _mm256_unpacklo_pd,
+    };
+    let [d0, d1, d2, d3] = &mut dst[..] else { return };
+    let mut f = 0;
+    while f + 4 <= M {
+        let r = &src[f..f + 4];
+        // SAFETY: `r` holds four rows of four `f64`s and each `dst[k][f..f + 4]` four `f64`s
+        // (`f + 4 <= M`); the loads and stores are unaligned ones.
+        unsafe {
+            let (r0, r1) = (_mm256_loadu_pd(r[0].as_ptr()), _mm256_loadu_pd(r[1].as_ptr()));
+            let (r2, r3) = (_mm256_loadu_pd(r[2].as_ptr()), _mm256_loadu_pd(r[3].as_ptr()));
+            // (r0[0], r1[0], r0[2], r1[2]), (r0[1], r1[1], r0[3], r1[3]), the same for r2, r3.
+            let (t0, t1) = (_mm256_unpacklo_pd(r0, r1), _mm256_unpackhi_pd(r0, r1));
+            let (t2, t3) = (_mm256_unpacklo_pd(r2, r3), _mm256_unpackhi_pd(r2, r3));
+            _mm256_storeu_pd(d0[f..f + 4].as_mut_ptr(), _mm256_permute2f128_pd::<0x20>(t0, t2));
+            _mm256_storeu_pd(d1[f..f + 4].as_mut_ptr(), _mm256_permute2f128_pd::<0x20>(t1, t3));
+            _mm256_storeu_pd(d2[f..f + 4].as_mut_ptr(), _mm256_permute2f128_pd::<0x31>(t0, t2));
+            _mm256_storeu_pd(d3[f..f + 4].as_mut_ptr(), _mm256_permute2f128_pd::<0x31>(t1, t3));
+        }
+        f += 4;
+    }
+    while f < M {
+        (d0[f], d1[f], d2[f], d3[f]) = (src[f][0], src[f][1], src[f][2], src[f][3]);
+        f += 1;
+    }
+}
+
+/// Lane 0 of `pose`: a placeholder for a solution that holds no pose yet, before the transposes
+/// overwrite it. Out of line and cold: inlined, LLVM loaded its lanes up front on every call.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[cold]
+#[inline(never)]
+fn first_pose<const N: usize>(pose: &Pose<Lanes<N>>) -> Pose {
+    pose.lane(0)
+}
+
+/// The fields of `lanes` that are `f64`s in the solutions and warm states written to them, lane
+/// `k` to `sols[k]` and `warm[k]`, by 4x4 transposes ([`transpose4`]). A field that is an `Option`
+/// is made `Some` first and then overwritten: a solution's pose is `Some` after its first solve,
+/// and a solved lane's warm state holds a solution (`WarmStart::lane_ready`).
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+fn scatter_transposed<const N: usize>(lanes: &LaneOutputs<N>, sols: &mut [Solution; N], warm: &mut [WarmStart; N]) {
+    // Pose: 4 lengths and angles, 8 thetas, 10 points, the transmission, a 2x2 matrix; the warm
+    // state's `q` (two angles of three `f64`s), `out` (four) and `dq_ds`.
+    // SAFETY: each view is of a type made of `f64`s only, in the same order in one lane and in four
+    // (`Pose`, `PinPoints` and nalgebra's matrices are `#[repr(C)]`, `Angle`'s order is checked
+    // below, `Lanes` is an array), and `N` is 4 (checked by the caller and by the views' sizes).
+    unsafe {
+        let pose = sols.each_mut().map(|s| as_f64s_mut(&mut *s.pose.get_or_insert_with(|| first_pose(&lanes.pose))));
+        transpose4::<37, N>(as_f64s(&lanes.pose), pose);
+        // `Angle` keeps Rust's layout (`#[repr(C)]` on it cost the scalar solve 7 instructions), so
+        // its fields are checked to lie in the same order in one lane and in four.
+        const {
+            use core::mem::offset_of;
+            assert!(offset_of!(Angle<Lanes<4>>, rad) == 4 * offset_of!(Angle, rad));
+            assert!(offset_of!(Angle<Lanes<4>>, u) == 4 * offset_of!(Angle, u));
+        }
+        let q = warm.each_mut().map(|w| as_f64s_mut(&mut *w.q.get_or_insert(ZERO_ANGLES)));
+        transpose4::<6, N>(as_f64s(&lanes.q), q);
+        transpose4::<12, N>(as_f64s(&lanes.out), warm.each_mut().map(|w| as_f64s_mut(&mut w.out)));
+        transpose4::<4, N>(as_f64s(&lanes.dq_ds), warm.each_mut().map(|w| &mut w.dq_ds));
     }
 }
 
@@ -584,13 +688,15 @@ impl Geometry {
                 return unsafe { self.forward_batch_avx2(front_mm, rear_mm, warm, out) };
             }
         }
-        self.forward_lanes::<FORWARD_BATCH>(front_mm, rear_mm, warm, out)
+        self.forward_lanes::<FORWARD_BATCH, false>(front_mm, rear_mm, warm, out)
     }
 
     /// The body of [`Geometry::forward_batch`] for `N` lanes, inlined into each instruction-set
-    /// variant.
+    /// variant. `AVX2` is true only in the variants built for AVX2 or AVX-512 (so reached only on a
+    /// processor that has AVX2): their results are written out by 4x4 transposes
+    /// ([`scatter_transposed`]).
     #[inline(always)]
-    fn forward_lanes<const N: usize>(
+    fn forward_lanes<const N: usize, const AVX2: bool>(
         &self,
         front_mm: &[f64; N],
         rear_mm: &[f64; N],
@@ -622,7 +728,7 @@ impl Geometry {
                     out,
                     dq_ds: [j_inv.m11, j_inv.m12, j_inv.m21, j_inv.m22].map(|x| Lanes::select(regular, x, zero)),
                 };
-                self.scatter_outputs(&lanes, &solved, front_mm, rear_mm, warm, sols, &mut done);
+                self.scatter_outputs::<N, AVX2>(&lanes, &solved, front_mm, rear_mm, warm, sols, &mut done);
             }
         }
         for k in 0..N {
@@ -639,7 +745,7 @@ impl Geometry {
     /// follows back into the solve, which it then vectorises only in part.
     #[inline(never)]
     #[allow(clippy::too_many_arguments)]
-    fn scatter_outputs<const N: usize>(
+    fn scatter_outputs<const N: usize, const AVX2: bool>(
         &self,
         lanes: &LaneOutputs<N>,
         solved: &[bool; N],
@@ -649,6 +755,29 @@ impl Geometry {
         sols: &mut [Solution; N],
         done: &mut [bool; N],
     ) {
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        if AVX2 && N == 4 && solved.iter().all(|&x| x) {
+            // The usual case, every lane solved: each group of four `f64` fields of the lanes'
+            // results is written out by one 4x4 transpose. A field that is an `Option` is made
+            // `Some` first and then overwritten: a solution's pose is `Some` after its first solve,
+            // and a solved lane's warm state holds a solution (`lane_ready`).
+            // SAFETY: `AVX2` is true only in `forward_batch_avx2` and `forward_batch_avx512`, which
+            // `forward_batch` calls only after detecting AVX2, or AVX-512F (a superset of AVX2, as
+            // its own variant's code already assumes).
+            unsafe { scatter_transposed(lanes, sols, warm) };
+            for k in 0..N {
+                let sol = &mut sols[k];
+                if let Some(p) = &sol.pose {
+                    sol.status = self.status_of(p, front_mm[k], rear_mm[k]);
+                }
+                (sol.iterations, sol.residual_mm) = (1, lanes.residual_mm.lane(k));
+                let w = &mut warm[k];
+                w.since_exact += 1;
+                w.s = [front_mm[k], rear_mm[k]];
+                done[k] = true;
+            }
+            return;
+        }
         for k in 0..N {
             if !solved[k] {
                 continue;
@@ -1211,7 +1340,7 @@ mod batch_tests {
             #[cfg(all(feature = "std", target_arch = "x86_64"))]
             // SAFETY: the processor has AVX2 (checked in the guard).
             1 if std::is_x86_feature_detected!("avx2") => unsafe { g.forward_batch_avx2(front, rear, w, o) },
-            _ => g.forward_lanes::<B>(front, rear, w, o),
+            _ => g.forward_lanes::<B, false>(front, rear, w, o),
         }
     }
 
