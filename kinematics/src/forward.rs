@@ -433,6 +433,105 @@ fn transpose4<const M: usize, const N: usize>(src: &[[f64; 4]; M], mut dst: [&mu
     }
 }
 
+/// [`gather_inputs`] for four supports that are all ready (`src` the identity), the warm states'
+/// `q`, `out` and `dq_ds` read by 4x4 transposes ([`transpose_4x4`]).
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+fn gather_transposed<const N: usize>(front_mm: &[f64; N], rear_mm: &[f64; N], warm: &[WarmStart; N]) -> LaneInputs<N> {
+    let zero = Lanes::from(0.0);
+    let angle = Angle { rad: zero, u: Vector2::new(zero, zero) };
+    let mut r = LaneInputs {
+        s1: Lanes(*front_mm),
+        s2: Lanes(*rear_mm),
+        q: [angle; 2],
+        s: [Lanes(core::array::from_fn(|k| warm[k].s[0])), Lanes(core::array::from_fn(|k| warm[k].s[1]))],
+        dq_ds: [zero; 4],
+        out: [angle; 4],
+    };
+    const {
+        use core::mem::offset_of;
+        assert!(offset_of!(Angle<Lanes<4>>, rad) == 4 * offset_of!(Angle, rad));
+        assert!(offset_of!(Angle<Lanes<4>>, u) == 4 * offset_of!(Angle, u));
+    }
+    // SAFETY: as in `scatter_transposed`: views of `f64`s in the same order in one lane and in
+    // four (`Angle`'s checked just above), `N` 4.
+    unsafe {
+        let q = warm.each_ref().map(|w| as_f64s_ref(w.q.as_ref().unwrap_or(&ZERO_ANGLES)));
+        gather4::<6, N>(q, as_lanes_mut(&mut r.q));
+        gather4::<12, N>(warm.each_ref().map(|w| as_f64s_ref(&w.out)), as_lanes_mut(&mut r.out));
+        gather4::<4, N>(warm.each_ref().map(|w| &w.dq_ds), as_lanes_mut(&mut r.dq_ds));
+    }
+    r
+}
+
+/// The inverse of [`transpose4`]: field `f` of `src[k]` written to lane `k` of field `f` of `dst`.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn gather4<const M: usize, const N: usize>(src: [&[f64; M]; N], dst: &mut [[f64; 4]; M]) {
+    use core::arch::x86_64::{_mm256_loadu_pd, _mm256_storeu_pd};
+    let [s0, s1, s2, s3] = &src[..] else { return };
+    let mut f = 0;
+    while f + 4 <= M {
+        let d = &mut dst[f..f + 4];
+        // SAFETY: each `src[k][f..f + 4]` and `d` hold four `f64`s, four rows of four (`f + 4 <= M`);
+        // unaligned loads and stores.
+        unsafe {
+            let r = [s0, s1, s2, s3].map(|s| _mm256_loadu_pd(s[f..f + 4].as_ptr()));
+            let t = transpose_4x4(r);
+            for j in 0..4 {
+                _mm256_storeu_pd(d[j].as_mut_ptr(), t[j]);
+            }
+        }
+        f += 4;
+    }
+    while f < M {
+        dst[f] = [s0[f], s1[f], s2[f], s3[f]];
+        f += 1;
+    }
+}
+
+/// The 4x4 transpose of the rows `r`: row `j` of the result is `(r[0][j], r[1][j], r[2][j], r[3][j])`.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn transpose_4x4(r: [core::arch::x86_64::__m256d; 4]) -> [core::arch::x86_64::__m256d; 4] {
+    use core::arch::x86_64::{_mm256_permute2f128_pd, _mm256_unpackhi_pd, _mm256_unpacklo_pd};
+    let (t0, t1) = (_mm256_unpacklo_pd(r[0], r[1]), _mm256_unpackhi_pd(r[0], r[1]));
+    let (t2, t3) = (_mm256_unpacklo_pd(r[2], r[3]), _mm256_unpackhi_pd(r[2], r[3]));
+    [
+        _mm256_permute2f128_pd::<0x20>(t0, t2),
+        _mm256_permute2f128_pd::<0x20>(t1, t3),
+        _mm256_permute2f128_pd::<0x31>(t0, t2),
+        _mm256_permute2f128_pd::<0x31>(t1, t3),
+    ]
+}
+
+/// [`as_f64s_mut`] for a shared reference.
+///
+/// # Safety
+/// As [`as_f64s_mut`].
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[inline(always)]
+unsafe fn as_f64s_ref<T, const M: usize>(t: &T) -> &[f64; M] {
+    const { assert!(core::mem::size_of::<T>() == 8 * M) };
+    // SAFETY: the caller's contract: `T` is `M` `f64`s (size checked above), aligned as `f64`.
+    unsafe { &*(t as *const T).cast::<[f64; M]>() }
+}
+
+/// [`as_f64s`] for a mutable reference.
+///
+/// # Safety
+/// As [`as_f64s`].
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[inline(always)]
+unsafe fn as_lanes_mut<T, const M: usize>(t: &mut T) -> &mut [[f64; 4]; M] {
+    const { assert!(core::mem::size_of::<T>() == 32 * M) };
+    // SAFETY: the caller's contract: `T` is `M` `[f64; 4]`s (size checked above).
+    unsafe { &mut *(t as *mut T).cast::<[[f64; 4]; M]>() }
+}
+
 /// Lane 0 of `pose`: a placeholder for a solution that holds no pose yet, before the transposes
 /// overwrite it. Out of line and cold: inlined, LLVM loaded its lanes up front on every call.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
@@ -713,6 +812,15 @@ impl Geometry {
             // Each input is read from the gather's result where it is used (the tracked angles
             // `out` only for the pose): read up front, they stay live, and LLVM copied them from
             // this slot to spill slots.
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
+            let inputs = if AVX2 && N == 4 && ready.iter().all(|&r| r) {
+                // SAFETY: as for `scatter_transposed` in `scatter_outputs`: `AVX2` is true only in
+                // the variants reached after detecting AVX2 or AVX-512F.
+                unsafe { gather_transposed(front_mm, rear_mm, warm) }
+            } else {
+                gather_inputs(front_mm, rear_mm, warm, &src)
+            };
+            #[cfg(not(all(feature = "std", target_arch = "x86_64")))]
             let inputs = gather_inputs(front_mm, rear_mm, warm, &src);
             let q0 = predicted(inputs.q, inputs.s, inputs.dq_ds, inputs.s1, inputs.s2);
             let (q, ls, settled) = self.newton_one_step(inputs.s1, inputs.s2, q0);
