@@ -405,9 +405,7 @@ unsafe fn as_f64s<T, const M: usize>(t: &T) -> &[[f64; 4]; M] {
 #[target_feature(enable = "avx2")]
 #[inline]
 fn transpose4<const M: usize, const N: usize>(src: &[[f64; 4]; M], mut dst: [&mut [f64; M]; N]) {
-    use core::arch::x86_64::{
-        _mm256_loadu_pd, _mm256_permute2f128_pd, _mm256_storeu_pd, _mm256_unpackhi_pd, _mm256_unpacklo_pd,
-    };
+    use core::arch::x86_64::{_mm256_loadu_pd, _mm256_storeu_pd};
     let [d0, d1, d2, d3] = &mut dst[..] else { return };
     let mut f = 0;
     while f + 4 <= M {
@@ -415,15 +413,11 @@ fn transpose4<const M: usize, const N: usize>(src: &[[f64; 4]; M], mut dst: [&mu
         // SAFETY: `r` holds four rows of four `f64`s and each `dst[k][f..f + 4]` four `f64`s
         // (`f + 4 <= M`); the loads and stores are unaligned ones.
         unsafe {
-            let (r0, r1) = (_mm256_loadu_pd(r[0].as_ptr()), _mm256_loadu_pd(r[1].as_ptr()));
-            let (r2, r3) = (_mm256_loadu_pd(r[2].as_ptr()), _mm256_loadu_pd(r[3].as_ptr()));
-            // (r0[0], r1[0], r0[2], r1[2]), (r0[1], r1[1], r0[3], r1[3]), the same for r2, r3.
-            let (t0, t1) = (_mm256_unpacklo_pd(r0, r1), _mm256_unpackhi_pd(r0, r1));
-            let (t2, t3) = (_mm256_unpacklo_pd(r2, r3), _mm256_unpackhi_pd(r2, r3));
-            _mm256_storeu_pd(d0[f..f + 4].as_mut_ptr(), _mm256_permute2f128_pd::<0x20>(t0, t2));
-            _mm256_storeu_pd(d1[f..f + 4].as_mut_ptr(), _mm256_permute2f128_pd::<0x20>(t1, t3));
-            _mm256_storeu_pd(d2[f..f + 4].as_mut_ptr(), _mm256_permute2f128_pd::<0x31>(t0, t2));
-            _mm256_storeu_pd(d3[f..f + 4].as_mut_ptr(), _mm256_permute2f128_pd::<0x31>(t1, t3));
+            let t = transpose_4x4([0, 1, 2, 3].map(|j| _mm256_loadu_pd(r[j].as_ptr())));
+            _mm256_storeu_pd(d0[f..f + 4].as_mut_ptr(), t[0]);
+            _mm256_storeu_pd(d1[f..f + 4].as_mut_ptr(), t[1]);
+            _mm256_storeu_pd(d2[f..f + 4].as_mut_ptr(), t[2]);
+            _mm256_storeu_pd(d3[f..f + 4].as_mut_ptr(), t[3]);
         }
         f += 4;
     }
