@@ -370,6 +370,16 @@ fn gather_inputs<const N: usize>(
     }
 }
 
+/// `Angle` keeps Rust's layout (`#[repr(C)]` on it cost the scalar solve 7 instructions), so the
+/// 4x4 transposes ([`gather_transposed`], [`scatter_transposed`]) rely on this check that its
+/// fields lie in the same order in one lane and in four.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+const _: () = {
+    use core::mem::offset_of;
+    assert!(offset_of!(Angle<Lanes<4>>, rad) == 4 * offset_of!(Angle, rad));
+    assert!(offset_of!(Angle<Lanes<4>>, u) == 4 * offset_of!(Angle, u));
+};
+
 /// `t` as the `M` `f64`s it is made of.
 ///
 /// # Safety
@@ -443,13 +453,8 @@ fn gather_transposed<const N: usize>(front_mm: &[f64; N], rear_mm: &[f64; N], wa
         dq_ds: [zero; 4],
         out: [angle; 4],
     };
-    const {
-        use core::mem::offset_of;
-        assert!(offset_of!(Angle<Lanes<4>>, rad) == 4 * offset_of!(Angle, rad));
-        assert!(offset_of!(Angle<Lanes<4>>, u) == 4 * offset_of!(Angle, u));
-    }
     // SAFETY: as in `scatter_transposed`: views of `f64`s in the same order in one lane and in
-    // four (`Angle`'s checked just above), `N` 4.
+    // four (`Angle`'s order asserted at compile time, beside `as_f64s_mut`), `N` 4.
     unsafe {
         let q = warm.each_ref().map(|w| as_f64s_ref(w.q.as_ref().unwrap_or(&ZERO_ANGLES)));
         gather4::<6, N>(q, as_lanes_mut(&mut r.q));
@@ -546,18 +551,11 @@ fn scatter_transposed<const N: usize>(lanes: &LaneOutputs<N>, sols: &mut [Soluti
     // Pose: 4 lengths and angles, 8 thetas, 10 points, the transmission, a 2x2 matrix; the warm
     // state's `q` (two angles of three `f64`s), `out` (four) and `dq_ds`.
     // SAFETY: each view is of a type made of `f64`s only, in the same order in one lane and in four
-    // (`Pose`, `PinPoints` and nalgebra's matrices are `#[repr(C)]`, `Angle`'s order is checked
-    // below, `Lanes` is an array), and `N` is 4 (checked by the caller and by the views' sizes).
+    // (`Pose`, `PinPoints` and nalgebra's matrices are `#[repr(C)]`, `Angle`'s order is asserted
+    // at compile time beside `as_f64s_mut`, `Lanes` is an array), and `N` is 4 (checked by the caller and by the views' sizes).
     unsafe {
         let pose = sols.each_mut().map(|s| as_f64s_mut(&mut *s.pose.get_or_insert_with(|| first_pose(&lanes.pose))));
         transpose4::<37, N>(as_f64s(&lanes.pose), pose);
-        // `Angle` keeps Rust's layout (`#[repr(C)]` on it cost the scalar solve 7 instructions), so
-        // its fields are checked to lie in the same order in one lane and in four.
-        const {
-            use core::mem::offset_of;
-            assert!(offset_of!(Angle<Lanes<4>>, rad) == 4 * offset_of!(Angle, rad));
-            assert!(offset_of!(Angle<Lanes<4>>, u) == 4 * offset_of!(Angle, u));
-        }
         let q = warm.each_mut().map(|w| as_f64s_mut(&mut *w.q.get_or_insert(ZERO_ANGLES)));
         transpose4::<6, N>(as_f64s(&lanes.q), q);
         transpose4::<12, N>(as_f64s(&lanes.out), warm.each_mut().map(|w| as_f64s_mut(&mut w.out)));
@@ -798,6 +796,7 @@ impl Geometry {
     ) {
         let ready: [bool; N] =
             core::array::from_fn(|k| front_mm[k].is_finite() && rear_mm[k].is_finite() && warm[k].lane_ready());
+        // The lanes solved together; the others are solved alone below.
         let mut done = [false; N];
         if let Some(first) = ready.iter().position(|&r| r) {
             // A lane not ready computes the first ready one's solve (and is then solved alone), so
@@ -830,7 +829,8 @@ impl Geometry {
                     out,
                     dq_ds: [j_inv.m11, j_inv.m12, j_inv.m21, j_inv.m22].map(|x| Lanes::select(regular, x, zero)),
                 };
-                self.scatter_outputs::<N, AVX2>(&lanes, &solved, front_mm, rear_mm, warm, sols, &mut done);
+                self.scatter_outputs::<N, AVX2>(&lanes, &solved, front_mm, rear_mm, warm, sols);
+                done = solved;
             }
         }
         for k in 0..N {
@@ -846,7 +846,6 @@ impl Geometry {
     /// is read from there. Inlined, the lane reads are single `f64`s that LLVM's SLP vectoriser
     /// follows back into the solve, which it then vectorises only in part.
     #[inline(never)]
-    #[allow(clippy::too_many_arguments)]
     fn scatter_outputs<const N: usize, const AVX2: bool>(
         &self,
         lanes: &LaneOutputs<N>,
@@ -855,7 +854,6 @@ impl Geometry {
         rear_mm: &[f64; N],
         warm: &mut [WarmStart; N],
         sols: &mut [Solution; N],
-        done: &mut [bool; N],
     ) {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         if AVX2 && N == 4 && solved.iter().all(|&x| x) {
@@ -876,7 +874,6 @@ impl Geometry {
                 let w = &mut warm[k];
                 w.since_exact += 1;
                 w.s = [front_mm[k], rear_mm[k]];
-                done[k] = true;
             }
             return;
         }
@@ -897,7 +894,6 @@ impl Geometry {
             // What `WarmStart::predict` did on this course, then the store of `forward`.
             w.since_exact += 1;
             w.set(lanes.q.lane(k), lanes.out.lane(k), front_mm[k], rear_mm[k], lanes.dq_ds.lane(k));
-            done[k] = true;
         }
     }
 
