@@ -55,10 +55,11 @@
 //!   direction is the pitch (`pi - theta6`, REFERENCE.md). Under MN roof loads the overhang ahead
 //!   of G dominates: a few mm at the tip for EI ~ 1 GN m^2 ([`model::canopy_bending`] has the
 //!   derivation and the assumptions). How far the roof touches the canopy is not measured: the
-//!   reference contact ends at E, and `psi = phi dL` carries the first-order change of the
-//!   bending for a contact `dL` metres longer ([`model::RowModel::canopy_per_contact_m`]). One
-//!   effect, four parameters; reported as `canopy_ei_gn_m2` with its interval and
-//!   `roof_contact_beyond_hinge_mm`.
+//!   contact's length is fitted: `psi = phi dL` for a contact `dL` metres longer than tip-to-E,
+//!   the bending of each row tabulated over contacts from 2.25 m shorter to 1.25 m longer and
+//!   interpolated ([`model::RowModel::canopy_under`]; to first order in `dL` the model is linear
+//!   in `phi` and `psi`). One effect, four parameters; reported as `canopy_ei_gn_m2` with its
+//!   interval and `roof_contact_beyond_hinge_mm`.
 //! - `sensor_offset` (parameters: o1, o2 mm, sensor reading minus true length): `dS_i = -o_i`.
 //!
 //! # Selection

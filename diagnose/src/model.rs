@@ -40,10 +40,11 @@ pub const N_THETA: usize = 8;
 /// The full parameter vector, every effect's parameters in fitting units:
 /// `[x = beta_ref/beta_e, clearance c (mm), lambda (mm/MN), kappa (mm/MN), phi = EI_ref/EI,
 /// psi, o1 (mm), o2 (mm)]` with `phi` the canopy's flexural compliance relative to
-/// [`CANOPY_EI_REF_NMM2`] (`phi = 1` is EI = 1 GN m^2) and `psi = phi * dL` (dL in metres) the
-/// first-order effect of a roof contact `dL` longer than tip-to-E on that bending
-/// ([`RowModel::canopy_per_contact_m`]): the contact of the roof on the canopy is not measured,
-/// and its length changes the bending moments of the overhang and the span.
+/// [`CANOPY_EI_REF_NMM2`] (`phi = 1` is EI = 1 GN m^2) and `psi = phi * dL` with `dL` (metres)
+/// how much longer than tip-to-E the roof's contact on the canopy is ([`RowModel::canopy_under`]):
+/// the contact is not measured, and its length changes the bending moments of the overhang and
+/// the span. The product keeps the model linear in both for a short `dL` and makes "no bending"
+/// `phi = psi = 0`.
 /// An effect that is absent has its entries at zero.
 pub type Theta = [f64; N_THETA];
 
@@ -128,6 +129,9 @@ pub struct RowModel {
     pub column_n: [f64; 2],
     /// Link axial forces N_AC, N_BD (N, compression positive).
     pub link_n: [f64; 2],
+    /// The expected sign of each link force, [`expected_sign`] of `link_n` with the statics'
+    /// uncertainty [`link_force_sigma_n`]: which way the links' pins sit in their clearance.
+    pub link_sign: [f64; 2],
     /// Pin force on the canopy at E in the canopy frame (along u(theta6), along perp), N.
     pub pin_e_local_n: [f64; 2],
     /// The shield's transverse direction `perp(u(theta4))` in the canopy frame: the direction in
@@ -142,16 +146,78 @@ pub struct RowModel {
     /// Where it meets the canopy, measured from the tip (mm); `None` for a tiny load.
     pub load_from_tip_mm: Option<f64>,
     /// Canopy bending of this row at unit flexural compliance (`phi = 1`, EI = 1 GN m^2), see
-    /// [`canopy_bending`], with the roof in contact from the tip to the shield pin E.
-    pub canopy_unit: CanopyBending,
-    /// Its change per metre of roof contact beyond E (central difference over
-    /// +-[`CONTACT_STEP_MM`]): the contact length is not known, so the fit carries its effect on
-    /// the bending as the parameter `psi` ([`Theta`]).
-    pub canopy_per_contact_m: CanopyBending,
+    /// [`canopy_bending`], for roof contacts reaching from the tip to `s_E + (j -
+    /// CONTACT_NODE_AT_HINGE) CONTACT_GRID_STEP_MM` (node `j`, [`CONTACT_NODES`] of them; `s_E`
+    /// the shield pin E, [`hinge_from_tip_mm`]): how far the roof touches the canopy is not
+    /// measured, so the fit carries it as a parameter and [`RowModel::canopy_at`] interpolates.
+    pub canopy_by_contact: [CanopyBending; CONTACT_NODES],
+    /// Tangents of [`Self::canopy_by_contact`] per node step (central differences, one-sided
+    /// at the ends), for [`RowModel::canopy_at`]'s interpolation.
+    pub canopy_tangent_by_contact: [CanopyBending; CONTACT_NODES],
 }
 
-/// Half-step of the contact-length difference of [`RowModel::canopy_per_contact_m`] (mm).
-pub const CONTACT_STEP_MM: f64 = 250.0;
+/// Spacing of the roof contact lengths of [`RowModel::canopy_by_contact`] (mm).
+pub const CONTACT_GRID_STEP_MM: f64 = 250.0;
+/// Number of tabulated roof contact lengths: 2250 mm shorter than tip-to-E (a load on the
+/// overhang and the front of the span) to 1250 mm longer (onto the heel behind E).
+pub const CONTACT_NODES: usize = 15;
+/// The node whose contact ends at the shield pin E.
+pub const CONTACT_NODE_AT_HINGE: usize = 9;
+
+impl RowModel {
+    /// Canopy bending at unit compliance for a roof contact `dl_m` metres longer than tip-to-E
+    /// (negative: shorter): a cubic Hermite (Catmull-Rom) interpolation of
+    /// [`Self::canopy_by_contact`] with the tangents of [`Self::canopy_tangent_by_contact`], so
+    /// that the fit's Jacobian is continuous; held at the end nodes outside the table. Its slope
+    /// at `dl_m = 0` is the central difference over +-[`CONTACT_GRID_STEP_MM`].
+    pub fn canopy_at(&self, dl_m: f64) -> CanopyBending {
+        let last = CONTACT_NODES - 1;
+        let u = (CONTACT_NODE_AT_HINGE as f64 + 1000.0 * dl_m / CONTACT_GRID_STEP_MM).clamp(0.0, last as f64);
+        // A NaN `u` (from a NaN parameter) saturates the index to 0 and propagates to the
+        // prediction, which the fit rejects.
+        let k = (u as usize).min(last - 1);
+        let f = u - k as f64;
+        let (f2, f3) = (f * f, f * f * f);
+        let (h00, h10, h01, h11) = (2.0 * f3 - 3.0 * f2 + 1.0, f3 - 2.0 * f2 + f, 3.0 * f2 - 2.0 * f3, f3 - f2);
+        let (y0, y1) = (&self.canopy_by_contact[k], &self.canopy_by_contact[k + 1]);
+        let (m0, m1) = (&self.canopy_tangent_by_contact[k], &self.canopy_tangent_by_contact[k + 1]);
+        let at = |pick: fn(&CanopyBending) -> f64| h00 * pick(y0) + h10 * pick(m0) + h01 * pick(y1) + h11 * pick(m1);
+        CanopyBending {
+            tip_dh_mm: at(|b| b.tip_dh_mm),
+            tip_slope_deg: at(|b| b.tip_slope_deg),
+            hinge_down_mm: at(|b| b.hinge_down_mm),
+        }
+    }
+
+    /// The canopy bending under the parameters `th`: with `phi = th[4]` the flexural compliance
+    /// and `psi = th[5]` ([`Theta`]), the bending of a roof contact `dL = psi / phi` beyond E,
+    /// `phi B(dL)`, where `phi > 0` and `dL` lies in the table (beyond it, continued along the
+    /// slope at E: `phi B(dL_end) + B'(0) (psi - phi dL_end)`). Where `phi <= 0` (no bending, or
+    /// the unphysical sign a fit may pass through) `dL` means nothing, and the model is its
+    /// first order about the contact ending at E, `phi B(0) + psi B'(0)`, linear in both; the
+    /// two agree at `phi = 0`, so the fit sees a continuous model.
+    pub fn canopy_under(&self, th: &Theta) -> CanopyBending {
+        let (phi, psi) = (th[4], th[5]);
+        let per_m = 1000.0 / CONTACT_GRID_STEP_MM;
+        let b0 = &self.canopy_by_contact[CONTACT_NODE_AT_HINGE];
+        let d0 = &self.canopy_tangent_by_contact[CONTACT_NODE_AT_HINGE];
+        let (b, lin) = if phi > 0.0 {
+            let reach = CONTACT_GRID_STEP_MM / 1000.0;
+            let lo = -(CONTACT_NODE_AT_HINGE as f64) * reach;
+            let hi = (CONTACT_NODES - 1 - CONTACT_NODE_AT_HINGE) as f64 * reach;
+            let dl = (psi / phi).clamp(lo, hi);
+            (self.canopy_at(dl), psi - phi * dl)
+        } else {
+            (*b0, psi)
+        };
+        let at = |y: f64, m: f64| phi * y + lin * per_m * m;
+        CanopyBending {
+            tip_dh_mm: at(b.tip_dh_mm, d0.tip_dh_mm),
+            tip_slope_deg: at(b.tip_slope_deg, d0.tip_slope_deg),
+            hinge_down_mm: at(b.hinge_down_mm, d0.hinge_down_mm),
+        }
+    }
+}
 
 /// Step of the central differences for `J_g` (mm). The model is linear to ~1e-5 over it.
 const FD_STEP_MM: f64 = 0.5;
@@ -292,8 +358,21 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
     let f2 = g.group_force_n(r.p_rear_mpa);
     let st = g.statics(&pose, f1, f2).ok_or("singular statics")?;
     let j_g = sens.j_g(r.s_front_mm, r.s_rear_mm).ok_or("a perturbed geometry does not close at this pose")?;
-    let canopy_unit = canopy_bending(g, &pose, &st, CANOPY_CONTACT_FROM_TIP_MM);
-    let canopy_per_contact_m = canopy_contact_sensitivity(g, &pose, &st);
+    let s_e = hinge_from_tip_mm(g.params());
+    let canopy_by_contact = core::array::from_fn(|j| {
+        let dl = (j as f64 - CONTACT_NODE_AT_HINGE as f64) * CONTACT_GRID_STEP_MM;
+        canopy_bending(g, &pose, &st, s_e + dl)
+    });
+    let canopy_tangent_by_contact = core::array::from_fn(|j| {
+        let (a, b) = (j.saturating_sub(1), (j + 1).min(CONTACT_NODES - 1));
+        let (ya, yb, span): (&CanopyBending, &CanopyBending, f64) =
+            (&canopy_by_contact[a], &canopy_by_contact[b], (b - a) as f64);
+        CanopyBending {
+            tip_dh_mm: (yb.tip_dh_mm - ya.tip_dh_mm) / span,
+            tip_slope_deg: (yb.tip_slope_deg - ya.tip_slope_deg) / span,
+            hinge_down_mm: (yb.hinge_down_mm - ya.hinge_down_mm) / span,
+        }
+    });
     Ok(RowModel {
         index,
         s_mm: [r.s_front_mm, r.s_rear_mm],
@@ -304,27 +383,15 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
         j_g,
         column_n: [f1, f2],
         link_n: [st.rear_link_n, st.front_link_n],
+        link_sign: link_signs(g, [st.rear_link_n, st.front_link_n]),
         pin_e_local_n: to_canopy_frame(&pose, [st.pin_e.x, st.pin_e.y]),
         shield_t_local: shield_t_local(&pose),
         shield_weight_t_n: shield_weight_t_n(g, &pose),
         roof_load_n: st.roof_load_n,
         load_from_tip_mm: st.load_from_tip_mm,
-        canopy_unit,
-        canopy_per_contact_m,
+        canopy_by_contact,
+        canopy_tangent_by_contact,
     })
-}
-
-/// d([`canopy_bending`]) / d(contact length) per metre at the contact ending at E.
-pub fn canopy_contact_sensitivity(g: &Geometry, pose: &Pose, st: &Statics) -> CanopyBending {
-    let s_e = hinge_from_tip_mm(g.params());
-    let plus = canopy_bending(g, pose, st, s_e + CONTACT_STEP_MM);
-    let minus = canopy_bending(g, pose, st, s_e - CONTACT_STEP_MM);
-    let k = 1000.0 / (2.0 * CONTACT_STEP_MM);
-    CanopyBending {
-        tip_dh_mm: (plus.tip_dh_mm - minus.tip_dh_mm) * k,
-        tip_slope_deg: (plus.tip_slope_deg - minus.tip_slope_deg) * k,
-        hinge_down_mm: (plus.hinge_down_mm - minus.hinge_down_mm) * k,
-    }
 }
 
 /// Distance along the canopy line from the tip to the shield pin E (mm): `tip_along + L_EG
@@ -339,7 +406,7 @@ pub const CANOPY_EI_REF_NMM2: f64 = 1e15;
 
 /// Reference roof contact, measured from the canopy tip (mm): `INFINITY` stands for the canopy's
 /// length over its supports, tip to the shield pin E (`tip_along + L_EG` = 3787 mm for the
-/// paper's support); the fit's `psi` moves it. The roof pressure over it is the Winkler
+/// paper's support); the tests' reference contact. The roof pressure over it is the Winkler
 /// distribution of a rigid canopy on an elastic roof, see [`canopy_bending`].
 pub const CANOPY_CONTACT_FROM_TIP_MM: f64 = f64::INFINITY;
 
@@ -506,8 +573,47 @@ pub fn linear_load(r: f64, d: f64, l: f64, t: f64) -> f64 {
 /// bending of `th`: the tip's deflection off the chord F-G ([`CanopyBending::tip_dh_mm`]); the
 /// pitch (of the chord, REFERENCE.md) has no direct part.
 pub fn canopy_direct(row: &RowModel, th: &Theta) -> [f64; 2] {
-    let (phi, psi) = (th[4], th[5]);
-    [phi * row.canopy_unit.tip_dh_mm + psi * row.canopy_per_contact_m.tip_dh_mm, 0.0]
+    [row.canopy_under(th).tip_dh_mm, 0.0]
+}
+
+/// Uncertainty (one standard deviation, N) of a link force computed by the statics from the
+/// measured pressures and the configured self-weights: the masses are plausible values, not
+/// weighed ones (10 % of the canopy's and shield's weight), and a pressure sensor reads to about
+/// 0.05 MPa (on a column group, [`ColumnSpec::group_force_n`]); the two added in quadrature. For
+/// the paper's support, 5000 + 4000 kg and two 230 mm bores per group: about 9.8 kN.
+pub fn link_force_sigma_n(g: &Geometry) -> f64 {
+    let m = &g.params().masses;
+    let weight = (m.canopy_kg + m.shield_kg) * m.gravity_mps2;
+    (0.1 * weight).hypot(g.columns().group_force_n(0.05))
+}
+
+/// The expected sign of a force whose computed value `n` is uncertain by `sigma` (normal):
+/// `erf(n / (sqrt 2 sigma))`. Why: a link's pins sit against their holes on the side its force
+/// pushes them, so the clearance shortens it by `c` in compression and lengthens it in tension;
+/// where the computed force is within its uncertainty of zero the side is unknown, and a hard
+/// sign would move the prediction by the whole `2c` on a guess. Far from zero it is the sign.
+pub fn expected_sign(n: f64, sigma: f64) -> f64 {
+    if sigma > 0.0 {
+        erf(n / (core::f64::consts::SQRT_2 * sigma))
+    } else if n >= 0.0 {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
+fn link_signs(g: &Geometry, link_n: [f64; 2]) -> [f64; 2] {
+    let sigma = link_force_sigma_n(g);
+    link_n.map(|n| expected_sign(n, sigma))
+}
+
+/// The error function, Abramowitz and Stegun 7.1.26 (absolute error below 1.5e-7).
+fn erf(x: f64) -> f64 {
+    let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
+    let poly =
+        t * (0.254_829_592 + t * (-0.284_496_736 + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+    let y = 1.0 - poly * (-x * x).exp();
+    if x >= 0.0 { y } else { -y }
 }
 
 /// Column compression (mm) of a group carrying `force_n` whose known length is `length_mm`, at
@@ -532,13 +638,17 @@ pub fn compression_mm(cols: &ColumnSpec, x: f64, force_n: f64, length_mm: f64) -
 
 /// The perturbations of one row: column length changes dS and link/hinge changes dg.
 pub fn perturbations(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> ([f64; 2], [f64; 4]) {
-    let [x, c, lambda, kappa, phi, psi, o1, o2] = *th;
+    perturbations_bent(cols, row, th, &row.canopy_under(th))
+}
+
+/// [`perturbations`] with the canopy bending of `th` already worked out (`bend`).
+fn perturbations_bent(cols: &ColumnSpec, row: &RowModel, th: &Theta, bend_c: &CanopyBending) -> ([f64; 2], [f64; 4]) {
+    let [x, c, lambda, kappa, _, _, o1, o2] = *th;
     let o = [o1, o2];
     let mut ds = [0.0; 2];
     for i in 0..2 {
         ds[i] = -o[i] - compression_mm(cols, x, row.column_n[i], row.s_mm[i] - o[i]);
     }
-    let sgn = |v: f64| if v >= 0.0 { 1.0 } else { -1.0 };
     let per_mn = 1e-6;
     let pe = row.pin_e_local_n;
     let pe_norm = pe[0].hypot(pe[1]);
@@ -546,12 +656,10 @@ pub fn perturbations(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> ([f64; 2]
     let t = row.shield_t_local;
     let bend = kappa * per_mn * shield_bending_load_n(row);
     let dg = [
-        -c * sgn(row.link_n[0]) - lambda * per_mn * row.link_n[0],
-        -c * sgn(row.link_n[1]) - lambda * per_mn * row.link_n[1],
+        -c * row.link_sign[0] - lambda * per_mn * row.link_n[0],
+        -c * row.link_sign[1] - lambda * per_mn * row.link_n[1],
         -0.5 * c * dir[0] + bend * t[0],
-        -0.5 * c * dir[1] + bend * t[1]
-            - phi * row.canopy_unit.hinge_down_mm
-            - psi * row.canopy_per_contact_m.hinge_down_mm,
+        -0.5 * c * dir[1] + bend * t[1] - bend_c.hinge_down_mm,
     ];
     (ds, dg)
 }
@@ -559,8 +667,9 @@ pub fn perturbations(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> ([f64; 2]
 /// Predicted (dh mm, dpitch deg) of one row under the effects of `th` (first-order in the
 /// perturbations; compression's stiffness at the compressed length).
 pub fn predict(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> [f64; 2] {
-    let (ds, dg) = perturbations(cols, row, th);
-    let mut out = canopy_direct(row, th);
+    let bend = row.canopy_under(th);
+    let (ds, dg) = perturbations_bent(cols, row, th, &bend);
+    let mut out = [bend.tip_dh_mm, 0.0];
     for (k, o) in out.iter_mut().enumerate() {
         *o += row.j_s[(k, 0)] * ds[0] + row.j_s[(k, 1)] * ds[1];
         for (j, d) in dg.iter().enumerate() {
@@ -600,6 +709,7 @@ pub fn second_order(g: &Geometry, rows: &mut [RowModel], th: &Theta) {
         let exact = [pose.height_mm - r.rigid[0] + d[0], pose.pitch_deg() - r.rigid[1] + d[1]];
         if let Some(st) = gp.statics(&pose, r.column_n[0], r.column_n[1]) {
             r.link_n = [st.rear_link_n, st.front_link_n];
+            r.link_sign = link_signs(g, r.link_n);
             r.pin_e_local_n = to_canopy_frame(&pose, [st.pin_e.x, st.pin_e.y]);
             r.shield_t_local = shield_t_local(&pose);
         }
@@ -674,6 +784,19 @@ mod tests {
         let x = p.masses.canopy_cg_mm[0];
         let point = w * x * x * (3.0 * a - x) / (6.0 * CANOPY_EI_REF_NMM2);
         assert!(-b.tip_dh_mm > 5.0 * point, "{b:?} vs {point}");
+    }
+
+    /// erf against tabulated values, and the expected sign's limits.
+    #[test]
+    fn expected_sign_is_erf_of_the_force_over_its_uncertainty() {
+        for (x, v) in [(0.0, 0.0), (0.5, 0.520_499_877_8), (1.0, 0.842_700_792_9), (2.0, 0.995_322_265_0)] {
+            assert!((erf(x) - v).abs() < 2e-7 && (erf(-x) + v).abs() < 2e-7, "erf({x}) = {}", erf(x));
+        }
+        assert_eq!(expected_sign(3.0e5, 1.0e4), 1.0);
+        assert_eq!(expected_sign(-3.0e5, 1.0e4), -1.0);
+        assert_eq!(expected_sign(-1.0, 0.0), -1.0);
+        let sigma = link_force_sigma_n(&Geometry::paper());
+        assert!((sigma - 9.8e3).abs() < 0.2e3, "{sigma}");
     }
 
     #[test]

@@ -14,8 +14,9 @@
 //!   rigid inverse gives the true column lengths the twin holds (`ColumnDrive::Length`, the
 //!   paper's ADAMS drive);
 //! - a roof against it: a horizontal Winkler roof of random stiffness
-//!   ([`TwinDesign::roof_stiffness_n_per_mm`], log-uniform) and contact length
-//!   ([`TwinDesign::contact_length_mm`]), placed so that the *rigid* support would carry a roof
+//!   ([`TwinDesign::roof_stiffness_n_per_mm`], log-uniform) and contact length (the dataset's,
+//!   drawn once in [`TwinDesign::contact_length_mm`], jittered per row by up to
+//!   [`TwinDesign::contact_spread_mm`]), placed so that the *rigid* support would carry a roof
 //!   load drawn from [`TwinDesign::roof_load_kn`]. The twin then finds its own equilibrium with
 //!   its effects, so the real load (and its position along the canopy, which follows from the pitch
 //!   and the contact) comes out of the twin, not from the draw;
@@ -83,8 +84,15 @@ pub struct TwinDesign {
     pub roof_load_kn: (f64, f64),
     /// Roof stiffness band (N/mm, drawn log-uniform).
     pub roof_stiffness_n_per_mm: (f64, f64),
-    /// Contact length of the canopy top, from the tip (mm).
+    /// Band of the dataset's contact length of the canopy top, from the tip (mm): one roof
+    /// contact per dataset, as on a test bench's loading beam or one support surveyed under one
+    /// roof. Not told to the diagnosis, which fits it.
     pub contact_length_mm: (f64, f64),
+    /// Half-width (mm) of a uniform per-row change of the contact length around the dataset's:
+    /// a roof that touches each row differently. No measurement reveals it (two pressures give
+    /// the load's resultant and line of action, not its spread), so it leaves scatter no model
+    /// of these inputs can remove; 0 by default, `--blind-contact-spread` for the stress case.
+    pub contact_spread_mm: f64,
     /// Relative spread of the twin's canopy and shield masses around the configured ones.
     pub mass_spread: f64,
     /// Pressure sensor noise (MPa, one standard deviation).
@@ -103,7 +111,8 @@ impl Default for TwinDesign {
             pitch_deg: (-3.0, 3.0),
             roof_load_kn: (300.0, 5200.0),
             roof_stiffness_n_per_mm: (2.0e4, 3.0e5),
-            contact_length_mm: (3600.0, 4200.0),
+            contact_length_mm: (3300.0, 4300.0),
+            contact_spread_mm: 0.0,
             mass_spread: 0.10,
             pressure_noise_mpa: 0.05,
             elastic_multiplier: (0.6, 1.6),
@@ -215,6 +224,7 @@ impl DatasetSource for TwinSource {
         let twin_geometry = Geometry::new(p).map_err(gen_err)?;
         let mech = Mechanics::new(&twin_geometry, self.effects(truth), SolveOptions::default()).map_err(gen_err)?;
         let offsets = truth.offsets_mm.unwrap_or([0.0; 2]);
+        let contact_mm = rng.range(d.contact_length_mm.0, d.contact_length_mm.1);
         let mut rows = Vec::with_capacity(self.rows);
         let mut tries = 0usize;
         while rows.len() < self.rows {
@@ -229,7 +239,7 @@ impl DatasetSource for TwinSource {
             let load = rng.range(d.roof_load_kn.0, d.roof_load_kn.1) * 1e3;
             let (k_lo, k_hi) = d.roof_stiffness_n_per_mm;
             let stiffness = k_lo * (k_hi / k_lo).powf(rng.uniform());
-            let contact_length = rng.range(d.contact_length_mm.0, d.contact_length_mm.1);
+            let contact_length = contact_mm + d.contact_spread_mm * rng.range(-1.0, 1.0);
             let free = rng.uniform() < d.free_share;
             let roof = if free {
                 None

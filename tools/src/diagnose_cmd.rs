@@ -57,6 +57,11 @@ pub struct DiagnoseArgs {
     /// Rows per blind dataset.
     #[arg(long, default_value_t = 400, requires = "blind_check")]
     blind_rows: usize,
+    /// Twin only: half-width (mm) of a per-row change of the roof's contact length on the canopy
+    /// (the stress case of a roof that touches every row differently; 0: one contact per
+    /// dataset). Its scatter is beyond what the inputs reveal.
+    #[arg(long, default_value_t = 0.0, requires = "blind_check")]
+    blind_contact_spread: f64,
     /// Seed of the blind check.
     #[arg(long, default_value_t = 1, requires = "blind_check")]
     seed: u64,
@@ -73,6 +78,13 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
         if n == 0 {
             return Err(anyhow!("--blind-check needs at least one dataset").into());
         }
+        if !(0.0..=1500.0).contains(&a.blind_contact_spread) {
+            return Err(anyhow!(
+                "--blind-contact-spread {} mm is outside 0..=1500 mm (the twin's contact band starts at 3300 mm)",
+                a.blind_contact_spread
+            )
+            .into());
+        }
         let noises: &[Noise] = match a.blind_noise {
             BlindNoise::Precise => &[Noise::PRECISE],
             BlindNoise::Field => &[Noise::FIELD],
@@ -85,6 +97,7 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
             let r = match a.blind_check_source {
                 BlindSource::Twin => {
                     let mut src = TwinSource::new(g, a.blind_rows);
+                    src.design.contact_spread_mm = a.blind_contact_spread;
                     blind_check(&mut src, &g, &opts, n, noise, a.seed)
                 }
                 BlindSource::Synthetic => {
