@@ -30,7 +30,7 @@
 
 use crate::fmath::{Angle, angle_of, circle_intersection, cross, dot, norm, norm2, perp, rotate, unit, wrap_tau};
 use crate::geometry::{COLD_SAMPLES, Geometry, NEAR_MAX_STEP_RAD, NEAR_MIN_TRANSMISSION, ShieldState};
-use crate::lanes::{Lane, Lanes, Real, splat2};
+use crate::lanes::{Blend, Lane, LaneMask, Lanes, Real, splat2};
 use crate::{Matrix2, Vec2};
 use core::f64::consts::PI;
 use nalgebra::Vector2;
@@ -324,7 +324,8 @@ struct LaneInputs<const N: usize> {
     out: [Angle<Lanes<N>>; 4],
 }
 
-/// The results of [`Geometry::forward_lanes`] for all lanes, for [`Geometry::scatter_outputs`].
+/// The results of [`Geometry::forward_lanes`] for all lanes, for [`scatter_transposed`] (every lane
+/// solved, AVX2) or [`Geometry::scatter_outputs`].
 struct LaneOutputs<const N: usize> {
     pose: Pose<Lanes<N>>,
     residual_mm: Lanes<N>,
@@ -332,6 +333,27 @@ struct LaneOutputs<const N: usize> {
     q: [Angle<Lanes<N>>; 2],
     out: [Angle<Lanes<N>>; 4],
     dq_ds: [Lanes<N>; 4],
+    /// Each lane's [`Status`] as its discriminant ([`Geometry::status_lanes`]).
+    status: LaneMask<N>,
+}
+
+/// The [`Status`] whose discriminant is `code & 7` (the codes [`Geometry::status_lanes`] makes; the
+/// unused codes 2, 4, 5 and 7 map to their statuses or to `NotConverged`, never reached).
+const STATUS_BY_CODE: [Status; 8] = [
+    Status::Converged,
+    Status::OutOfStroke,
+    Status::CannotClose,
+    Status::Toggle,
+    Status::NotConverged,
+    Status::InvalidInput,
+    Status::PitchLimit,
+    Status::NotConverged,
+];
+
+/// Lane `k`'s status from the codes of [`Geometry::status_lanes`].
+#[inline(always)]
+fn status_lane<const N: usize>(codes: &LaneMask<N>, k: usize) -> Status {
+    STATUS_BY_CODE[(codes.0[k] & 7) as usize]
 }
 
 /// Gathers [`LaneInputs`] from the supports' own arrays. Out of line on purpose: its results reach
@@ -531,35 +553,62 @@ unsafe fn as_lanes_mut<T, const M: usize>(t: &mut T) -> &mut [[f64; 4]; M] {
     unsafe { &mut *(t as *mut T).cast::<[[f64; 4]; M]>() }
 }
 
-/// Lane 0 of `pose`: a placeholder for a solution that holds no pose yet, before the transposes
-/// overwrite it. Out of line and cold: inlined, LLVM loaded its lanes up front on every call.
+/// A placeholder for a solution that holds no pose yet, before the transposes overwrite every
+/// field of it. Out of line and cold: it is made only on a solution's first solve.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[cold]
 #[inline(never)]
-fn first_pose<const N: usize>(pose: &Pose<Lanes<N>>) -> Pose {
-    pose.lane(0)
+fn placeholder_pose() -> Pose {
+    let z = Vec2::zeros();
+    Pose {
+        front_mm: 0.0,
+        rear_mm: 0.0,
+        height_mm: 0.0,
+        pitch_rad: 0.0,
+        theta_rad: [0.0; 8],
+        points: PinPoints { a: z, b: z, c: z, d: z, e: z, f: z, g: z, h: z, i: z, tip: z },
+        min_transmission: 0.0,
+        jacobian: Matrix2::zeros(),
+    }
 }
 
-/// The fields of `lanes` that are `f64`s in the solutions and warm states written to them, lane
-/// `k` to `sols[k]` and `warm[k]`, by 4x4 transposes ([`transpose4`]). A field that is an `Option`
-/// is made `Some` first and then overwritten: a solution's pose is `Some` after its first solve,
-/// and a solved lane's warm state holds a solution (`WarmStart::lane_ready`).
+/// Writes every lane of `lanes` to support `k`'s solution and warm state (lane `k` to `sols[k]` and
+/// `warm[k]`): what [`Geometry::forward`] gives on its usual course, one Newton step from the
+/// prediction, for inputs `front_mm`, `rear_mm`. The fields that are `f64`s are written by 4x4
+/// transposes ([`transpose4`]). A field that is an `Option` is made `Some` first and then
+/// overwritten: a solution's pose is `Some` after its first solve, and a solved lane's warm state
+/// holds a solution (`WarmStart::lane_ready`).
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[target_feature(enable = "avx2")]
-#[inline(never)]
-fn scatter_transposed<const N: usize>(lanes: &LaneOutputs<N>, sols: &mut [Solution; N], warm: &mut [WarmStart; N]) {
+#[inline]
+fn scatter_transposed<const N: usize>(
+    lanes: &LaneOutputs<N>,
+    front_mm: &[f64; N],
+    rear_mm: &[f64; N],
+    sols: &mut [Solution; N],
+    warm: &mut [WarmStart; N],
+) {
     // Pose: 4 lengths and angles, 8 thetas, 10 points, the transmission, a 2x2 matrix; the warm
     // state's `q` (two angles of three `f64`s), `out` (four) and `dq_ds`.
     // SAFETY: each view is of a type made of `f64`s only, in the same order in one lane and in four
     // (`Pose`, `PinPoints` and nalgebra's matrices are `#[repr(C)]`, `Angle`'s order is asserted
     // at compile time beside `as_f64s_mut`, `Lanes` is an array), and `N` is 4 (checked by the caller and by the views' sizes).
     unsafe {
-        let pose = sols.each_mut().map(|s| as_f64s_mut(&mut *s.pose.get_or_insert_with(|| first_pose(&lanes.pose))));
+        let pose = sols.each_mut().map(|s| as_f64s_mut(&mut *s.pose.get_or_insert_with(placeholder_pose)));
         transpose4::<37, N>(as_f64s(&lanes.pose), pose);
         let q = warm.each_mut().map(|w| as_f64s_mut(&mut *w.q.get_or_insert(ZERO_ANGLES)));
         transpose4::<6, N>(as_f64s(&lanes.q), q);
         transpose4::<12, N>(as_f64s(&lanes.out), warm.each_mut().map(|w| as_f64s_mut(&mut w.out)));
         transpose4::<4, N>(as_f64s(&lanes.dq_ds), warm.each_mut().map(|w| &mut w.dq_ds));
+    }
+    for k in 0..N {
+        let sol = &mut sols[k];
+        sol.status = status_lane(&lanes.status, k);
+        (sol.iterations, sol.residual_mm) = (1, lanes.residual_mm.lane(k));
+        let w = &mut warm[k];
+        // What `WarmStart::predict` did on this course, then the store of `forward`.
+        w.since_exact += 1;
+        w.s = [front_mm[k], rear_mm[k]];
     }
 }
 
@@ -807,7 +856,7 @@ impl Geometry {
             // this slot to spill slots.
             #[cfg(all(feature = "std", target_arch = "x86_64"))]
             let inputs = if AVX2 && N == 4 && ready.iter().all(|&r| r) {
-                // SAFETY: as for `scatter_transposed` in `scatter_outputs`: `AVX2` is true only in
+                // SAFETY: as for `scatter_transposed` below: `AVX2` is true only in
                 // the variants reached after detecting AVX2 or AVX-512F.
                 unsafe { gather_transposed(front_mm, rear_mm, warm) }
             } else {
@@ -828,8 +877,18 @@ impl Geometry {
                     q: q.map(|a| a.normalised()),
                     out,
                     dq_ds: [j_inv.m11, j_inv.m12, j_inv.m21, j_inv.m22].map(|x| Lanes::select(regular, x, zero)),
+                    status: self.status_lanes(pose.pitch_rad, pose.min_transmission, inputs.s1, inputs.s2),
                 };
-                self.scatter_outputs::<N, AVX2>(&lanes, &solved, front_mm, rear_mm, warm, sols);
+                #[cfg(all(feature = "std", target_arch = "x86_64"))]
+                if AVX2 && N == 4 && solved.iter().all(|&x| x) {
+                    // The usual case, every lane solved.
+                    // SAFETY: `AVX2` is true only in `forward_batch_avx2` and `forward_batch_avx512`,
+                    // which `forward_batch` calls only after detecting AVX2, or AVX-512F (a superset
+                    // of AVX2, as its own variant's code already assumes).
+                    unsafe { scatter_transposed(&lanes, front_mm, rear_mm, sols, warm) };
+                    return;
+                }
+                self.scatter_outputs(&lanes, &solved, front_mm, rear_mm, warm, sols);
                 done = solved;
             }
         }
@@ -846,7 +905,7 @@ impl Geometry {
     /// is read from there. Inlined, the lane reads are single `f64`s that LLVM's SLP vectoriser
     /// follows back into the solve, which it then vectorises only in part.
     #[inline(never)]
-    fn scatter_outputs<const N: usize, const AVX2: bool>(
+    fn scatter_outputs<const N: usize>(
         &self,
         lanes: &LaneOutputs<N>,
         solved: &[bool; N],
@@ -855,28 +914,6 @@ impl Geometry {
         warm: &mut [WarmStart; N],
         sols: &mut [Solution; N],
     ) {
-        #[cfg(all(feature = "std", target_arch = "x86_64"))]
-        if AVX2 && N == 4 && solved.iter().all(|&x| x) {
-            // The usual case, every lane solved: each group of four `f64` fields of the lanes'
-            // results is written out by one 4x4 transpose. A field that is an `Option` is made
-            // `Some` first and then overwritten: a solution's pose is `Some` after its first solve,
-            // and a solved lane's warm state holds a solution (`lane_ready`).
-            // SAFETY: `AVX2` is true only in `forward_batch_avx2` and `forward_batch_avx512`, which
-            // `forward_batch` calls only after detecting AVX2, or AVX-512F (a superset of AVX2, as
-            // its own variant's code already assumes).
-            unsafe { scatter_transposed(lanes, sols, warm) };
-            for k in 0..N {
-                let sol = &mut sols[k];
-                if let Some(p) = &sol.pose {
-                    sol.status = self.status_of(p, front_mm[k], rear_mm[k]);
-                }
-                (sol.iterations, sol.residual_mm) = (1, lanes.residual_mm.lane(k));
-                let w = &mut warm[k];
-                w.since_exact += 1;
-                w.s = [front_mm[k], rear_mm[k]];
-            }
-            return;
-        }
         for k in 0..N {
             if !solved[k] {
                 continue;
@@ -887,8 +924,8 @@ impl Geometry {
             // The base pins are the geometry's (`pose_at` puts them in every lane): copied whole.
             let pins = &mut pose.points;
             (pins.a, pins.b, pins.h, pins.i) = (self.a, self.b, self.h, self.i);
-            let p = sol.pose.insert(pose);
-            sol.status = self.status_of(p, front_mm[k], rear_mm[k]);
+            sol.pose = Some(pose);
+            sol.status = status_lane(&lanes.status, k);
             (sol.iterations, sol.residual_mm) = (1, lanes.residual_mm.lane(k));
             let w = &mut warm[k];
             // What `WarmStart::predict` did on this course, then the store of `forward`.
@@ -1236,6 +1273,34 @@ impl Geometry {
         } else {
             Status::Converged
         }
+    }
+
+    /// [`Geometry::status_of`] for every lane at once, from the lanes' pose pitch and smallest
+    /// transmission and the given lengths `s1`, `s2`: each lane's [`Status`] as its discriminant.
+    /// The same comparisons in the same priority order (stroke, pitch, toggle), as vector
+    /// comparisons and selects instead of a scalar classification per lane in the scatter.
+    #[inline(always)]
+    fn status_lanes<const N: usize>(
+        &self,
+        pitch: Lanes<N>,
+        min_t: Lanes<N>,
+        s1: Lanes<N>,
+        s2: Lanes<N>,
+    ) -> LaneMask<N> {
+        let (min, max) = (self.p.columns.min_length_mm, self.p.columns.max_length_mm);
+        let code = |s: Status| LaneMask([s as i64; N]);
+        let toggle = min_t.lt(self.p.solver.toggle_min_sine);
+        let pitch_limit = pitch.abs().gt(self.recip.max_pitch_rad);
+        let mut status = Blend::blend(toggle, code(Status::Toggle), code(Status::Converged));
+        status = Blend::blend(pitch_limit, code(Status::PitchLimit), status);
+        // `ColumnSpec::in_stroke` on each length, `length >= min && length <= max` (false for NaN),
+        // one select per comparison: written as ANDs of the four comparisons, LLVM packed and
+        // unpacked the masks (7 more instructions per solve under callgrind, AVX2 build).
+        for l in [s2, s1] {
+            status = Blend::blend(l.le(max), status, code(Status::OutOfStroke));
+            status = Blend::blend(l.ge(min), status, code(Status::OutOfStroke));
+        }
+        status
     }
 
     /// Every output of a pose from its loop state, for every [`Real`], and the inverse of the loop
