@@ -234,7 +234,8 @@ impl WarmStart {
     /// next prediction does not resynchronise the angles (every 1024th, done by the scalar path).
     #[inline(always)]
     fn lane_ready(&self) -> bool {
-        self.q.is_some() && self.since_exact + 1 < RESYNC_EVERY
+        // `&`, not `&&`: both tests are cheap, and without the short circuit there is no branch.
+        self.q.is_some() & (self.since_exact + 1 < RESYNC_EVERY)
     }
 
     #[inline(always)]
@@ -577,11 +578,15 @@ fn placeholder_pose() -> Pose {
 /// prediction, for inputs `front_mm`, `rear_mm`. The fields that are `f64`s are written by 4x4
 /// transposes ([`transpose4`]). A field that is an `Option` is made `Some` first and then
 /// overwritten: a solution's pose is `Some` after its first solve, and a solved lane's warm state
-/// holds a solution (`WarmStart::lane_ready`).
+/// holds a solution (`WarmStart::lane_ready`). Inlined into the solve, so that the lanes' results
+/// go from registers into the transposes instead of through a stack copy of [`LaneOutputs`] (a
+/// function with `#[target_feature]` cannot be `#[inline(always)]`, and LLVM kept it out of line).
+///
+/// # Safety
+/// The processor has AVX2.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
-#[target_feature(enable = "avx2")]
-#[inline]
-fn scatter_transposed<const N: usize>(
+#[inline(always)]
+unsafe fn scatter_transposed<const N: usize>(
     lanes: &LaneOutputs<N>,
     front_mm: &[f64; N],
     rear_mm: &[f64; N],
@@ -592,7 +597,8 @@ fn scatter_transposed<const N: usize>(
     // state's `q` (two angles of three `f64`s), `out` (four) and `dq_ds`.
     // SAFETY: each view is of a type made of `f64`s only, in the same order in one lane and in four
     // (`Pose`, `PinPoints` and nalgebra's matrices are `#[repr(C)]`, `Angle`'s order is asserted
-    // at compile time beside `as_f64s_mut`, `Lanes` is an array), and `N` is 4 (checked by the caller and by the views' sizes).
+    // at compile time beside `as_f64s_mut`, `Lanes` is an array), and `N` is 4 (checked by the caller and by the views' sizes);
+    // the processor has AVX2 (the caller's contract).
     unsafe {
         let pose = sols.each_mut().map(|s| as_f64s_mut(&mut *s.pose.get_or_insert_with(placeholder_pose)));
         transpose4::<37, N>(as_f64s(&lanes.pose), pose);
@@ -843,14 +849,15 @@ impl Geometry {
         warm: &mut [WarmStart; N],
         sols: &mut [Solution; N],
     ) {
+        // `&`, not `&&`: no branch per lane and test (the tests have no side effects).
         let ready: [bool; N] =
-            core::array::from_fn(|k| front_mm[k].is_finite() && rear_mm[k].is_finite() && warm[k].lane_ready());
+            core::array::from_fn(|k| front_mm[k].is_finite() & rear_mm[k].is_finite() & warm[k].lane_ready());
         // The lanes solved together; the others are solved alone below.
         let mut done = [false; N];
         if let Some(first) = ready.iter().position(|&r| r) {
             // A lane not ready computes the first ready one's solve (and is then solved alone), so
             // that every lane takes the usual course.
-            let src: [usize; N] = core::array::from_fn(|k| if ready[k] { k } else { first });
+            let src = || -> [usize; N] { core::array::from_fn(|k| if ready[k] { k } else { first }) };
             // Each input is read from the gather's result where it is used (the tracked angles
             // `out` only for the pose): read up front, they stay live, and LLVM copied them from
             // this slot to spill slots.
@@ -860,10 +867,10 @@ impl Geometry {
                 // the variants reached after detecting AVX2 or AVX-512F.
                 unsafe { gather_transposed(front_mm, rear_mm, warm) }
             } else {
-                gather_inputs(front_mm, rear_mm, warm, &src)
+                gather_inputs(front_mm, rear_mm, warm, &src())
             };
             #[cfg(not(all(feature = "std", target_arch = "x86_64")))]
-            let inputs = gather_inputs(front_mm, rear_mm, warm, &src);
+            let inputs = gather_inputs(front_mm, rear_mm, warm, &src());
             let q0 = predicted(inputs.q, inputs.s, inputs.dq_ds, inputs.s1, inputs.s2);
             let (q, ls, settled) = self.newton_one_step(inputs.s1, inputs.s2, q0);
             let solved: [bool; N] = core::array::from_fn(|k| ready[k] && settled.get(k));
