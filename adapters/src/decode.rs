@@ -219,7 +219,8 @@ pub struct DecodeCounters {
 }
 
 impl DecodeCounters {
-    /// Counts one frame's outcome.
+    /// Counts one frame's outcome. Inline: it runs once per frame, from other crates too.
+    #[inline]
     pub fn record(&mut self, id: CanId, outcome: Result<(), DecodeErrorKind>) {
         match outcome {
             Ok(()) => self.good_frames += 1,
@@ -355,6 +356,9 @@ impl SignalLayout {
     #[inline]
     pub fn physical_from_raw(&self, raw: u64) -> f64 {
         let value = match self.value_type {
+            // Below 64 bits the raw value fits an i64, whose conversion is one instruction on
+            // x86-64 (u64 -> f64 is a branchy sequence); both round the same integer alike.
+            ValueType::Unsigned if self.bit_length < 64 => raw as i64 as f64,
             ValueType::Unsigned => raw as f64,
             ValueType::Signed => {
                 let unused = 64 - u32::from(self.bit_length);
@@ -440,20 +444,118 @@ impl SignalLayout {
     }
 }
 
-/// A compiled signal: layout plus the conversion to the output unit.
+/// A compiled signal's layout (for the map's queries and encoding); how it is decoded is its
+/// [`Decoder`], at the same index of `FrameMap::decoders`.
 #[derive(Debug, Clone, Copy)]
 struct CompiledSignal {
     key: SignalKey,
     layout: SignalLayout,
+}
+
+/// What decoding one signal reads and delivers, worked out once at build time and kept apart from
+/// the layout so the per-frame loop walks a dense array of only these.
+#[derive(Debug, Clone, Copy)]
+struct Decoder {
+    /// The signal's measurement.
+    key: SignalKey,
+    /// The unit of its output value.
     output_unit: Unit,
-    to_output: f64,
-    /// Where the signal's bits sit in the frame's zero-padded 64-byte data, worked out once.
+    /// Where the signal's bits sit in the frame's zero-padded 64-byte data.
     window: Window,
-    /// `layout.mask()` as a u64 (the bit length is at most 64), worked out once.
+    /// How the raw bits become a number.
+    conversion: Conversion,
+    /// `layout.mask()` as a u64 (the bit length is at most 64).
     mask: u64,
-    /// `layout.good_bounds()`, worked out once: the per-frame range check is two comparisons.
+    /// For [`Conversion::Integer`]: the sign bit of a signed signal (`1 << (bits - 1)`), 0 for an
+    /// unsigned one; `(raw ^ sign) - sign` sign-extends the right-aligned raw bits.
+    sign: u64,
+    /// `layout.factor` and `layout.offset`.
+    factor: f64,
+    offset: f64,
+    /// `layout.good_bounds()`: the per-frame range check is two comparisons.
     good_min: f64,
     good_max: f64,
+    /// Factor from the layout's unit to the output unit.
+    to_output: f64,
+}
+
+impl Decoder {
+    /// The unscaled number of the signal in `data`: [`SignalLayout::physical_from_raw`] before
+    /// `* factor + offset`, for any window and conversion.
+    #[inline]
+    fn number(&self, data: &[u8; FD_MAX_LEN]) -> f64 {
+        let raw = self.window.read(data, self.mask);
+        match self.conversion {
+            Conversion::Integer => integer(raw, self.sign),
+            Conversion::Unsigned64 => raw as f64,
+            // `raw` holds exactly 32 bits for Float32 (validated).
+            Conversion::Float32 => f64::from(f32::from_bits(raw as u32)),
+            Conversion::Float64 => f64::from_bits(raw),
+        }
+    }
+
+    /// [`Self::number`] for a signal of a [`Plan::Narrow`] frame (an 8-byte window, an
+    /// [`Conversion::Integer`]), whose byte order is `BIG_ENDIAN`: the same read and conversion
+    /// without deciding them per signal.
+    #[inline]
+    fn narrow_integer<const BIG_ENDIAN: bool>(&self, data: &[u8; FD_MAX_LEN]) -> f64 {
+        let start = usize::from(self.window.start);
+        let mut word = [0_u8; 8];
+        word.copy_from_slice(&data[start..start + 8]);
+        let value = if BIG_ENDIAN { u64::from_be_bytes(word) } else { u64::from_le_bytes(word) };
+        // A narrow window: `shift + bit length <= 64`, so the shift is below 64.
+        integer((value >> self.window.shift) & self.mask, self.sign)
+    }
+
+    /// `number * factor + offset`, range-checked and converted to the output unit: the reading
+    /// of the signal (the operations of `physical_from_raw`, `in_range` and the unit
+    /// conversion, in that order, so the values are the same to the bit).
+    #[inline]
+    fn reading(&self, number: f64) -> Reading {
+        let physical = number * self.factor + self.offset;
+        if physical >= self.good_min && physical <= self.good_max {
+            Reading::Value(physical * self.to_output)
+        } else {
+            Reading::OutOfRange { physical }
+        }
+    }
+}
+
+/// The value of right-aligned raw integer bits with sign bit `sign` (0 for unsigned, which
+/// then has at most 63 bits): sign-extended to an i64 (`(raw ^ sign) - sign`), converted to f64.
+/// The i64 conversion is one instruction on x86-64, a u64 one a branchy sequence; for raw values
+/// below 2^63 both give the same correctly rounded f64.
+#[inline]
+fn integer(raw: u64, sign: u64) -> f64 {
+    (raw ^ sign).wrapping_sub(sign) as i64 as f64
+}
+
+/// [`SignalLayout::physical_from_raw`]'s raw-to-number step with its choice made at build time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Conversion {
+    /// A signed integer of any width, or an unsigned one below 64 bits ([`integer`] with
+    /// [`Decoder::sign`]).
+    Integer,
+    /// A 64-bit unsigned integer (may exceed `i64::MAX`).
+    Unsigned64,
+    /// IEEE single precision.
+    Float32,
+    /// IEEE double precision.
+    Float64,
+}
+
+impl Conversion {
+    /// The conversion of `layout` and its sign bit for [`integer`] (validated: 1..=64 bits,
+    /// floats 32 or 64 bits).
+    fn of(layout: &SignalLayout) -> (Self, u64) {
+        match layout.value_type {
+            ValueType::Unsigned if layout.bit_length == 64 => (Self::Unsigned64, 0),
+            ValueType::Unsigned => (Self::Integer, 0),
+            ValueType::Signed => (Self::Integer, 1 << (layout.bit_length - 1)),
+            ValueType::Float32 => (Self::Float32, 0),
+            ValueType::Float64 => (Self::Float64, 0),
+        }
+    }
 }
 
 /// A signal's bits as a fixed 8- or 16-byte read of the zero-padded frame data (no per-frame span
@@ -518,12 +620,44 @@ impl Window {
     }
 }
 
-/// A compiled frame: its spec and its signals' slice in `FrameMap::signals`.
+/// A compiled frame: its spec and its signals' slice in `FrameMap::signals` (and `decoders`).
 #[derive(Debug, Clone, Copy)]
 struct FrameEntry {
     spec: FrameSpec,
+    /// The kind a frame with this id must have ([`FrameKind::Fd`] or [`FrameKind::Classic`]), so
+    /// the accepted case is one comparison of kind and one of length.
+    kind: FrameKind,
+    /// How the frame's signals are decoded.
+    plan: Plan,
     first_signal: usize,
     signal_count: usize,
+}
+
+/// How a frame's signals are decoded, chosen at build time from its signals' decoders.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Plan {
+    /// Every signal is an integer (signed, or unsigned below 64 bits) in an 8-byte window of this
+    /// byte order (`true`: big-endian), as most CAN signals are: decoded by
+    /// [`Decoder::narrow_integer`], with no per-signal choice of read or conversion.
+    Narrow { big_endian: bool },
+    /// Anything else (floats, 64-bit unsigned, wide windows, mixed byte orders): decoded by
+    /// [`Decoder::number`].
+    General,
+}
+
+impl Plan {
+    /// The plan of a frame whose signals have `decoders`.
+    fn of(decoders: &[Decoder]) -> Self {
+        let narrow_integer = |d: &Decoder| d.window.narrow && d.conversion == Conversion::Integer;
+        match decoders.first() {
+            Some(first)
+                if decoders.iter().all(|d| narrow_integer(d) && d.window.big_endian == first.window.big_endian) =>
+            {
+                Plan::Narrow { big_endian: first.window.big_endian }
+            }
+            _ => Plan::General,
+        }
+    }
 }
 
 /// Collects frame and signal definitions and compiles them into a [`FrameMap`].
@@ -585,6 +719,7 @@ impl FrameMapBuilder {
         let mut entries = Vec::with_capacity(self.frames.len());
         let mut ids = Vec::with_capacity(self.frames.len());
         let mut compiled = Vec::new();
+        let mut decoders = Vec::new();
         // BTreeMap iteration is in id order, which the lookup's binary search needs.
         for (id, (spec, signals)) in self.frames {
             let first_signal = compiled.len();
@@ -592,34 +727,40 @@ impl FrameMapBuilder {
                 if let Some(first) = seen.insert(signal.key, id) {
                     return Err(Error::DuplicateSignal { key: signal.key, first, second: id });
                 }
-                let output_unit = signal.key.quantity.canonical_unit().unwrap_or(signal.layout.unit);
-                // Checked in `signal()`: the units share a dimension.
-                let to_output = signal.layout.unit.factor_to(output_unit).unwrap_or(1.0);
-                let window = Window::of(&signal.layout);
-                let (good_min, good_max) = signal.layout.good_bounds();
-                compiled.push(CompiledSignal {
+                let layout = signal.layout;
+                let output_unit = signal.key.quantity.canonical_unit().unwrap_or(layout.unit);
+                compiled.push(CompiledSignal { key: signal.key, layout });
+                let (good_min, good_max) = layout.good_bounds();
+                let (conversion, sign) = Conversion::of(&layout);
+                decoders.push(Decoder {
                     key: signal.key,
-                    layout: signal.layout,
                     output_unit,
-                    to_output,
-                    window,
+                    window: Window::of(&layout),
+                    conversion,
                     // Validated: 1..=64 bits, so the mask fits in a u64.
-                    mask: signal.layout.mask() as u64,
+                    mask: layout.mask() as u64,
+                    sign,
+                    factor: layout.factor,
+                    offset: layout.offset,
                     good_min,
                     good_max,
+                    // Checked in `signal()`: the units share a dimension.
+                    to_output: layout.unit.factor_to(output_unit).unwrap_or(1.0),
                 });
             }
             ids.push(id);
-            entries.push(FrameEntry { spec, first_signal, signal_count: signals.len() });
+            let kind = if spec.fd { FrameKind::Fd } else { FrameKind::Classic };
+            let plan = Plan::of(&decoders[first_signal..]);
+            entries.push(FrameEntry { spec, kind, plan, first_signal, signal_count: signals.len() });
         }
-        let mut standard = vec![0_u16; 2048].into_boxed_slice();
+        let mut standard = Box::new([0_u16; STANDARD_IDS]);
         for (index, id) in ids.iter().enumerate() {
             if !id.is_extended() {
                 // At most 2048 standard ids exist, so the index fits a u16.
                 standard[id.number() as usize] = (index + 1) as u16;
             }
         }
-        Ok(FrameMap { ids, entries, signals: compiled, standard })
+        Ok(FrameMap { ids, entries, signals: compiled, decoders, standard })
     }
 }
 
@@ -631,10 +772,15 @@ pub struct FrameMap {
     ids: Vec<CanId>,
     entries: Vec<FrameEntry>,
     signals: Vec<CompiledSignal>,
+    /// Parallel to `signals`: what the per-frame decode reads.
+    decoders: Vec<Decoder>,
     /// Direct index (entry + 1, 0 = unmapped) of every 11-bit id: standard frames, the common
     /// case on a face, are found without a search.
-    standard: Box<[u16]>,
+    standard: Box<[u16; STANDARD_IDS]>,
 }
+
+/// Number of 11-bit ids (the length of [`FrameMap`]'s direct index).
+const STANDARD_IDS: usize = 2048;
 
 impl FrameMap {
     /// Decodes one frame into `out` (cleared first).
@@ -665,35 +811,78 @@ impl FrameMap {
     /// signals into a buffer and reading them back, for every frame.
     #[inline]
     pub fn decode_each(&self, frame: &CanFrame, mut each: impl FnMut(Signal)) -> Result<usize, DecodeErrorKind> {
-        match frame.kind() {
-            FrameKind::Error => return Err(DecodeErrorKind::ErrorFrame),
-            FrameKind::Remote => return Err(DecodeErrorKind::RemoteFrame),
-            FrameKind::Classic | FrameKind::Fd => {}
-        }
-        let entry = self.entry(frame.id()).ok_or(DecodeErrorKind::UnknownId)?;
-        if entry.spec.fd != (frame.kind() == FrameKind::Fd) {
-            return Err(DecodeErrorKind::FdMismatch);
-        }
-        if frame.len() != usize::from(entry.spec.length) {
-            return Err(DecodeErrorKind::WrongLength);
+        self.decode_indexed(frame, |_, signal| each(signal))
+    }
+
+    /// [`Self::decode_each`], handing `each` also the signal's index: its position in
+    /// [`Self::signals`] (0..[`Self::signal_count`], fixed when the map is built).
+    ///
+    /// Why: a consumer can work out per signal index, once, where the signal's value goes (the
+    /// daemon's engine: which support's which input), and then store each decoded signal with an
+    /// indexed write instead of looking its key up for every frame.
+    #[inline]
+    pub fn decode_indexed(
+        &self,
+        frame: &CanFrame,
+        mut each: impl FnMut(usize, Signal),
+    ) -> Result<usize, DecodeErrorKind> {
+        let Some(entry) = self.entry(frame.id()) else { return Err(Self::unmapped(frame)) };
+        // One comparison each for the accepted case; `rejection` tells the reasons apart.
+        if frame.kind() != entry.kind || frame.len() != usize::from(entry.spec.length) {
+            return Err(Self::rejection(frame, entry));
         }
         let data = frame.padded_data();
+        let first = entry.first_signal;
+        let signals = (first..).zip(&self.decoders[first..first + entry.signal_count]);
+        // The length matched the spec, against which every layout was validated: each window
+        // lies in the data, and the padding after the frame's bytes is zero.
         let mut out_of_range = 0;
-        for signal in &self.signals[entry.first_signal..entry.first_signal + entry.signal_count] {
-            // The length matched the spec, against which every layout was validated: the span
-            // lies in the data, and the padding after it is zero.
-            let raw = signal.window.read(data, signal.mask);
-            let physical = signal.layout.physical_from_raw(raw);
-            // `in_range`, with its bounds worked out at build time.
-            let reading = if physical >= signal.good_min && physical <= signal.good_max {
-                Reading::Value(physical * signal.to_output)
-            } else {
-                out_of_range += 1;
-                Reading::OutOfRange { physical }
-            };
-            each(Signal { key: signal.key, unit: signal.output_unit, reading });
+        let mut deliver = |index: usize, decoder: &Decoder, number: f64| {
+            let reading = decoder.reading(number);
+            out_of_range += usize::from(matches!(reading, Reading::OutOfRange { .. }));
+            each(index, Signal { key: decoder.key, unit: decoder.output_unit, reading });
+        };
+        match entry.plan {
+            Plan::Narrow { big_endian: false } => {
+                for (index, decoder) in signals {
+                    deliver(index, decoder, decoder.narrow_integer::<false>(data));
+                }
+            }
+            Plan::Narrow { big_endian: true } => {
+                for (index, decoder) in signals {
+                    deliver(index, decoder, decoder.narrow_integer::<true>(data));
+                }
+            }
+            Plan::General => {
+                for (index, decoder) in signals {
+                    deliver(index, decoder, decoder.number(data));
+                }
+            }
         }
         Ok(out_of_range)
+    }
+
+    /// Why a frame whose id is not in the map yields nothing: an error or remote frame is
+    /// reported as such whatever its id, any other as an unknown id.
+    #[cold]
+    fn unmapped(frame: &CanFrame) -> DecodeErrorKind {
+        match frame.kind() {
+            FrameKind::Error => DecodeErrorKind::ErrorFrame,
+            FrameKind::Remote => DecodeErrorKind::RemoteFrame,
+            FrameKind::Classic | FrameKind::Fd => DecodeErrorKind::UnknownId,
+        }
+    }
+
+    /// Why a frame with a mapped id but the wrong kind or length is rejected, in the order the
+    /// reasons are checked: error frame, remote frame, FD/classic mismatch, wrong length.
+    #[cold]
+    fn rejection(frame: &CanFrame, entry: &FrameEntry) -> DecodeErrorKind {
+        match frame.kind() {
+            FrameKind::Error => DecodeErrorKind::ErrorFrame,
+            FrameKind::Remote => DecodeErrorKind::RemoteFrame,
+            kind if kind != entry.kind => DecodeErrorKind::FdMismatch,
+            _ => DecodeErrorKind::WrongLength,
+        }
     }
 
     /// [`Self::decode`], and counts the outcome in `counters`.
@@ -712,9 +901,13 @@ impl FrameMap {
         outcome
     }
 
+    /// The entry of `id`. Inline: it runs once per frame, and out of line its call and
+    /// return cost about as much as the direct-table lookup of a standard id.
+    #[inline]
     fn entry(&self, id: CanId) -> Option<&FrameEntry> {
         if !id.is_extended() {
-            let slot = self.standard.get(id.number() as usize).copied().unwrap_or(0);
+            // A standard id's number is below 2048: the mask only lets the compiler see that.
+            let slot = self.standard[id.number() as usize & (STANDARD_IDS - 1)];
             return (slot != 0).then(|| &self.entries[usize::from(slot - 1)]);
         }
         self.ids.binary_search(&id).ok().and_then(|index| self.entries.get(index))
@@ -746,7 +939,8 @@ impl FrameMap {
         self.signals[range].iter().map(|signal| SignalSpec { key: signal.key, layout: signal.layout })
     }
 
-    /// Every (frame id, signal), in id order.
+    /// Every (frame id, signal), in id order; the n-th is the signal of index n in
+    /// [`Self::decode_indexed`].
     pub fn signals(&self) -> impl Iterator<Item = (CanId, SignalSpec)> + '_ {
         self.entries.iter().flat_map(move |entry| {
             self.signals[entry.first_signal..entry.first_signal + entry.signal_count]

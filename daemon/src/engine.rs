@@ -32,12 +32,37 @@ struct Input {
     rejected: bool,
 }
 
+/// Index of the column lengths in [`Slot::inputs`].
+const LENGTH: usize = 0;
+/// Index of the column pressures in [`Slot::inputs`].
+const PRESSURE: usize = 1;
+
+/// Where one signal of the frame map goes, worked out once in [`Engine::new`] for each signal
+/// index of [`FrameMap::decode_indexed`]: ingest then stores a value with an indexed write instead
+/// of looking up its support and matching its quantity for every frame.
+#[derive(Debug, Clone, Copy)]
+struct Destination {
+    /// Index in `Engine::slots`, or [`NO_SLOT`] for a signal the engine does not store (a
+    /// support it does not solve, or a quantity it does not use): the slot lookup's bounds
+    /// check is also the test for that.
+    slot: u16,
+    /// Index in the slot's flattened [`Slot::inputs`]: the column index, plus 4 for a pressure.
+    input: u8,
+    /// For a signal not stored: `true` when its support is not solved here (counted in
+    /// [`EngineCounters::foreign_signals`]), `false` for an unused quantity of a solved support
+    /// (ram stroke, custom signals).
+    foreign: bool,
+}
+
+/// [`Destination::slot`] of a signal not stored (above any slot index: at most 256 slots).
+const NO_SLOT: u16 = u16::MAX;
+
 /// Engine state of one support.
 #[derive(Debug, Clone)]
 struct Slot {
     id: u8,
-    length: [Input; 4],
-    pressure: [Input; 4],
+    /// `[LENGTH]` and `[PRESSURE]`, each by [`shieldpose_adapters::Column::index`].
+    inputs: [[Input; 4]; 2],
     warm: WarmStart,
     /// Inputs changed since the last solve.
     dirty: bool,
@@ -87,7 +112,8 @@ pub struct Engine {
     checks: CheckConfig,
     stale_ns: u64,
     map: FrameMap,
-    slot_of: [u16; 256],
+    /// Per signal index of `map`.
+    destinations: Box<[Destination]>,
     slots: Vec<Slot>,
     unknown_std: [u64; 32],
     unknown_ext: [u32; EXTENDED_UNKNOWN_SLOTS],
@@ -115,13 +141,30 @@ impl Engine {
                 slot_of[usize::from(id)] = (k + 1) as u16;
                 Slot {
                     id,
-                    length: [Input::default(); 4],
-                    pressure: [Input::default(); 4],
+                    inputs: [[Input::default(); 4]; 2],
                     warm: WarmStart::default(),
                     dirty: true,
                     newest_ns: 0,
                     last: SupportAttitude::unsolved(u16::from(id)),
                 }
+            })
+            .collect();
+        let destinations = map
+            .signals()
+            .map(|(_, spec)| {
+                let k = slot_of[usize::from(spec.key.support.get())];
+                if k == 0 {
+                    return Destination { slot: NO_SLOT, input: 0, foreign: true };
+                }
+                let (group, column) = match spec.key.quantity {
+                    Quantity::ColumnLength(c) => (LENGTH, c.index()),
+                    Quantity::ColumnPressure(c) => (PRESSURE, c.index()),
+                    Quantity::AdvanceRamStroke | Quantity::Custom(_) => {
+                        return Destination { slot: NO_SLOT, input: 0, foreign: false };
+                    }
+                };
+                // `k` is at most MAX_SUPPORTS, `group * 4 + column` below 8.
+                Destination { slot: k - 1, input: (group * 4 + column) as u8, foreign: false }
             })
             .collect();
         Engine {
@@ -130,7 +173,7 @@ impl Engine {
             checks,
             stale_ns,
             map,
-            slot_of,
+            destinations,
             slots,
             unknown_std: [0; 32],
             unknown_ext: [0; EXTENDED_UNKNOWN_SLOTS],
@@ -155,6 +198,8 @@ impl Engine {
         core::mem::take(&mut self.newest_frame_ns)
     }
 
+    /// Out of line: only frames with unknown ids get here.
+    #[cold]
     fn note_unknown(&mut self, id: CanId) {
         if id.is_extended() {
             let raw = id.number();
@@ -177,25 +222,24 @@ impl Engine {
     /// Takes one received frame: decodes it and updates the inputs it carries. Rejected frames
     /// (unknown id, wrong length, out-of-range value, error and remote frames) are counted by
     /// kind and never reach the solver.
+    ///
+    /// Inline: the cycle calls it in a loop over each batch of received frames.
+    #[inline]
     pub fn ingest(&mut self, rx: &ReceivedFrame) {
         self.counters.frames += 1;
         let id = rx.frame.id();
         let ts = rx.timestamp_ns;
         let mut used = false;
-        let Engine { map, slot_of, slots, counters, .. } = self;
+        let Engine { map, destinations, slots, counters, .. } = self;
         // Each signal goes straight to its input as it is decoded (no buffer in between).
-        let outcome = map.decode_each(&rx.frame, |sig| {
-            let k = slot_of[usize::from(sig.key.support.get())];
-            if k == 0 {
-                counters.foreign_signals += 1;
+        let outcome = map.decode_indexed(&rx.frame, |index, sig| {
+            let destination = destinations[index];
+            let Some(slot) = slots.get_mut(usize::from(destination.slot)) else {
+                counters.foreign_signals += u64::from(destination.foreign);
                 return;
-            }
-            let slot = &mut slots[usize::from(k - 1)];
-            let input = match sig.key.quantity {
-                Quantity::ColumnLength(c) => &mut slot.length[c.index()],
-                Quantity::ColumnPressure(c) => &mut slot.pressure[c.index()],
-                _ => return,
             };
+            // Below 8 by construction; the mask lets the compiler see it.
+            let input = &mut slot.inputs.as_flattened_mut()[usize::from(destination.input) & 7];
             match sig.reading {
                 Reading::Value(v) => {
                     if !input.seen || input.value != v || input.rejected {
@@ -264,8 +308,8 @@ impl Engine {
                 out.solve_time_ns = 0;
             }
             // Freshness, every cycle.
-            let (stale_len, missing_len, stale_count_len) = freshness(&slot.length, now_ns, stale_ns);
-            let (stale_p, missing_p, stale_count_p) = freshness(&slot.pressure, now_ns, stale_ns);
+            let (stale_len, missing_len, stale_count_len) = freshness(&slot.inputs[LENGTH], now_ns, stale_ns);
+            let (stale_p, missing_p, stale_count_p) = freshness(&slot.inputs[PRESSURE], now_ns, stale_ns);
             sum.missing_sensors += missing_len + missing_p;
             sum.stale_sensors += stale_count_len + stale_count_p;
             if stale_len {
@@ -364,7 +408,7 @@ fn prepare_slot(checks: &CheckConfig, slot: &mut Slot) -> Option<(f64, f64)> {
     *a = SupportAttitude::unsolved(u16::from(slot.id));
     a.status = SupportStatus::EMPTY;
     a.newest_input_ns = slot.newest_ns;
-    let [fl, fr, rl, rr] = slot.length;
+    let [fl, fr, rl, rr] = slot.inputs[LENGTH];
     a.column_fl_mm = value(&fl);
     a.column_fr_mm = value(&fr);
     a.column_rl_mm = value(&rl);
@@ -380,26 +424,26 @@ fn prepare_slot(checks: &CheckConfig, slot: &mut Slot) -> Option<(f64, f64)> {
     if a.front_lr_difference_mm.abs() > checks.lr_mismatch_mm || a.rear_lr_difference_mm.abs() > checks.lr_mismatch_mm {
         a.status.insert(SupportStatus::LR_MISMATCH);
     }
-    let [pfl, pfr, prl, prr] = slot.pressure;
+    let [pfl, pfr, prl, prr] = slot.inputs[PRESSURE];
     a.pressure_fl_mpa = value(&pfl);
     a.pressure_fr_mpa = value(&pfr);
     a.pressure_rl_mpa = value(&prl);
     a.pressure_rr_mpa = value(&prr);
     a.front_pressure_mpa = mean(&pfl, &pfr);
     a.rear_pressure_mpa = mean(&prl, &prr);
-    let pressures_seen = slot.pressure.iter().all(|i| i.seen);
+    let pressures_seen = slot.inputs[PRESSURE].iter().all(|i| i.seen);
     if !pressures_seen {
         a.status.insert(SupportStatus::PRESSURE_MISSING);
     }
-    for p in &slot.pressure {
+    for p in &slot.inputs[PRESSURE] {
         if p.seen && !(p.value >= checks.pressure_min_mpa && p.value <= checks.pressure_max_mpa) {
             a.status.insert(SupportStatus::PRESSURE_RANGE);
         }
     }
-    if slot.length.iter().chain(slot.pressure.iter()).any(|i| i.rejected) {
+    if slot.inputs.as_flattened().iter().any(|i| i.rejected) {
         a.status.insert(SupportStatus::DECODE_ERROR);
     }
-    if !slot.length.iter().all(|i| i.seen) {
+    if !slot.inputs[LENGTH].iter().all(|i| i.seen) {
         a.status.insert(SupportStatus::MISSING);
         a.solver_outcome = SolverOutcome::NotRun.code();
         slot.warm.reset();
@@ -412,7 +456,7 @@ fn prepare_slot(checks: &CheckConfig, slot: &mut Slot) -> Option<(f64, f64)> {
 /// the solve, pose, uncertainty, forces and statics).
 fn finish_slot(g: &Geometry, sigma_mm: f64, slot: &mut Slot, sol: &Solution) {
     let a = &mut slot.last;
-    let pressures_seen = slot.pressure.iter().all(|i| i.seen);
+    let pressures_seen = slot.inputs[PRESSURE].iter().all(|i| i.seen);
     a.solver_iterations = sol.iterations;
     let (flag, outcome) = match sol.status {
         Status::Converged => (SupportStatus::EMPTY, SolverOutcome::Converged),
