@@ -1205,6 +1205,88 @@ mod tests {
         assert_eq!(map.signals_of(id).count(), 2);
     }
 
+    /// Every plan a frame can get decodes as the layouts themselves do: little- and big-endian
+    /// narrow integers, and the general path for a float, a 64-bit unsigned, a wide window and a
+    /// frame mixing byte orders.
+    #[test]
+    fn each_plan_decodes_as_the_layouts() {
+        let signed = |start, bits, order| SignalLayout { value_type: ValueType::Signed, ..layout(start, bits, order) };
+        let frames: [(&[SignalLayout], Plan, usize); 5] = [
+            (
+                &[layout(0, 16, ByteOrder::LittleEndian), signed(19, 13, ByteOrder::LittleEndian)],
+                Plan::Narrow { big_endian: false },
+                8,
+            ),
+            (
+                &[layout(7, 16, ByteOrder::BigEndian), signed(27, 13, ByteOrder::BigEndian)],
+                Plan::Narrow { big_endian: true },
+                8,
+            ),
+            (&[layout(7, 16, ByteOrder::BigEndian), signed(19, 13, ByteOrder::LittleEndian)], Plan::General, 8),
+            (
+                &[
+                    SignalLayout { value_type: ValueType::Float32, ..layout(0, 32, ByteOrder::LittleEndian) },
+                    layout(32, 64, ByteOrder::LittleEndian),
+                ],
+                Plan::General,
+                12,
+            ),
+            (&[signed(4, 64, ByteOrder::LittleEndian)], Plan::General, 12),
+        ];
+        let data: Vec<u8> = (0..12_u8).map(|b| b.wrapping_mul(0x9D) ^ 0xA5).collect();
+        for (index, (layouts, plan, length)) in frames.into_iter().enumerate() {
+            let id = CanId::standard(0x100 + index as u16).unwrap();
+            let fd = length > 8;
+            let mut builder = FrameMapBuilder::new();
+            builder.frame(FrameSpec { id, fd, length: length as u8 }).unwrap();
+            for (n, layout) in layouts.iter().enumerate() {
+                let key = key(1, Quantity::Custom(n as u16));
+                builder.signal(id, SignalSpec { key, layout: *layout }).unwrap();
+            }
+            let map = builder.build().unwrap();
+            assert_eq!(map.entry(id).unwrap().plan, plan, "{layouts:?}");
+            let frame = if fd { CanFrame::fd(id, &data[..length], 0) } else { CanFrame::classic(id, &data[..length]) };
+            let frame = frame.unwrap();
+            let mut seen = Vec::new();
+            map.decode_indexed(&frame, |index, signal| seen.push((index, signal.value().unwrap()))).unwrap();
+            let expected: Vec<(usize, f64)> =
+                layouts.iter().enumerate().map(|(n, layout)| (n, layout.physical(frame.data()))).collect();
+            assert_eq!(seen.len(), expected.len());
+            for ((index, got), (n, want)) in seen.into_iter().zip(expected) {
+                assert_eq!(index, n);
+                assert_eq!(got.to_bits(), want.to_bits(), "{plan:?} signal {n}");
+            }
+        }
+    }
+
+    /// The reasons a frame is rejected keep their order when the id is looked up first: an error
+    /// or remote frame is reported as such even with a mapped or unknown id, then FD mismatch,
+    /// then length.
+    #[test]
+    fn rejections_keep_their_order() {
+        let map = pressure_map();
+        let id = CanId::standard(0x381).unwrap();
+        let unknown = CanId::standard(0x382).unwrap();
+        let cases = [
+            (CanFrame::remote(unknown, 4).unwrap(), DecodeErrorKind::RemoteFrame),
+            (CanFrame::remote(id, 3).unwrap(), DecodeErrorKind::RemoteFrame),
+            (CanFrame::fd(id, &[0; 8], 0).unwrap(), DecodeErrorKind::FdMismatch),
+            (CanFrame::classic(unknown, &[0; 4]).unwrap(), DecodeErrorKind::UnknownId),
+        ];
+        for (frame, kind) in cases {
+            assert_eq!(map.decode_indexed(&frame, |_, _| panic!("no signal expected")), Err(kind), "{frame:?}");
+        }
+        let mut builder = FrameMapBuilder::new();
+        // An extended id equal to the error frame's class bits is still an error frame.
+        let class = CanId::extended(0x04).unwrap();
+        builder.frame(FrameSpec { id: class, fd: false, length: 8 }).unwrap();
+        let map = builder.build().unwrap();
+        assert_eq!(
+            map.decode(&CanFrame::error(0x04, &[0; 8]).unwrap(), &mut SignalBuffer::new()),
+            Err(DecodeErrorKind::ErrorFrame)
+        );
+    }
+
     mod properties {
         use proptest::prelude::*;
 
@@ -1327,6 +1409,28 @@ mod tests {
                     }
                 }
                 prop_assert_eq!(counters.good_frames + counters.total_rejected(), 1);
+            }
+
+            /// The build-time integer conversion gives what `physical_from_raw` did before it
+            /// converted through i64: `raw as f64` unsigned, the shift sign extension signed.
+            #[test]
+            fn integer_conversion_matches_the_u64_and_shift_formulas(raw in any::<u64>(), bits in 1_u8..=64, signed in any::<bool>()) {
+                let layout = SignalLayout {
+                    bit_length: bits,
+                    value_type: if signed { ValueType::Signed } else { ValueType::Unsigned },
+                    ..super::layout(0, bits, ByteOrder::LittleEndian)
+                };
+                let raw = raw & layout.mask() as u64;
+                let unused = 64 - u32::from(bits);
+                let reference = if signed { (((raw << unused) as i64) >> unused) as f64 } else { raw as f64 };
+                let (conversion, sign) = Conversion::of(&layout);
+                let got = match conversion {
+                    Conversion::Integer => integer(raw, sign),
+                    Conversion::Unsigned64 => raw as f64,
+                    other => panic!("{other:?} for an integer"),
+                };
+                prop_assert_eq!(got.to_bits(), reference.to_bits());
+                prop_assert_eq!(layout.physical_from_raw(raw).to_bits(), reference.to_bits());
             }
 
             #[test]

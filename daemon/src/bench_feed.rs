@@ -62,7 +62,11 @@ impl Source for MemoryFrames {
         let now = SystemClock.now_ns();
         for slot in out.iter_mut() {
             *slot = ReceivedFrame { timestamp_ns: now, frame: self.frames[self.next] };
-            self.next = (self.next + 1) % self.frames.len();
+            // A wrap test, not `% len`: a division per frame is not part of reading frames.
+            self.next += 1;
+            if self.next == self.frames.len() {
+                self.next = 0;
+            }
         }
         Ok(out.len())
     }
