@@ -39,8 +39,11 @@
 //!   in the direction of the joint force, so the hole centre of the body receiving force `P`
 //!   lies `c/2` from the pin centre, against `P`. For the two-force links this shortens the
 //!   effective link by `c/2` at each end when it is in compression and lengthens it in tension:
-//!   `dL_AC = -c sgn(N_AC)`, `dL_BD = -c sgn(N_BD)`; at E the canopy sinks along its pin force:
-//!   `dE = -(c/2) P_E / |P_E|`. The sign follows the load; the size does not.
+//!   `dL_AC = -c sgn(N_AC)`, `dL_BD = -c sgn(N_BD)`, where the sign is the expected one under the
+//!   statics' force uncertainty, `erf(N / (sqrt 2 sigma))` ([`model::expected_sign`],
+//!   [`model::link_force_sigma_n`]: a force within its uncertainty of zero leaves the pin's side
+//!   unknown); at E the canopy sinks along its pin force: `dE = -(c/2) P_E / |P_E|`. The sign
+//!   follows the load; the size does not.
 //! - `elastic` (parameters: link compliance lambda and shield end compliance kappa, mm/MN, the
 //!   canopy's flexural compliance `phi = 1 GN m^2 / EI`, and `psi` for the unmeasured roof
 //!   contact): the links shorten under their axial force, `dL_AC = -lambda N_AC`,

@@ -491,18 +491,22 @@ pub fn canopy_bending(g: &Geometry, pose: &Pose, st: &Statics, contact_from_tip_
     let m = &p.masses;
     let wc = m.canopy_kg * m.gravity_mps2;
     // Point loads toward the floor (along n) and where they act.
-    let points = [
-        (dot([e1.x, e1.y]) * st.front_column_n, s_g),
-        (dot([e2.x, e2.y]) * st.rear_column_n, s_f),
-        (dot([st.pin_e.x, st.pin_e.y]), s_e),
-    ];
     // Roof load: transverse component of the vertical resultant, distributed over the contact.
-    let r = dot([0.0, -st.roof_load_n]);
+    let r_all = dot([0.0, -st.roof_load_n]);
     // The contact ends at E unless given; a longer one reaches onto the heel behind E, which the
     // beam then includes (a short cantilever behind the hinge).
     let l = if contact_from_tip_mm.is_finite() { contact_from_tip_mm.max(1.0) } else { s_e };
     let s_end = s_e.max(l);
-    let d = st.load_from_tip_mm.unwrap_or(0.5 * l).clamp(0.0, l);
+    let d_load = st.load_from_tip_mm.unwrap_or(0.5 * l).max(0.0);
+    // A contact cannot end before the load's line of action: a contact shrinking onto it
+    // concentrates the load there, so a shorter one gets that limit, a point load at `d_load`.
+    let (r, d, r_point) = if d_load < l { (r_all, d_load, 0.0) } else { (0.0, 0.5 * l, r_all) };
+    let points = [
+        (dot([e1.x, e1.y]) * st.front_column_n, s_g),
+        (dot([e2.x, e2.y]) * st.rear_column_n, s_f),
+        (dot([st.pin_e.x, st.pin_e.y]), s_e),
+        (r_point, d_load),
+    ];
     // Self-weight: distributed along the canopy from the tip to E, centroid at the centre of
     // gravity (a point load there would leave the overhang ahead of G unloaded; its sag under its
     // own weight is what a lowered support shows).
@@ -784,6 +788,51 @@ mod tests {
         let x = p.masses.canopy_cg_mm[0];
         let point = w * x * x * (3.0 * a - x) / (6.0 * CANOPY_EI_REF_NMM2);
         assert!(-b.tip_dh_mm > 5.0 * point, "{b:?} vs {point}");
+    }
+
+    /// The contact model: at a tabulated contact, `canopy_under` is that contact's bending
+    /// exactly; between nodes close to it; and it meets the linear model as `phi -> 0+`.
+    #[test]
+    fn canopy_under_is_the_bending_of_the_fitted_contact() {
+        let g = Geometry::paper();
+        let sens = Sensitivity::new(&g).unwrap();
+        let (s1, s2, p1, p2) = (1900.0, 1880.0, 25.0, 20.0);
+        let obs = Observation {
+            line: 2,
+            s_front_mm: s1,
+            s_rear_mm: s2,
+            p_front_mpa: p1,
+            p_rear_mpa: p2,
+            h_meas_mm: 0.0,
+            pitch_meas_deg: 0.0,
+            support: None,
+            t_s: None,
+        };
+        let (rows, bad) = prepare(&g, &sens, &[obs]);
+        assert!(bad.is_empty(), "{bad:?}");
+        let row = &rows[0];
+        let pose = g.forward_cold(s1, s2).pose.unwrap();
+        let st = g.statics(&pose, g.group_force_n(p1), g.group_force_n(p2)).unwrap();
+        let s_e = hinge_from_tip_mm(g.params());
+        let phi = 2.0;
+        let theta = |phi: f64, psi: f64| [0.0, 0.0, 0.0, 0.0, phi, psi, 0.0, 0.0];
+        // The load acts 2690 mm from the tip: contacts from 3162 mm (dL -0.625) on carry it.
+        assert!((st.load_from_tip_mm.unwrap() - 2690.0).abs() < 1.0, "{:?}", st.load_from_tip_mm);
+        for (dl_m, rel) in [(-0.5, 1e-12), (0.25, 1e-12), (0.375, 0.02), (-0.375, 0.02)] {
+            let b = row.canopy_under(&theta(phi, phi * dl_m));
+            let exact = canopy_bending(&g, &pose, &st, s_e + 1000.0 * dl_m);
+            for (got, want) in [(b.tip_dh_mm, exact.tip_dh_mm), (b.hinge_down_mm, exact.hinge_down_mm)] {
+                assert!(
+                    (got - phi * want).abs() <= rel * (phi * want).abs() + 1e-12,
+                    "dL {dl_m}: {got} vs {}",
+                    phi * want
+                );
+            }
+        }
+        let linear = row.canopy_under(&theta(0.0, 0.3));
+        let near = row.canopy_under(&theta(1e-9, 0.3));
+        assert!(linear.tip_dh_mm != 0.0 && (near.tip_dh_mm - linear.tip_dh_mm).abs() < 1e-6, "{near:?} vs {linear:?}");
+        assert!((near.hinge_down_mm - linear.hinge_down_mm).abs() < 1e-6, "{near:?} vs {linear:?}");
     }
 
     /// erf against tabulated values, and the expected sign's limits.
