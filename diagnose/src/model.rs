@@ -573,13 +573,6 @@ pub fn linear_load(r: f64, d: f64, l: f64, t: f64) -> f64 {
     }
 }
 
-/// The direct (not through the loop closure) change of (h mm, pitch deg) of a row by the canopy
-/// bending of `th`: the tip's deflection off the chord F-G ([`CanopyBending::tip_dh_mm`]); the
-/// pitch (of the chord, REFERENCE.md) has no direct part.
-pub fn canopy_direct(row: &RowModel, th: &Theta) -> [f64; 2] {
-    [row.canopy_under(th).tip_dh_mm, 0.0]
-}
-
 /// Uncertainty (one standard deviation, N) of a link force computed by the statics from the
 /// measured pressures and the configured self-weights: the masses are plausible values, not
 /// weighed ones (10 % of the canopy's and shield's weight), and a pressure sensor reads to about
@@ -640,13 +633,13 @@ pub fn compression_mm(cols: &ColumnSpec, x: f64, force_n: f64, length_mm: f64) -
     c
 }
 
-/// The perturbations of one row: column length changes dS and link/hinge changes dg.
-pub fn perturbations(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> ([f64; 2], [f64; 4]) {
-    perturbations_bent(cols, row, th, &row.canopy_under(th))
-}
-
-/// [`perturbations`] with the canopy bending of `th` already worked out (`bend`).
-fn perturbations_bent(cols: &ColumnSpec, row: &RowModel, th: &Theta, bend_c: &CanopyBending) -> ([f64; 2], [f64; 4]) {
+/// The perturbations of one row under `th`: column length changes dS, link/hinge changes dg, and
+/// the direct (not through the loop closure) change of (h mm, pitch deg) by the canopy bending,
+/// the tip's deflection off the chord F-G ([`CanopyBending::tip_dh_mm`]; the pitch, of the
+/// chord by REFERENCE.md, has no direct part). The bending ([`RowModel::canopy_under`]) is worked
+/// out once for the hinge shift and the direct part.
+pub fn perturbations(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> ([f64; 2], [f64; 4], [f64; 2]) {
+    let canopy = row.canopy_under(th);
     let [x, c, lambda, kappa, _, _, o1, o2] = *th;
     let o = [o1, o2];
     let mut ds = [0.0; 2];
@@ -663,17 +656,15 @@ fn perturbations_bent(cols: &ColumnSpec, row: &RowModel, th: &Theta, bend_c: &Ca
         -c * row.link_sign[0] - lambda * per_mn * row.link_n[0],
         -c * row.link_sign[1] - lambda * per_mn * row.link_n[1],
         -0.5 * c * dir[0] + bend * t[0],
-        -0.5 * c * dir[1] + bend * t[1] - bend_c.hinge_down_mm,
+        -0.5 * c * dir[1] + bend * t[1] - canopy.hinge_down_mm,
     ];
-    (ds, dg)
+    (ds, dg, [canopy.tip_dh_mm, 0.0])
 }
 
 /// Predicted (dh mm, dpitch deg) of one row under the effects of `th` (first-order in the
 /// perturbations; compression's stiffness at the compressed length).
 pub fn predict(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> [f64; 2] {
-    let bend = row.canopy_under(th);
-    let (ds, dg) = perturbations_bent(cols, row, th, &bend);
-    let mut out = [bend.tip_dh_mm, 0.0];
+    let (ds, dg, mut out) = perturbations(cols, row, th);
     for (k, o) in out.iter_mut().enumerate() {
         *o += row.j_s[(k, 0)] * ds[0] + row.j_s[(k, 1)] * ds[1];
         for (j, d) in dg.iter().enumerate() {
@@ -687,10 +678,9 @@ pub fn predict(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> [f64; 2] {
 /// by this row's `dg`, the loop re-solved at the perturbed column lengths. `None` if the
 /// perturbed mechanism does not assemble.
 pub fn exact_delta(g: &Geometry, row: &RowModel, th: &Theta) -> Option<[f64; 2]> {
-    let (ds, dg) = perturbations(g.columns(), row, th);
+    let (ds, dg, d) = perturbations(g.columns(), row, th);
     let gp = if dg.iter().all(|v| *v == 0.0) { *g } else { Geometry::new(perturb(g.params(), dg)).ok()? };
     let pose = gp.forward_cold(row.s_mm[0] + ds[0], row.s_mm[1] + ds[1]).pose?;
-    let d = canopy_direct(row, th);
     Some([pose.height_mm - row.rigid[0] + d[0], pose.pitch_deg() - row.rigid[1] + d[1]])
 }
 
@@ -705,11 +695,10 @@ pub fn exact_delta(g: &Geometry, row: &RowModel, th: &Theta) -> Option<[f64; 2]>
 pub fn second_order(g: &Geometry, rows: &mut [RowModel], th: &Theta) {
     let cols = g.columns();
     for r in rows.iter_mut() {
-        let (ds, dg) = perturbations(cols, r, th);
+        let (ds, dg, d) = perturbations(cols, r, th);
         let gp = if dg.iter().all(|v| *v == 0.0) { Some(*g) } else { Geometry::new(perturb(g.params(), dg)).ok() };
         let Some(gp) = gp else { continue };
         let Some(pose) = gp.forward_cold(r.s_mm[0] + ds[0], r.s_mm[1] + ds[1]).pose else { continue };
-        let d = canopy_direct(r, th);
         let exact = [pose.height_mm - r.rigid[0] + d[0], pose.pitch_deg() - r.rigid[1] + d[1]];
         if let Some(st) = gp.statics(&pose, r.column_n[0], r.column_n[1]) {
             r.link_n = [st.rear_link_n, st.front_link_n];

@@ -351,6 +351,24 @@ const STATUS_BY_CODE: [Status; 8] = [
     Status::NotConverged,
 ];
 
+// The table inverts `Status as i64` (the codes `status_lanes` makes), whatever the discriminants.
+const _: () = {
+    let all = [
+        Status::Converged,
+        Status::OutOfStroke,
+        Status::CannotClose,
+        Status::Toggle,
+        Status::NotConverged,
+        Status::InvalidInput,
+        Status::PitchLimit,
+    ];
+    let mut i = 0;
+    while i < all.len() {
+        assert!(STATUS_BY_CODE[all[i] as usize & 7] as u8 == all[i] as u8);
+        i += 1;
+    }
+};
+
 /// Lane `k`'s status from the codes of [`Geometry::status_lanes`].
 #[inline(always)]
 fn status_lane<const N: usize>(codes: &LaneMask<N>, k: usize) -> Status {
@@ -477,7 +495,7 @@ fn gather_transposed<const N: usize>(front_mm: &[f64; N], rear_mm: &[f64; N], wa
         out: [angle; 4],
     };
     // SAFETY: as in `scatter_transposed`: views of `f64`s in the same order in one lane and in
-    // four (`Angle`'s order asserted at compile time, beside `as_f64s_mut`), `N` 4.
+    // four (`Angle`'s order asserted at compile time after `gather_inputs`), `N` 4.
     unsafe {
         let q = warm.each_ref().map(|w| as_f64s_ref(w.q.as_ref().unwrap_or(&ZERO_ANGLES)));
         gather4::<6, N>(q, as_lanes_mut(&mut r.q));
@@ -597,7 +615,7 @@ unsafe fn scatter_transposed<const N: usize>(
     // state's `q` (two angles of three `f64`s), `out` (four) and `dq_ds`.
     // SAFETY: each view is of a type made of `f64`s only, in the same order in one lane and in four
     // (`Pose`, `PinPoints` and nalgebra's matrices are `#[repr(C)]`, `Angle`'s order is asserted
-    // at compile time beside `as_f64s_mut`, `Lanes` is an array), and `N` is 4 (checked by the caller and by the views' sizes);
+    // at compile time after `gather_inputs`, `Lanes` is an array), and `N` is 4 (checked by the caller and by the views' sizes);
     // the processor has AVX2 (the caller's contract).
     unsafe {
         let pose = sols.each_mut().map(|s| as_f64s_mut(&mut *s.pose.get_or_insert_with(placeholder_pose)));

@@ -9,7 +9,7 @@ use anyhow::{Context, anyhow};
 use shieldpose_config::SupportConfig;
 use shieldpose_diagnose::blind::{SyntheticSource, blind_check};
 use shieldpose_diagnose::synth::{Noise, RowDesign};
-use shieldpose_diagnose::twin_source::TwinSource;
+use shieldpose_diagnose::twin_source::{TwinDesign, TwinSource};
 use shieldpose_diagnose::{Options, diagnose, parse_csv, report};
 use std::path::PathBuf;
 
@@ -80,8 +80,9 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
         }
         if !(0.0..=1500.0).contains(&a.blind_contact_spread) {
             return Err(anyhow!(
-                "--blind-contact-spread {} mm is outside 0..=1500 mm (the twin's contact band starts at 3300 mm)",
-                a.blind_contact_spread
+                "--blind-contact-spread {} mm is outside 0..=1500 mm (the twin's contact band starts at {} mm)",
+                a.blind_contact_spread,
+                TwinDesign::default().contact_length_mm.0
             )
             .into());
         }
