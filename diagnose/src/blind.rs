@@ -166,6 +166,33 @@ pub fn blind_check(
     noise: Noise,
     seed: u64,
 ) -> BlindReport {
+    blind_check_observed(source, g, opts, n, noise, seed, &mut |_| {})
+}
+
+/// One blind dataset as it is handed to the diagnosis, for [`blind_check_observed`]'s observer.
+#[derive(Debug, Clone, Copy)]
+pub struct BlindDataset<'a> {
+    /// Index of the dataset in the run (0-based).
+    pub index: usize,
+    /// Seed the source made it from (the [`BlindCase::seed`] of its case).
+    pub seed: u64,
+    /// The hidden truth.
+    pub truth: &'a Truth,
+    /// The rows.
+    pub data: &'a Dataset,
+}
+
+/// [`blind_check`], handing every dataset to `observe` before it is diagnosed. Why: a case that
+/// misses can then be kept (as CSV with its truth) and diagnosed again on its own, with a report.
+pub fn blind_check_observed(
+    source: &mut dyn DatasetSource,
+    g: &Geometry,
+    opts: &Options,
+    n: usize,
+    noise: Noise,
+    seed: u64,
+    observe: &mut dyn FnMut(BlindDataset<'_>),
+) -> BlindReport {
     let mut rng = Rng::new(seed);
     let mut cases = Vec::with_capacity(n);
     let mut failures = Vec::new();
@@ -173,7 +200,10 @@ pub fn blind_check(
         let scenario = SCENARIOS[rng.index(SCENARIOS.len())];
         let truth = source.draw_truth(scenario, &mut rng);
         let ds_seed = rng.next_u64();
-        let result = source.dataset(&truth, noise, ds_seed).and_then(|d| diagnose(g, &d, opts));
+        let result = source.dataset(&truth, noise, ds_seed).and_then(|d| {
+            observe(BlindDataset { index: k, seed: ds_seed, truth: &truth, data: &d });
+            diagnose(g, &d, opts)
+        });
         match result {
             Ok(d) => cases.push(score(&truth, &d, noise, ds_seed, g)),
             Err(e) => failures.push(format!("dataset {k} (seed {ds_seed}): {e}")),

@@ -341,7 +341,9 @@ pub fn generate(
     Ok(out)
 }
 
-/// Writes observations as the diagnosis's CSV input (the header the issue specifies).
+/// Writes observations as the diagnosis's CSV input (the header the issue specifies), each number
+/// in its shortest form that reads back to the same `f64`: a saved dataset diagnoses exactly as
+/// the one in memory did.
 pub fn to_csv(rows: &[Observation]) -> String {
     use core::fmt::Write;
     let mut s = String::from("t_s,s_front_mm,s_rear_mm,p_front_mpa,p_rear_mpa,h_meas_mm,pitch_meas_deg\n");
@@ -349,7 +351,7 @@ pub fn to_csv(rows: &[Observation]) -> String {
         // Writing into a String cannot fail.
         let _ = writeln!(
             s,
-            "{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5}",
+            "{},{},{},{},{},{},{}",
             r.t_s.unwrap_or(0.0),
             r.s_front_mm,
             r.s_rear_mm,

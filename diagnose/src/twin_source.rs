@@ -294,7 +294,7 @@ fn place_roof(pose: &shieldpose_kinematics::Pose, load_n: f64, stiffness: f64, c
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::blind::blind_check;
+    use crate::blind::{blind_check, blind_check_observed};
     use crate::select::{Options, diagnose};
 
     fn verdict_of(src: &mut TwinSource, effects: &[Effect], seed: u64) -> (Truth, crate::Diagnosis) {
@@ -372,6 +372,25 @@ mod tests {
         let mut small = TwinSource::new(Geometry::paper(), 120);
         let r = blind_check(&mut small, &Geometry::paper(), &Options::default(), 2, Noise::FIELD, 3);
         assert!(r.failures.is_empty() && r.independent && r.cases.len() == 2, "{}", r.to_text());
+        // The observer sees each dataset as diagnosed: its seed and truth are the case's, and its
+        // rows, written as CSV and read back, give the same verdict and withheld RMS, to the bit.
+        let mut seen = Vec::new();
+        let mut again = TwinSource::new(Geometry::paper(), 120);
+        let observed =
+            blind_check_observed(&mut again, &Geometry::paper(), &Options::default(), 2, Noise::FIELD, 3, &mut |b| {
+                seen.push((b.index, b.seed, b.truth.clone(), crate::synth::to_csv(&b.data.rows)))
+            });
+        assert_eq!(observed, r);
+        assert_eq!(seen.len(), 2);
+        for ((k, seed, truth, csv), case) in seen.iter().zip(&r.cases) {
+            assert_eq!((seed, truth), (&case.seed, &case.truth), "dataset {k}");
+            let d = diagnose(&Geometry::paper(), &crate::parse_csv(csv).unwrap(), &Options::default());
+            let d = d.unwrap();
+            let verdict = d.verdict.iter().fold(0u8, |m, n| m | Effect::from_name(n).unwrap().bit());
+            assert_eq!(Effect::mask_label(verdict), case.verdict_label, "dataset {k}");
+            let h_over_noise = d.shrink.heldout_rms_h_mm_after / Noise::FIELD.sigma_h_mm;
+            assert_eq!(h_over_noise.to_bits(), case.heldout_h_over_noise.to_bits(), "dataset {k}");
+        }
         // Interval coverage counts only cases that carry the flag.
         for (k, (inside, n)) in r.ci95_coverage.into_iter().enumerate() {
             let flagged = r

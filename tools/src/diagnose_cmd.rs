@@ -7,8 +7,8 @@
 use crate::{Common, Failure};
 use anyhow::{Context, anyhow};
 use shieldpose_config::SupportConfig;
-use shieldpose_diagnose::blind::{SyntheticSource, blind_check};
-use shieldpose_diagnose::synth::{Noise, RowDesign};
+use shieldpose_diagnose::blind::{BlindDataset, SyntheticSource, blind_check_observed};
+use shieldpose_diagnose::synth::{Noise, RowDesign, to_csv};
 use shieldpose_diagnose::twin_source::{TwinDesign, TwinSource};
 use shieldpose_diagnose::{Options, diagnose, parse_csv, report};
 use std::path::PathBuf;
@@ -65,6 +65,10 @@ pub struct DiagnoseArgs {
     /// Seed of the blind check.
     #[arg(long, default_value_t = 1, requires = "blind_check")]
     seed: u64,
+    /// Keep every blind dataset in this directory: `<noise>-<k>.csv` (the rows, diagnosable with
+    /// `--input`) and `<noise>-<k>.truth.json` (its hidden effects and seed), k from 0.
+    #[arg(long, value_name = "DIR", requires = "blind_check")]
+    blind_save: Option<PathBuf>,
     #[command(flatten)]
     common: Common,
 }
@@ -91,21 +95,47 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
             BlindNoise::Field => &[Noise::FIELD],
             BlindNoise::Both => &[Noise::PRECISE, Noise::FIELD],
         };
+        if let Some(dir) = &a.blind_save {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
         let mut reports = Vec::new();
         let mut met = true;
         for &noise in noises {
             let t0 = std::time::Instant::now();
+            let tag = if noise == Noise::PRECISE { "precise" } else { "field" };
+            // The first write error is kept and reported after the run (the check itself goes on).
+            let mut save_error: Option<anyhow::Error> = None;
+            let mut observe = |b: BlindDataset<'_>| {
+                let Some(dir) = &a.blind_save else { return };
+                if save_error.is_some() {
+                    return;
+                }
+                let truth = serde_json::json!({ "index": b.index, "seed": b.seed, "noise": noise, "truth": b.truth });
+                let files = [
+                    (dir.join(format!("{tag}-{}.csv", b.index)), to_csv(&b.data.rows)),
+                    (dir.join(format!("{tag}-{}.truth.json", b.index)), format!("{truth:#}\n")),
+                ];
+                for (path, body) in files {
+                    if let Err(e) = std::fs::write(&path, body) {
+                        save_error = Some(anyhow::Error::from(e).context(format!("writing {}", path.display())));
+                        return;
+                    }
+                }
+            };
             let r = match a.blind_check_source {
                 BlindSource::Twin => {
                     let mut src = TwinSource::new(g, a.blind_rows);
                     src.design.contact_spread_mm = a.blind_contact_spread;
-                    blind_check(&mut src, &g, &opts, n, noise, a.seed)
+                    blind_check_observed(&mut src, &g, &opts, n, noise, a.seed, &mut observe)
                 }
                 BlindSource::Synthetic => {
                     let mut src = SyntheticSource { geometry: g, design: RowDesign::default(), rows: a.blind_rows };
-                    blind_check(&mut src, &g, &opts, n, noise, a.seed)
+                    blind_check_observed(&mut src, &g, &opts, n, noise, a.seed, &mut observe)
                 }
             };
+            if let Some(e) = save_error {
+                return Err(e.into());
+            }
             met &= r.meets_targets();
             if !a.common.json {
                 println!("{}", r.to_text());
