@@ -40,9 +40,10 @@
 //!   lies `c/2` from the pin centre, against `P`. For the two-force links this shortens the
 //!   effective link by `c/2` at each end when it is in compression and lengthens it in tension:
 //!   `dL_AC = -c sgn(N_AC)`, `dL_BD = -c sgn(N_BD)`, where the sign is the expected one under the
-//!   statics' force uncertainty, `erf(N / (sqrt 2 sigma))` ([`model::expected_sign`],
-//!   [`model::link_force_sigma_n`]: a force within its uncertainty of zero leaves the pin's side
-//!   unknown); at E the canopy sinks along its pin force: `dE = -(c/2) P_E / |P_E|`. The sign
+//!   statics' force uncertainty, `erf(N / (sqrt 2 sigma))` ([`model::expected_sign`];
+//!   [`model::link_force_sigma_n`] propagates the pressure readings' and the self-weights'
+//!   uncertainty through the statics, row by row: a force within its uncertainty of zero leaves
+//!   the pin's side unknown); at E the canopy sinks along its pin force: `dE = -(c/2) P_E / |P_E|`. The sign
 //!   follows the load; the size does not.
 //! - `elastic` (parameters: link compliance lambda and shield end compliance kappa, mm/MN, the
 //!   canopy's flexural compliance `phi = 1 GN m^2 / EI`, and `psi` for the unmeasured roof

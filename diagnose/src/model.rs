@@ -129,8 +129,10 @@ pub struct RowModel {
     pub column_n: [f64; 2],
     /// Link axial forces N_AC, N_BD (N, compression positive).
     pub link_n: [f64; 2],
-    /// The expected sign of each link force, [`expected_sign`] of `link_n` with the statics'
-    /// uncertainty [`link_force_sigma_n`]: which way the links' pins sit in their clearance.
+    /// Uncertainty of `link_n` (N, one standard deviation), [`link_force_sigma_n`].
+    pub link_sigma_n: [f64; 2],
+    /// The expected sign of each link force, [`expected_sign`] of `link_n` with its uncertainty
+    /// `link_sigma_n`: which way the links' pins sit in their clearance.
     pub link_sign: [f64; 2],
     /// Pin force on the canopy at E in the canopy frame (along u(theta6), along perp), N.
     pub pin_e_local_n: [f64; 2],
@@ -357,6 +359,8 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
     let f1 = g.group_force_n(r.p_front_mpa);
     let f2 = g.group_force_n(r.p_rear_mpa);
     let st = g.statics(&pose, f1, f2).ok_or("singular statics")?;
+    let link_n = [st.rear_link_n, st.front_link_n];
+    let link_sigma_n = link_force_sigma_n(g, &pose, f1, f2).ok_or("singular statics")?;
     let j_g = sens.j_g(r.s_front_mm, r.s_rear_mm).ok_or("a perturbed geometry does not close at this pose")?;
     let s_e = hinge_from_tip_mm(g.params());
     let canopy_by_contact = core::array::from_fn(|j| {
@@ -382,8 +386,9 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
         j_s,
         j_g,
         column_n: [f1, f2],
-        link_n: [st.rear_link_n, st.front_link_n],
-        link_sign: link_signs(g, [st.rear_link_n, st.front_link_n]),
+        link_n,
+        link_sigma_n,
+        link_sign: link_signs(link_n, link_sigma_n),
         pin_e_local_n: to_canopy_frame(&pose, [st.pin_e.x, st.pin_e.y]),
         shield_t_local: shield_t_local(&pose),
         shield_weight_t_n: shield_weight_t_n(g, &pose),
@@ -573,15 +578,37 @@ pub fn linear_load(r: f64, d: f64, l: f64, t: f64) -> f64 {
     }
 }
 
-/// Uncertainty (one standard deviation, N) of a link force computed by the statics from the
-/// measured pressures and the configured self-weights: the masses are plausible values, not
-/// weighed ones (10 % of the canopy's and shield's weight), and a pressure sensor reads to about
-/// 0.05 MPa (on a column group, [`ColumnSpec::group_force_n`]); the two added in quadrature. For
-/// the paper's support, 5000 + 4000 kg and two 230 mm bores per group: about 9.8 kN.
-pub fn link_force_sigma_n(g: &Geometry) -> f64 {
-    let m = &g.params().masses;
-    let weight = (m.canopy_kg + m.shield_kg) * m.gravity_mps2;
-    (0.1 * weight).hypot(g.columns().group_force_n(0.05))
+/// Uncertainty (one standard deviation) of a pressure reading, MPa: the group force the statics
+/// takes from it, [`ColumnSpec::group_force_n`], is uncertain by that much of the bore area.
+pub const PRESSURE_SIGMA_MPA: f64 = 0.05;
+/// Relative uncertainty (one standard deviation) of the configured self-weights: the masses are
+/// plausible values, not weighed ones.
+pub const WEIGHT_REL_SIGMA: f64 = 0.1;
+
+/// Uncertainty (one standard deviation, N) of the two link forces `(N_AC, N_BD)` that the statics
+/// computes at `pose` from the column group forces `f1`, `f2` (front, rear) and the configured
+/// self-weights: each pressure reading uncertain by [`PRESSURE_SIGMA_MPA`], the weights by
+/// [`WEIGHT_REL_SIGMA`], independent, propagated through the statics. The equilibrium is linear
+/// in the column forces and the weights, so each link force is `N = a1 F1 + a2 F2 + N_w`, with the
+/// lever gains `a_i` and the weights' part `N_w` (the link forces with both columns at zero
+/// force): `sigma^2 = (a1 s_F)^2 + (a2 s_F)^2 + (WEIGHT_REL_SIGMA N_w)^2`, `s_F` the group force of
+/// [`PRESSURE_SIGMA_MPA`]. Why per row: the gains grow where the roof load sits close to where
+/// the links carry nothing, and there a link force is a small difference of meganewtons, so a
+/// constant uncertainty would trust its sign far more than the data allow. `None` where the
+/// statics are singular at `pose`.
+pub fn link_force_sigma_n(g: &Geometry, pose: &Pose, f1: f64, f2: f64) -> Option<[f64; 2]> {
+    let links = |a: f64, b: f64| g.statics(pose, a, b).map(|st| [st.rear_link_n, st.front_link_n]);
+    let base = links(f1, f2)?;
+    let weights = links(0.0, 0.0)?;
+    // The forces are linear in F1 and F2: a step of one meganewton gives the gains to round-off.
+    let step = 1.0e6;
+    let d1 = links(f1 + step, f2)?;
+    let d2 = links(f1, f2 + step)?;
+    let s_f = g.columns().group_force_n(PRESSURE_SIGMA_MPA);
+    Some(core::array::from_fn(|k| {
+        let (a1, a2) = ((d1[k] - base[k]) / step, (d2[k] - base[k]) / step);
+        (a1 * s_f).hypot(a2 * s_f).hypot(WEIGHT_REL_SIGMA * weights[k])
+    }))
 }
 
 /// The expected sign of a force whose computed value `n` is uncertain by `sigma` (normal):
@@ -599,9 +626,9 @@ pub fn expected_sign(n: f64, sigma: f64) -> f64 {
     }
 }
 
-fn link_signs(g: &Geometry, link_n: [f64; 2]) -> [f64; 2] {
-    let sigma = link_force_sigma_n(g);
-    link_n.map(|n| expected_sign(n, sigma))
+/// The expected signs of the link forces `link_n` with uncertainties `sigma` ([`expected_sign`]).
+fn link_signs(link_n: [f64; 2], sigma: [f64; 2]) -> [f64; 2] {
+    [expected_sign(link_n[0], sigma[0]), expected_sign(link_n[1], sigma[1])]
 }
 
 /// The error function, Abramowitz and Stegun 7.1.26 (absolute error below 1.5e-7).
@@ -700,9 +727,13 @@ pub fn second_order(g: &Geometry, rows: &mut [RowModel], th: &Theta) {
         let Some(gp) = gp else { continue };
         let Some(pose) = gp.forward_cold(r.s_mm[0] + ds[0], r.s_mm[1] + ds[1]).pose else { continue };
         let exact = [pose.height_mm - r.rigid[0] + d[0], pose.pitch_deg() - r.rigid[1] + d[1]];
-        if let Some(st) = gp.statics(&pose, r.column_n[0], r.column_n[1]) {
+        if let (Some(st), Some(sigma)) = (
+            gp.statics(&pose, r.column_n[0], r.column_n[1]),
+            link_force_sigma_n(&gp, &pose, r.column_n[0], r.column_n[1]),
+        ) {
             r.link_n = [st.rear_link_n, st.front_link_n];
-            r.link_sign = link_signs(g, r.link_n);
+            r.link_sigma_n = sigma;
+            r.link_sign = link_signs(r.link_n, sigma);
             r.pin_e_local_n = to_canopy_frame(&pose, [st.pin_e.x, st.pin_e.y]);
             r.shield_t_local = shield_t_local(&pose);
         }
@@ -833,8 +864,35 @@ mod tests {
         assert_eq!(expected_sign(3.0e5, 1.0e4), 1.0);
         assert_eq!(expected_sign(-3.0e5, 1.0e4), -1.0);
         assert_eq!(expected_sign(-1.0, 0.0), -1.0);
-        let sigma = link_force_sigma_n(&Geometry::paper());
-        assert!((sigma - 9.8e3).abs() < 0.2e3, "{sigma}");
+    }
+
+    /// The link forces' uncertainty is the propagation of the pressure and weight uncertainties
+    /// through the statics: checked against the statics re-solved with each input moved by one
+    /// standard deviation (the forces are linear in them), and no smaller than the weights' part.
+    #[test]
+    fn link_force_sigma_propagates_pressures_and_weights() {
+        let g = Geometry::paper();
+        let pose = g.forward_cold(1800.0, 1810.0).pose.unwrap();
+        let (f1, f2) = (g.group_force_n(20.0), g.group_force_n(12.0));
+        let sigma = link_force_sigma_n(&g, &pose, f1, f2).unwrap();
+        let links = |g: &Geometry, a: f64, b: f64| {
+            let st = g.statics(&pose, a, b).unwrap();
+            [st.rear_link_n, st.front_link_n]
+        };
+        let base = links(&g, f1, f2);
+        let s_f = g.group_force_n(PRESSURE_SIGMA_MPA);
+        let mut heavy = *g.params();
+        heavy.masses.canopy_kg *= 1.0 + WEIGHT_REL_SIGMA;
+        heavy.masses.shield_kg *= 1.0 + WEIGHT_REL_SIGMA;
+        let heavy = Geometry::new(heavy).unwrap();
+        for k in 0..2 {
+            let d1 = links(&g, f1 + s_f, f2)[k] - base[k];
+            let d2 = links(&g, f1, f2 + s_f)[k] - base[k];
+            let dw = links(&heavy, f1, f2)[k] - base[k];
+            let expect = (d1 * d1 + d2 * d2 + dw * dw).sqrt();
+            assert!((sigma[k] - expect).abs() < 1e-6 * expect, "link {k}: {} vs {expect}", sigma[k]);
+            assert!(sigma[k] >= dw.abs() && sigma[k] > 1.0e3, "link {k}: {sigma:?}");
+        }
     }
 
     #[test]
