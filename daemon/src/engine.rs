@@ -9,7 +9,7 @@ use core::mem::MaybeUninit;
 
 use shieldpose_adapters::{CanId, DecodeCounters, DecodeErrorKind, FrameMap, Quantity, Reading, ReceivedFrame};
 use shieldpose_config::daemon::CheckConfig;
-use shieldpose_kinematics::{FORWARD_BATCH, Geometry, Solution, Status, WarmStart, propagate_sigma};
+use shieldpose_kinematics::{FORWARD_BATCH, Geometry, Pose, RoofLoad, Solution, Status, WarmStart, propagate_sigma};
 use shieldpose_shm_types::{FaceAttitude, MAX_SUPPORTS, SolverOutcome, SupportAttitude, SupportStatus};
 
 /// Distinct extended unknown ids tracked (standard ids are tracked in a full bitset).
@@ -63,7 +63,6 @@ struct Slot {
     id: u8,
     /// `[LENGTH]` and `[PRESSURE]`, each by [`shieldpose_adapters::Column::index`].
     inputs: [[Input; 4]; 2],
-    warm: WarmStart,
     /// Inputs changed since the last solve.
     dirty: bool,
     newest_ns: u64,
@@ -115,6 +114,10 @@ pub struct Engine {
     /// Per signal index of `map`.
     destinations: Box<[Destination]>,
     slots: Vec<Slot>,
+    /// The forward solver's warm start of each slot (by slot index). Apart from the slots: four
+    /// consecutive ones are the batched solver's `&mut [WarmStart; 4]` in place, not copied in
+    /// and out (about 200 bytes each way per support).
+    warm: Vec<WarmStart>,
     unknown_std: [u64; 32],
     unknown_ext: [u32; EXTENDED_UNKNOWN_SLOTS],
     unknown_ext_len: usize,
@@ -142,7 +145,6 @@ impl Engine {
                 Slot {
                     id,
                     inputs: [[Input::default(); 4]; 2],
-                    warm: WarmStart::default(),
                     dirty: true,
                     newest_ns: 0,
                     last: SupportAttitude::unsolved(u16::from(id)),
@@ -167,6 +169,7 @@ impl Engine {
                 Destination { slot: k - 1, input: (group * 4 + column) as u8, foreign: false }
             })
             .collect();
+        let warm = vec![WarmStart::default(); slots.len()];
         Engine {
             geometry,
             sigma_mm,
@@ -175,6 +178,7 @@ impl Engine {
             map,
             destinations,
             slots,
+            warm,
             unknown_std: [0; 32],
             unknown_ext: [0; EXTENDED_UNKNOWN_SLOTS],
             unknown_ext_len: 0,
@@ -285,9 +289,9 @@ impl Engine {
         clock: &impl Fn() -> u64,
     ) -> (&'f mut FaceAttitude, CycleSummary) {
         let mut sum = CycleSummary::default();
-        let Engine { geometry, sigma_mm, checks, stale_ns, slots, counters, .. } = self;
+        let Engine { geometry, sigma_mm, checks, stale_ns, slots, warm, counters, .. } = self;
         let (geometry, sigma_mm, checks, stale_ns) = (&*geometry, *sigma_mm, &*checks, *stale_ns);
-        solve_dirty(geometry, sigma_mm, checks, slots, clock);
+        solve_dirty(geometry, sigma_mm, checks, slots, warm, clock);
         let face = FaceAttitude::write_in_place(slot, slots.len(), |k, entry| {
             let slot = &mut slots[k];
             let solved = slot.dirty;
@@ -349,12 +353,19 @@ fn value(i: &Input) -> f64 {
 }
 
 /// Solves the supports whose inputs changed (`dirty`, left set for the write pass) into their
-/// `last` attitude, [`FORWARD_BATCH`] at a time through [`Geometry::forward_batch`] (the solver's
-/// dependency chains overlap across supports; the results are bit for bit those of one-by-one
-/// solves), the last few one by one. A support's solve time is its share of its group's (from
-/// the first one's inputs to the last one's outputs); a support with a length missing is not
-/// solved (time 0).
-fn solve_dirty(g: &Geometry, sigma_mm: f64, checks: &CheckConfig, slots: &mut [Slot], clock: &impl Fn() -> u64) {
+/// `last` attitude, [`FORWARD_BATCH`] at a time through [`Geometry::forward_batch`] and
+/// [`Geometry::roof_load_batch`] (the solver's dependency chains overlap across supports; the
+/// results are bit for bit those of one-by-one solves), the last few one by one. A support's solve
+/// time is its share of its group's (from the first one's inputs to the last one's outputs); a
+/// support with a length missing is not solved (time 0). `warm` holds each slot's warm start.
+fn solve_dirty(
+    g: &Geometry,
+    sigma_mm: f64,
+    checks: &CheckConfig,
+    slots: &mut [Slot],
+    warm: &mut [WarmStart],
+    clock: &impl Fn() -> u64,
+) {
     let mut group = [0usize; FORWARD_BATCH];
     let (mut front, mut rear) = ([0.0; FORWARD_BATCH], [0.0; FORWARD_BATCH]);
     let mut sols = [Solution::default(); FORWARD_BATCH];
@@ -367,28 +378,61 @@ fn solve_dirty(g: &Geometry, sigma_mm: f64, checks: &CheckConfig, slots: &mut [S
             t0 = clock();
         }
         // Not solved (a length missing): its attitude, solve time 0 included, is final.
-        let Some((f, r)) = prepare_slot(checks, &mut slots[k]) else { continue };
+        let Some((f, r)) = prepare_slot(checks, &mut slots[k], &mut warm[k]) else { continue };
         (group[n], front[n], rear[n]) = (k, f, r);
         n += 1;
         if n == FORWARD_BATCH {
-            let mut warm = group.map(|k| slots[k].warm);
-            g.forward_batch(&front, &rear, &mut warm, &mut sols);
+            // Ascending slot indices: consecutive exactly when the last is the first plus 3.
+            let first = group[0];
+            match warm[first..].first_chunk_mut::<FORWARD_BATCH>() {
+                Some(w) if group[FORWARD_BATCH - 1] == first + FORWARD_BATCH - 1 => {
+                    g.forward_batch(&front, &rear, w, &mut sols);
+                }
+                _ => {
+                    let mut w = group.map(|k| warm[k]);
+                    g.forward_batch(&front, &rear, &mut w, &mut sols);
+                    for (j, &k) in group.iter().enumerate() {
+                        warm[k] = w[j];
+                    }
+                }
+            }
+            // The column group forces of the supports with a pose and every pressure.
+            let mut poses: [Option<&Pose>; FORWARD_BATCH] = [None; FORWARD_BATCH];
+            let (mut f1, mut f2) = ([f64::NAN; FORWARD_BATCH], [f64::NAN; FORWARD_BATCH]);
             for (j, &k) in group.iter().enumerate() {
-                slots[k].warm = warm[j];
-                finish_slot(g, sigma_mm, &mut slots[k], &sols[j]);
+                if let Some((a, b)) = group_forces(g, &slots[k].last) {
+                    (f1[j], f2[j]) = (a, b);
+                    poses[j] = sols[j].pose.as_ref();
+                }
+            }
+            let loads = g.roof_load_batch(poses, &f1, &f2);
+            for (j, &k) in group.iter().enumerate() {
+                finish_slot(g, sigma_mm, &mut slots[k], &mut warm[k], &sols[j], (f1[j], f2[j]), loads[j]);
             }
             share_time(slots, &group, clock().saturating_sub(t0));
             n = 0;
         }
     }
     if n > 0 {
-        for j in 0..n {
-            let slot = &mut slots[group[j]];
-            let sol = g.forward(front[j], rear[j], &mut slot.warm);
-            finish_slot(g, sigma_mm, slot, &sol);
+        for (j, &k) in group[..n].iter().enumerate() {
+            let slot = &mut slots[k];
+            let sol = g.forward(front[j], rear[j], &mut warm[k]);
+            let forces = group_forces(g, &slot.last);
+            let load = match (&sol.pose, forces) {
+                (Some(pose), Some((a, b))) => g.roof_load(pose, a, b),
+                _ => None,
+            };
+            finish_slot(g, sigma_mm, slot, &mut warm[k], &sol, forces.unwrap_or((f64::NAN, f64::NAN)), load);
         }
         share_time(slots, &group[..n], clock().saturating_sub(t0));
     }
+}
+
+/// The front and rear column group forces (N) from a prepared attitude's group pressures; `None`
+/// when a pressure is missing ([`prepare_slot`] flagged [`SupportStatus::PRESSURE_MISSING`]).
+fn group_forces(g: &Geometry, a: &SupportAttitude) -> Option<(f64, f64)> {
+    (!a.status.contains(SupportStatus::PRESSURE_MISSING))
+        .then(|| (g.group_force_n(a.front_pressure_mpa), g.group_force_n(a.rear_pressure_mpa)))
 }
 
 /// Each support of `group` took an equal share of `elapsed_ns`.
@@ -402,7 +446,7 @@ fn share_time(slots: &mut [Slot], group: &[usize], elapsed_ns: u64) {
 /// The inputs of one support into `slot.last` (flags from the checks), and the front and rear
 /// column lengths to solve for; `None` where a length is missing (the attitude is then final:
 /// not solved). The caller adds freshness flags and the solve time.
-fn prepare_slot(checks: &CheckConfig, slot: &mut Slot) -> Option<(f64, f64)> {
+fn prepare_slot(checks: &CheckConfig, slot: &mut Slot, warm: &mut WarmStart) -> Option<(f64, f64)> {
     // Built where it is kept (no copy of the 256-byte attitude on the way).
     let a = &mut slot.last;
     *a = SupportAttitude::unsolved(u16::from(slot.id));
@@ -446,17 +490,28 @@ fn prepare_slot(checks: &CheckConfig, slot: &mut Slot) -> Option<(f64, f64)> {
     if !slot.inputs[LENGTH].iter().all(|i| i.seen) {
         a.status.insert(SupportStatus::MISSING);
         a.solver_outcome = SolverOutcome::NotRun.code();
-        slot.warm.reset();
+        warm.reset();
         return None;
     }
     Some((a.front_column_mm, a.rear_column_mm))
 }
 
 /// The solution `sol` of one support, prepared by [`prepare_slot`], into `slot.last` (flags from
-/// the solve, pose, uncertainty, forces and statics).
-fn finish_slot(g: &Geometry, sigma_mm: f64, slot: &mut Slot, sol: &Solution) {
+/// the solve, pose, uncertainty, forces and statics). `forces` are its column group forces (N)
+/// when every pressure was seen ([`group_forces`]; else unused), `load` the statics' roof load at
+/// the pose under them ([`Geometry::roof_load`]; `None` without a pose or a pressure, and where
+/// the statics have no solution).
+fn finish_slot(
+    g: &Geometry,
+    sigma_mm: f64,
+    slot: &mut Slot,
+    warm: &mut WarmStart,
+    sol: &Solution,
+    forces: (f64, f64),
+    load: Option<RoofLoad>,
+) {
     let a = &mut slot.last;
-    let pressures_seen = slot.inputs[PRESSURE].iter().all(|i| i.seen);
+    let pressures_seen = !a.status.contains(SupportStatus::PRESSURE_MISSING);
     a.solver_iterations = sol.iterations;
     let (flag, outcome) = match sol.status {
         Status::Converged => (SupportStatus::EMPTY, SolverOutcome::Converged),
@@ -483,11 +538,10 @@ fn finish_slot(g: &Geometry, sigma_mm: f64, slot: &mut Slot, sol: &Solution) {
             a.sigma_pitch_deg = s.pitch_rad.to_degrees();
         }
         if pressures_seen {
-            let f1 = g.group_force_n(a.front_pressure_mpa);
-            let f2 = g.group_force_n(a.rear_pressure_mpa);
+            let (f1, f2) = forces;
             a.front_force_kn = f1 / 1e3;
             a.rear_force_kn = f2 / 1e3;
-            match g.statics(pose, f1, f2) {
+            match load {
                 Some(st) => {
                     a.roof_load_kn = st.roof_load_n / 1e3;
                     match st.load_from_tip_mm {
@@ -499,7 +553,7 @@ fn finish_slot(g: &Geometry, sigma_mm: f64, slot: &mut Slot, sol: &Solution) {
             }
         }
     } else {
-        slot.warm.reset();
+        warm.reset();
     }
     if pressures_seen && a.front_force_kn.is_nan() {
         a.front_force_kn = g.group_force_n(a.front_pressure_mpa) / 1e3;

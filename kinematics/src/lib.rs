@@ -46,7 +46,7 @@ pub use column::ColumnSpec;
 pub use forward::{FORWARD_BATCH, PinPoints, Pose, Solution, Status, WarmStart};
 pub use geometry::{Geometry, GeometryParams, MassParams, SolverParams};
 pub use jacobian::{AttitudeSigma, propagate_sigma};
-pub use statics::{Imbalance, MIN_ROOF_LOAD_N, Statics};
+pub use statics::{Imbalance, MIN_ROOF_LOAD_N, RoofLoad, Statics};
 
 /// A point or vector in the support's plane (mm unless said otherwise).
 pub type Vec2 = nalgebra::Vector2<f64>;

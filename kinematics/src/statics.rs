@@ -16,9 +16,11 @@
 //! `(Ex, Ey, N_AC, N_BD, F1, F2)` for the reverse (roof load and position known).
 
 use crate::fmath::{cross, perp};
-use crate::forward::Pose;
+use crate::forward::{FORWARD_BATCH, Pose};
 use crate::geometry::Geometry;
+use crate::lanes::{LaneMask, Lanes, Real};
 use crate::{Matrix6, Vec2, Vector6};
+use nalgebra::Vector2;
 
 /// Below this roof load (N) the resultant's position is not defined (the canopy is not loaded).
 pub const MIN_ROOF_LOAD_N: f64 = 1000.0;
@@ -81,6 +83,84 @@ struct Frame {
     ws: f64,
     gc: Vec2,
     gs: Vec2,
+}
+
+/// The part of a [`Statics`] solution a live attitude carries: the roof load and where it acts.
+///
+/// Why: the daemon publishes only these two values every cycle for every support, and
+/// [`Geometry::roof_load`] gets them without the link and pin forces [`Geometry::statics`] also
+/// packs; both are bit for bit those of [`Geometry::statics`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoofLoad {
+    /// As [`Statics::roof_load_n`].
+    pub roof_load_n: f64,
+    /// As [`Statics::load_from_tip_mm`].
+    pub load_from_tip_mm: Option<f64>,
+}
+
+/// The inputs of the roof-load equations for one support or for several at once (one per lane):
+/// the pins, column lengths and column group forces of [`Geometry::statics`].
+struct RoofInputs<R> {
+    a: Vector2<R>,
+    b: Vector2<R>,
+    c: Vector2<R>,
+    d: Vector2<R>,
+    e: Vector2<R>,
+    f: Vector2<R>,
+    g: Vector2<R>,
+    h: Vector2<R>,
+    i: Vector2<R>,
+    tip_x: R,
+    front_mm: R,
+    rear_mm: R,
+    front_column_n: R,
+    rear_column_n: R,
+}
+
+/// [`RoofInputs`] of one support.
+#[inline(always)]
+fn roof_inputs(pose: &Pose, front_column_n: f64, rear_column_n: f64) -> RoofInputs<f64> {
+    let pt = &pose.points;
+    RoofInputs {
+        a: pt.a,
+        b: pt.b,
+        c: pt.c,
+        d: pt.d,
+        e: pt.e,
+        f: pt.f,
+        g: pt.g,
+        h: pt.h,
+        i: pt.i,
+        tip_x: pt.tip.x,
+        front_mm: pose.front_mm,
+        rear_mm: pose.rear_mm,
+        front_column_n,
+        rear_column_n,
+    }
+}
+
+/// `v / s` (as nalgebra divides a vector by a scalar: each component).
+#[inline(always)]
+fn div<R: Real>(v: Vector2<R>, s: R) -> Vector2<R> {
+    Vector2::new(v.x / s, v.y / s)
+}
+
+/// `v * s`, each component.
+#[inline(always)]
+fn scale<R: Real>(v: Vector2<R>, s: R) -> Vector2<R> {
+    Vector2::new(v.x * s, v.y * s)
+}
+
+/// `a + b`, each component.
+#[inline(always)]
+fn add<R: Real>(a: Vector2<R>, b: Vector2<R>) -> Vector2<R> {
+    Vector2::new(a.x + b.x, a.y + b.y)
+}
+
+/// `a - b`, each component.
+#[inline(always)]
+fn sub<R: Real>(a: Vector2<R>, b: Vector2<R>) -> Vector2<R> {
+    Vector2::new(a.x - b.x, a.y - b.y)
 }
 
 impl Geometry {
@@ -157,6 +237,149 @@ impl Geometry {
         }
         let load_x = (roof >= MIN_ROOF_LOAD_N).then(|| e.x + m / roof);
         Some(Self::assemble(pose, &fr, [front_column_n, rear_column_n], roof, -m, load_x, [ex, ey, n_ac, n_bd]))
+    }
+
+    /// The roof load and its position from the tip, as [`Geometry::statics`] gives them
+    /// (`roof_load_n` and `load_from_tip_mm`, bit for bit, and `None` exactly where it is `None`),
+    /// without the link and pin forces. The daemon's per-cycle statics: it publishes no more.
+    pub fn roof_load(&self, pose: &Pose, front_column_n: f64, rear_column_n: f64) -> Option<RoofLoad> {
+        let (roof, load_from_tip, ok, placed) = self.roof_load_lanes(&roof_inputs(pose, front_column_n, rear_column_n));
+        ok.then_some(RoofLoad { roof_load_n: roof, load_from_tip_mm: placed.then_some(load_from_tip) })
+    }
+
+    /// [`Geometry::roof_load`] for [`FORWARD_BATCH`] supports at once, one per SIMD lane (as
+    /// [`Geometry::forward_batch`] solves them): support `k` at `poses[k]` with column group forces
+    /// `front_column_n[k]`, `rear_column_n[k]`; `None` where `poses[k]` is `None` or
+    /// [`Geometry::roof_load`] gives `None`. Each result is bit for bit that of
+    /// [`Geometry::roof_load`]: every lane runs the same IEEE operations in the same order.
+    ///
+    /// Why: the equilibrium is a short chain of dependent products and two divisions per support;
+    /// side by side in lanes the four chains overlap and take a quarter of the instructions.
+    #[inline]
+    pub fn roof_load_batch(
+        &self,
+        poses: [Option<&Pose>; FORWARD_BATCH],
+        front_column_n: &[f64; FORWARD_BATCH],
+        rear_column_n: &[f64; FORWARD_BATCH],
+    ) -> [Option<RoofLoad>; FORWARD_BATCH] {
+        // A lane without a pose computes on another lane's pose, and its result is dropped.
+        let Some(&any) = poses.iter().flatten().next() else { return [None; FORWARD_BATCH] };
+        let p = poses.map(|p| p.unwrap_or(any));
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        {
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor has AVX2 (checked just above).
+                return unsafe { self.roof_load_batch_avx2(&p, &poses, front_column_n, rear_column_n) };
+            }
+        }
+        self.roof_load_batch_body(&p, &poses, front_column_n, rear_column_n)
+    }
+
+    /// [`Geometry::roof_load_batch`] built for AVX2 (4 lanes in one 256-bit register).
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    #[target_feature(enable = "avx2")]
+    fn roof_load_batch_avx2(
+        &self,
+        p: &[&Pose; FORWARD_BATCH],
+        poses: &[Option<&Pose>; FORWARD_BATCH],
+        front_column_n: &[f64; FORWARD_BATCH],
+        rear_column_n: &[f64; FORWARD_BATCH],
+    ) -> [Option<RoofLoad>; FORWARD_BATCH] {
+        self.roof_load_batch_body(p, poses, front_column_n, rear_column_n)
+    }
+
+    /// The body of [`Geometry::roof_load_batch`], inlined into each instruction-set variant.
+    #[inline(always)]
+    fn roof_load_batch_body(
+        &self,
+        p: &[&Pose; FORWARD_BATCH],
+        poses: &[Option<&Pose>; FORWARD_BATCH],
+        front_column_n: &[f64; FORWARD_BATCH],
+        rear_column_n: &[f64; FORWARD_BATCH],
+    ) -> [Option<RoofLoad>; FORWARD_BATCH] {
+        // Lane k of each input is support k's value.
+        macro_rules! lanes {
+            ($($field:tt)+) => {
+                Lanes(p.map(|p| p.$($field)+))
+            };
+        }
+        macro_rules! pin {
+            ($pin:ident) => {
+                Vector2::new(lanes!(points.$pin.x), lanes!(points.$pin.y))
+            };
+        }
+        let inputs = RoofInputs {
+            a: pin!(a),
+            b: pin!(b),
+            c: pin!(c),
+            d: pin!(d),
+            e: pin!(e),
+            f: pin!(f),
+            g: pin!(g),
+            h: pin!(h),
+            i: pin!(i),
+            tip_x: lanes!(points.tip.x),
+            front_mm: lanes!(front_mm),
+            rear_mm: lanes!(rear_mm),
+            front_column_n: Lanes(*front_column_n),
+            rear_column_n: Lanes(*rear_column_n),
+        };
+        let (roof, load_from_tip, ok, placed): (_, _, LaneMask<FORWARD_BATCH>, LaneMask<FORWARD_BATCH>) =
+            self.roof_load_lanes(&inputs);
+        core::array::from_fn(|k| {
+            (poses[k].is_some() && ok.get(k)).then(|| RoofLoad {
+                roof_load_n: roof.0[k],
+                load_from_tip_mm: placed.get(k).then_some(load_from_tip.0[k]),
+            })
+        })
+    }
+
+    /// The equations of [`Geometry::statics`] (its [`Geometry::frame`] and block-triangular solve,
+    /// operation for operation) down to the roof load `R` and its position, for every [`Real`]:
+    /// `(R, distance from the tip, solved, placed)`, where `solved` is false where
+    /// [`Geometry::statics`] gives `None` (the other values are then meaningless) and `placed`
+    /// false where it has no position (`R` < [`MIN_ROOF_LOAD_N`]).
+    #[inline(always)]
+    fn roof_load_lanes<R: Real>(&self, q: &RoofInputs<R>) -> (R, R, R::Mask, R::Mask) {
+        let c = R::from;
+        let m = &self.p.masses;
+        // The frame (see `Geometry::frame`).
+        let u6 = div(sub(q.g, q.f), c(self.p.canopy_fg_mm));
+        let u4 = div(sub(q.e, q.c), c(self.p.shield_ce_mm));
+        let e1 = div(sub(q.g, q.i), q.front_mm);
+        let e2 = div(sub(q.f, q.h), q.rear_mm);
+        let uac = div(sub(q.c, q.a), c(self.p.rear_link_mm));
+        let ubd = div(sub(q.d, q.b), c(self.p.front_link_mm));
+        let wc = c(m.canopy_kg * m.gravity_mps2);
+        let ws = c(m.shield_kg * m.gravity_mps2);
+        let gc = sub(add(q.g, scale(u6, c(m.canopy_cg_mm[0]))), scale(perp(u6), c(m.canopy_cg_mm[1])));
+        let gs = add(add(q.c, scale(u4, c(m.shield_cg_mm[0]))), scale(perp(u4), c(m.shield_cg_mm[1])));
+        // The solve (see `Geometry::statics` for the equations).
+        let (e, cc) = (q.e, q.c);
+        let col = add(scale(e1, q.front_column_n), scale(e2, q.rear_column_n));
+        let m_col = cross(sub(q.g, e), scale(e1, q.front_column_n)) + cross(sub(q.f, e), scale(e2, q.rear_column_n));
+        let m_wc = -(gc.x - e.x) * wc;
+        let m_ws = -(gs.x - cc.x) * ws;
+        let ex = -col.x;
+        let mo = m_col + m_wc;
+        let ec = sub(e, cc);
+        let k_bd = cross(sub(q.d, cc), ubd);
+        let (u, b) = (uac, ubd);
+        let a22 = k_bd - ec.x * b.y;
+        let r2 = -m_ws - ec.y * ex - ec.x * ws;
+        let det = u.x * a22 + b.x * (ec.x * u.y);
+        let inv = c(1.0) / det;
+        let n_ac = (ex * a22 - b.x * r2) * inv;
+        let n_bd = (u.x * r2 + (ec.x * u.y) * ex) * inv;
+        let ey = u.y * n_ac + b.y * n_bd - ws;
+        let roof = col.y + ey - wc;
+        // All three finite exactly where `x * 0` is zero for each (it is NaN for an infinite or NaN
+        // `x`), so where their sum is: one comparison instead of three class tests.
+        let ok = det.ne(0.0) & !(roof * 0.0 + n_ac * 0.0 + n_bd * 0.0).ne(0.0);
+        let placed = roof.ge(MIN_ROOF_LOAD_N);
+        // `Geometry::assemble`: load_x = E_x + M / R, then its distance from the tip along u6.
+        let load_x = e.x + mo / roof;
+        (roof, (q.tip_x - load_x) / u6.x, ok, placed)
     }
 
     /// The other direction: column group forces (and link and pin forces) that carry a roof load
@@ -273,5 +496,70 @@ impl Geometry {
             shield_force_n: shield_force,
             shield_moment_nmm: shield_moment,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{FORWARD_BATCH, Status};
+
+    /// Bits of an optional roof load, for exact comparisons (NaN included).
+    fn bits(r: Option<RoofLoad>) -> Option<(u64, Option<u64>)> {
+        r.map(|r| (r.roof_load_n.to_bits(), r.load_from_tip_mm.map(f64::to_bits)))
+    }
+
+    /// `roof_load` and every lane of `roof_load_batch` give what `statics` gives, bit for bit, over
+    /// the stroke and over forces that place the load, leave it unplaced (below
+    /// [`MIN_ROOF_LOAD_N`]), are zero, negative, NaN or infinite.
+    #[test]
+    fn roof_load_is_that_of_statics_bit_for_bit() {
+        let g = Geometry::paper();
+        let c = g.params().columns;
+        let forces = [0.0, 1.0, 500.0, 2e5, 3.3e6, 7.7e6, -4e5, f64::NAN, f64::INFINITY, 1e300];
+        let mut poses = Vec::new();
+        for a in 0..24 {
+            for b in 0..24 {
+                let s1 = c.min_length_mm + (c.max_length_mm - c.min_length_mm) * f64::from(a) / 23.0;
+                let s2 = c.min_length_mm + (c.max_length_mm - c.min_length_mm) * f64::from(b) / 23.0;
+                let sol = g.forward_cold(s1, s2);
+                if let Some(p) = sol.pose {
+                    poses.push((p, sol.status == Status::Converged));
+                }
+            }
+        }
+        assert!(poses.iter().filter(|p| p.1).count() > 100);
+        let (mut checked, mut placed, mut none) = (0, 0, 0);
+        for (n, chunk) in poses.chunks(FORWARD_BATCH).enumerate() {
+            for (k1, &f1) in forces.iter().enumerate() {
+                // Each lane another rear force: lanes differ in every input.
+                let f1s = [f1; FORWARD_BATCH];
+                let f2s: [f64; FORWARD_BATCH] = core::array::from_fn(|j| forces[(k1 + j + n) % forces.len()]);
+                let mut lanes: [Option<&Pose>; FORWARD_BATCH] = [None; FORWARD_BATCH];
+                for (j, (p, _)) in chunk.iter().enumerate() {
+                    // Leave a gap now and then: a lane without a pose.
+                    if (n + j + k1) % 7 != 3 {
+                        lanes[j] = Some(p);
+                    }
+                }
+                let batch = g.roof_load_batch(lanes, &f1s, &f2s);
+                for j in 0..FORWARD_BATCH {
+                    let Some(p) = lanes[j] else {
+                        assert_eq!(batch[j], None);
+                        continue;
+                    };
+                    let st = g.statics(p, f1s[j], f2s[j]);
+                    let want =
+                        st.map(|s| RoofLoad { roof_load_n: s.roof_load_n, load_from_tip_mm: s.load_from_tip_mm });
+                    assert_eq!(bits(g.roof_load(p, f1s[j], f2s[j])), bits(want), "scalar at {:?}", (f1s[j], f2s[j]));
+                    assert_eq!(bits(batch[j]), bits(want), "lane {j} at {:?}", (f1s[j], f2s[j]));
+                    checked += 1;
+                    placed += usize::from(want.is_some_and(|w| w.load_from_tip_mm.is_some()));
+                    none += usize::from(want.is_none());
+                }
+            }
+        }
+        assert!(checked > 4000 && placed > 1000 && none > 500, "{checked} {placed} {none}");
+        assert_eq!(g.roof_load_batch([None; FORWARD_BATCH], &[1.0; FORWARD_BATCH], &[1.0; FORWARD_BATCH]), [None; 4]);
     }
 }
