@@ -9,7 +9,10 @@ use core::mem::MaybeUninit;
 
 use shieldpose_adapters::{CanId, DecodeCounters, DecodeErrorKind, FrameMap, Quantity, Reading, ReceivedFrame};
 use shieldpose_config::daemon::CheckConfig;
-use shieldpose_kinematics::{FORWARD_BATCH, Geometry, Pose, RoofLoad, Solution, Status, WarmStart, propagate_sigma};
+use shieldpose_kinematics::{
+    AttitudeSigma, FORWARD_BATCH, Geometry, Pose, RoofLoad, Solution, Status, WarmStart, propagate_sigma,
+    propagate_sigma_batch,
+};
 use shieldpose_shm_types::{FaceAttitude, MAX_SUPPORTS, SolverOutcome, SupportAttitude, SupportStatus};
 
 /// Distinct extended unknown ids tracked (standard ids are tracked in a full bitset).
@@ -292,6 +295,7 @@ impl Engine {
         let Engine { geometry, sigma_mm, checks, stale_ns, slots, warm, counters, .. } = self;
         let (geometry, sigma_mm, checks, stale_ns) = (&*geometry, *sigma_mm, &*checks, *stale_ns);
         solve_dirty(geometry, sigma_mm, checks, slots, warm, clock);
+        let fresh_from = fresh_from_ns(now_ns, stale_ns);
         let face = FaceAttitude::write_in_place(slot, slots.len(), |k, entry| {
             let slot = &mut slots[k];
             let solved = slot.dirty;
@@ -312,8 +316,8 @@ impl Engine {
                 out.solve_time_ns = 0;
             }
             // Freshness, every cycle.
-            let (stale_len, missing_len, stale_count_len) = freshness(&slot.inputs[LENGTH], now_ns, stale_ns);
-            let (stale_p, missing_p, stale_count_p) = freshness(&slot.inputs[PRESSURE], now_ns, stale_ns);
+            let (stale_len, missing_len, stale_count_len) = freshness(&slot.inputs[LENGTH], fresh_from);
+            let (stale_p, missing_p, stale_count_p) = freshness(&slot.inputs[PRESSURE], fresh_from);
             sum.missing_sensors += missing_len + missing_p;
             sum.stale_sensors += stale_count_len + stale_count_p;
             if stale_len {
@@ -332,14 +336,23 @@ impl Engine {
     }
 }
 
-/// Of four inputs at `now_ns`: whether any seen one is older than `stale_ns`, how many were never
-/// seen, how many are stale.
-fn freshness(inputs: &[Input; 4], now_ns: u64, stale_ns: u64) -> (bool, u32, u32) {
+/// The oldest receive time of a fresh input at `now_ns`: an input is older than `stale_ns`
+/// (`now_ns.saturating_sub(at_ns) > stale_ns`) exactly when `at_ns` is below this, so a cycle
+/// computes it once instead of a subtraction per input. (`now - at > stale` over the integers is
+/// `at < now - stale`; where `now_ns < stale_ns` no input is stale, and none is below 0.)
+fn fresh_from_ns(now_ns: u64, stale_ns: u64) -> u64 {
+    now_ns.saturating_sub(stale_ns)
+}
+
+/// Of four inputs: whether any seen one arrived before `fresh_from_ns` ([`fresh_from_ns`]: it is
+/// stale), how many were never seen, how many are stale.
+fn freshness(inputs: &[Input; 4], fresh_from_ns: u64) -> (bool, u32, u32) {
     let mut missing = 0;
     let mut stale = 0;
     for i in inputs {
         missing += u32::from(!i.seen);
-        stale += u32::from(i.seen && now_ns.saturating_sub(i.at_ns) > stale_ns);
+        // `&`, not `&&`: no branch per input.
+        stale += u32::from(i.seen & (i.at_ns < fresh_from_ns));
     }
     (stale > 0, missing, stale)
 }
@@ -353,9 +366,10 @@ fn value(i: &Input) -> f64 {
 }
 
 /// Solves the supports whose inputs changed (`dirty`, left set for the write pass) into their
-/// `last` attitude, [`FORWARD_BATCH`] at a time through [`Geometry::forward_batch`] and
-/// [`Geometry::roof_load_batch`] (the solver's dependency chains overlap across supports; the
-/// results are bit for bit those of one-by-one solves), the last few one by one. A support's solve
+/// `last` attitude, [`FORWARD_BATCH`] at a time through [`Geometry::forward_batch`],
+/// [`Geometry::roof_load_batch`] and [`propagate_sigma_batch`] (the dependency chains overlap
+/// across supports; the results are bit for bit those of one-by-one solves), the last few one by
+/// one. A support's solve
 /// time is its share of its group's (from the first one's inputs to the last one's outputs); a
 /// support with a length missing is not solved (time 0). `warm` holds each slot's warm start.
 fn solve_dirty(
@@ -406,8 +420,9 @@ fn solve_dirty(
                 }
             }
             let loads = g.roof_load_batch(poses, &f1, &f2);
+            let sigmas = propagate_sigma_batch(sols.each_ref().map(|s| s.pose.as_ref()), sigma_mm, sigma_mm);
             for (j, &k) in group.iter().enumerate() {
-                finish_slot(g, sigma_mm, &mut slots[k], &mut warm[k], &sols[j], (f1[j], f2[j]), loads[j]);
+                finish_slot(g, &mut slots[k], &mut warm[k], &sols[j], sigmas[j], (f1[j], f2[j]), loads[j]);
             }
             share_time(slots, &group, clock().saturating_sub(t0));
             n = 0;
@@ -422,7 +437,9 @@ fn solve_dirty(
                 (Some(pose), Some((a, b))) => g.roof_load(pose, a, b),
                 _ => None,
             };
-            finish_slot(g, sigma_mm, slot, &mut warm[k], &sol, forces.unwrap_or((f64::NAN, f64::NAN)), load);
+            let sigma =
+                sol.pose.as_ref().and_then(|p| g.attitude_jacobian(p)).map(|j| propagate_sigma(&j, sigma_mm, sigma_mm));
+            finish_slot(g, slot, &mut warm[k], &sol, sigma, forces.unwrap_or((f64::NAN, f64::NAN)), load);
         }
         share_time(slots, &group[..n], clock().saturating_sub(t0));
     }
@@ -475,19 +492,19 @@ fn prepare_slot(checks: &CheckConfig, slot: &mut Slot, warm: &mut WarmStart) -> 
     a.pressure_rr_mpa = value(&prr);
     a.front_pressure_mpa = mean(&pfl, &pfr);
     a.rear_pressure_mpa = mean(&prl, &prr);
-    let pressures_seen = slot.inputs[PRESSURE].iter().all(|i| i.seen);
+    // The checks below fold with `&` and `|` (no branch per input).
+    let pressures_seen = slot.inputs[PRESSURE].iter().fold(true, |all, i| all & i.seen);
     if !pressures_seen {
         a.status.insert(SupportStatus::PRESSURE_MISSING);
     }
-    for p in &slot.inputs[PRESSURE] {
-        if p.seen && !(p.value >= checks.pressure_min_mpa && p.value <= checks.pressure_max_mpa) {
-            a.status.insert(SupportStatus::PRESSURE_RANGE);
-        }
+    let (lo, hi) = (checks.pressure_min_mpa, checks.pressure_max_mpa);
+    if slot.inputs[PRESSURE].iter().fold(false, |any, p| any | (p.seen & !(p.value >= lo && p.value <= hi))) {
+        a.status.insert(SupportStatus::PRESSURE_RANGE);
     }
-    if slot.inputs.as_flattened().iter().any(|i| i.rejected) {
+    if slot.inputs.as_flattened().iter().fold(false, |any, i| any | i.rejected) {
         a.status.insert(SupportStatus::DECODE_ERROR);
     }
-    if !slot.inputs[LENGTH].iter().all(|i| i.seen) {
+    if !slot.inputs[LENGTH].iter().fold(true, |all, i| all & i.seen) {
         a.status.insert(SupportStatus::MISSING);
         a.solver_outcome = SolverOutcome::NotRun.code();
         warm.reset();
@@ -497,16 +514,17 @@ fn prepare_slot(checks: &CheckConfig, slot: &mut Slot, warm: &mut WarmStart) -> 
 }
 
 /// The solution `sol` of one support, prepared by [`prepare_slot`], into `slot.last` (flags from
-/// the solve, pose, uncertainty, forces and statics). `forces` are its column group forces (N)
-/// when every pressure was seen ([`group_forces`]; else unused), `load` the statics' roof load at
-/// the pose under them ([`Geometry::roof_load`]; `None` without a pose or a pressure, and where
-/// the statics have no solution).
+/// the solve, pose, uncertainty, forces and statics). `sigma` is the column-length noise propagated
+/// to height and pitch at the pose ([`propagate_sigma`]; `None` without a pose, or at a singular
+/// one). `forces` are its column group forces (N) when every pressure was seen ([`group_forces`];
+/// else unused), `load` the statics' roof load at the pose under them ([`Geometry::roof_load`];
+/// `None` without a pose or a pressure, and where the statics have no solution).
 fn finish_slot(
     g: &Geometry,
-    sigma_mm: f64,
     slot: &mut Slot,
     warm: &mut WarmStart,
     sol: &Solution,
+    sigma: Option<AttitudeSigma>,
     forces: (f64, f64),
     load: Option<RoofLoad>,
 ) {
@@ -532,8 +550,7 @@ fn finish_slot(
         a.shield_angle_deg = deg(pose.theta_rad[3]);
         a.rear_column_inclination_deg = deg(pose.theta_rad[6]);
         a.front_column_inclination_deg = deg(pose.theta_rad[7]);
-        if let Some(j) = g.attitude_jacobian(pose) {
-            let s = propagate_sigma(&j, sigma_mm, sigma_mm);
+        if let Some(s) = sigma {
             a.sigma_height_mm = s.height_mm;
             a.sigma_pitch_deg = s.pitch_rad.to_degrees();
         }

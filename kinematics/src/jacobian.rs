@@ -6,10 +6,10 @@
 
 use crate::Matrix2;
 use crate::fmath::{perp, sqrt};
-use crate::forward::LoopState;
 use crate::forward::Pose;
+use crate::forward::{FORWARD_BATCH, LoopState};
 use crate::geometry::Geometry;
-use crate::lanes::Real;
+use crate::lanes::{Lanes, Real};
 
 /// One standard deviation of height and pitch implied by column-length sensor noise.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,4 +74,131 @@ pub fn propagate_sigma(j: &Matrix2, sigma_front_mm: f64, sigma_rear_mm: f64) -> 
     let (sh, sp) = (sqrt(var_h), sqrt(var_p));
     let correlation = if sh > 0.0 && sp > 0.0 { cov / (sh * sp) } else { 0.0 };
     AttitudeSigma { height_mm: sh, pitch_rad: sp, correlation }
+}
+
+/// [`Geometry::attitude_jacobian`] and [`propagate_sigma`] for [`FORWARD_BATCH`] supports at once,
+/// one per SIMD lane: support `k`'s result is `poses[k]`'s attitude Jacobian propagated with
+/// `sigma_front_mm`, `sigma_rear_mm`, `None` where `poses[k]` is `None` or its Jacobian is not
+/// finite (where [`Geometry::attitude_jacobian`] is `None`). Bit for bit the one-support values:
+/// every lane runs the same IEEE operations in the same order.
+///
+/// Why: a live face propagates the sensor noise of every support every cycle; in lanes the four
+/// supports' products and square roots take one instruction each, and the finiteness of the 16
+/// entries one comparison.
+pub fn propagate_sigma_batch(
+    poses: [Option<&Pose>; FORWARD_BATCH],
+    sigma_front_mm: f64,
+    sigma_rear_mm: f64,
+) -> [Option<AttitudeSigma>; FORWARD_BATCH] {
+    // A lane without a pose computes on another lane's, and its result is dropped.
+    let Some(&any) = poses.iter().flatten().next() else { return [None; FORWARD_BATCH] };
+    let p = poses.map(|p| p.unwrap_or(any));
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { sigma_batch_avx2(&p, &poses, sigma_front_mm, sigma_rear_mm) };
+        }
+    }
+    sigma_batch_body(&p, &poses, sigma_front_mm, sigma_rear_mm)
+}
+
+/// [`propagate_sigma_batch`] built for AVX2 (4 lanes in one 256-bit register).
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx2")]
+fn sigma_batch_avx2(
+    p: &[&Pose; FORWARD_BATCH],
+    poses: &[Option<&Pose>; FORWARD_BATCH],
+    sigma_front_mm: f64,
+    sigma_rear_mm: f64,
+) -> [Option<AttitudeSigma>; FORWARD_BATCH] {
+    sigma_batch_body(p, poses, sigma_front_mm, sigma_rear_mm)
+}
+
+/// The body of [`propagate_sigma_batch`] on the lanes' poses `p` (a stand-in where `poses` has
+/// none), inlined into each instruction-set variant.
+#[inline(always)]
+fn sigma_batch_body(
+    p: &[&Pose; FORWARD_BATCH],
+    poses: &[Option<&Pose>; FORWARD_BATCH],
+    sigma_front_mm: f64,
+    sigma_rear_mm: f64,
+) -> [Option<AttitudeSigma>; FORWARD_BATCH] {
+    let l = |f: fn(&Matrix2) -> f64| Lanes(p.map(|p| f(&p.jacobian)));
+    let j = nalgebra::Matrix2::new(l(|j| j.m11), l(|j| j.m12), l(|j| j.m21), l(|j| j.m22));
+    // `x * 0` is 0 for a finite `x` and NaN otherwise: the sum is 0 exactly where all four are.
+    let finite = !(j.m11 * 0.0 + j.m12 * 0.0 + j.m21 * 0.0 + j.m22 * 0.0).ne(0.0);
+    let (h, pitch, corr) = sigma_lanes(&j, sigma_front_mm, sigma_rear_mm);
+    core::array::from_fn(|k| {
+        (poses[k].is_some() && finite.get(k)).then(|| AttitudeSigma {
+            height_mm: h.0[k],
+            pitch_rad: pitch.0[k],
+            correlation: corr.0[k],
+        })
+    })
+}
+
+/// The body of [`propagate_sigma`] for every [`Real`]: (height, pitch, correlation).
+#[inline(always)]
+fn sigma_lanes<R: Real>(j: &nalgebra::Matrix2<R>, sigma_front_mm: f64, sigma_rear_mm: f64) -> (R, R, R) {
+    let (v1, v2) = (R::from(sigma_front_mm * sigma_front_mm), R::from(sigma_rear_mm * sigma_rear_mm));
+    let var_h = j.m11 * j.m11 * v1 + j.m12 * j.m12 * v2;
+    let var_p = j.m21 * j.m21 * v1 + j.m22 * j.m22 * v2;
+    let cov = j.m11 * j.m21 * v1 + j.m12 * j.m22 * v2;
+    let (sh, sp) = (var_h.sqrt(), var_p.sqrt());
+    let correlated = sh.gt(0.0) & sp.gt(0.0);
+    (sh, sp, R::select(correlated, cov / (sh * sp), R::from(0.0)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Status;
+
+    /// Bits of an optional sigma, for exact comparisons.
+    fn bits(s: Option<AttitudeSigma>) -> Option<[u64; 3]> {
+        s.map(|s| [s.height_mm.to_bits(), s.pitch_rad.to_bits(), s.correlation.to_bits()])
+    }
+
+    /// Every lane of `propagate_sigma_batch` is `attitude_jacobian` then `propagate_sigma`, bit
+    /// for bit, over the stroke, with lanes missing, a non-finite Jacobian and zero noise.
+    #[test]
+    fn sigma_batch_is_the_one_support_value_bit_for_bit() {
+        let g = Geometry::paper();
+        let c = g.params().columns;
+        let mut poses = Vec::new();
+        for a in 0..30 {
+            for b in 0..30 {
+                let s1 = c.min_length_mm + (c.max_length_mm - c.min_length_mm) * f64::from(a) / 29.0;
+                let s2 = c.min_length_mm + (c.max_length_mm - c.min_length_mm) * f64::from(b) / 29.0;
+                let sol = g.forward_cold(s1, s2);
+                if let Some(mut p) = sol.pose {
+                    if (a + b) % 11 == 0 {
+                        p.jacobian.m21 = [f64::NAN, f64::INFINITY, -f64::INFINITY][(a as usize) % 3];
+                    }
+                    poses.push((p, sol.status == Status::Converged));
+                }
+            }
+        }
+        assert!(poses.iter().filter(|p| p.1).count() > 100);
+        let mut checked = 0;
+        for (sf, sr) in [(0.1, 0.1), (0.0, 0.0), (0.5, 0.0), (2.0, 0.3)] {
+            for (n, chunk) in poses.chunks(FORWARD_BATCH).enumerate() {
+                let mut lanes: [Option<&Pose>; FORWARD_BATCH] = [None; FORWARD_BATCH];
+                for (j, (p, _)) in chunk.iter().enumerate() {
+                    if (n + j) % 5 != 2 {
+                        lanes[j] = Some(p);
+                    }
+                }
+                let batch = propagate_sigma_batch(lanes, sf, sr);
+                for j in 0..FORWARD_BATCH {
+                    let want = lanes[j].and_then(|p| g.attitude_jacobian(p)).map(|m| propagate_sigma(&m, sf, sr));
+                    assert_eq!(bits(batch[j]), bits(want), "lane {j} of chunk {n}");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 2000);
+        assert_eq!(propagate_sigma_batch([None; FORWARD_BATCH], 0.1, 0.1), [None; FORWARD_BATCH]);
+    }
 }

@@ -45,7 +45,7 @@ pub mod statics;
 pub use column::ColumnSpec;
 pub use forward::{FORWARD_BATCH, PinPoints, Pose, Solution, Status, WarmStart};
 pub use geometry::{Geometry, GeometryParams, MassParams, SolverParams};
-pub use jacobian::{AttitudeSigma, propagate_sigma};
+pub use jacobian::{AttitudeSigma, propagate_sigma, propagate_sigma_batch};
 pub use statics::{Imbalance, MIN_ROOF_LOAD_N, RoofLoad, Statics};
 
 /// A point or vector in the support's plane (mm unless said otherwise).
