@@ -35,8 +35,10 @@ use crate::{Matrix2, Vec2};
 use core::f64::consts::PI;
 use nalgebra::Vector2;
 
-/// Number of supports [`Geometry::forward_batch`] solves at once (one per SIMD lane).
-pub const FORWARD_BATCH: usize = 4;
+/// Number of supports [`Geometry::forward_batch`] solves at once, one per SIMD lane: with AVX-512
+/// all eight in one 512-bit vector per value; with AVX2 (and the baseline build) as two groups of
+/// four, one 256-bit vector per value.
+pub const FORWARD_BATCH: usize = 8;
 
 /// Outcome of a solve. Anything but [`Status::Converged`] must not be used as good data.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -273,48 +275,79 @@ fn predicted<R: Real>(q: [Angle<R>; 2], s: [R; 2], m: [R; 4], s1: R, s2: R) -> [
     [q[0].add_unnormalised(m[0] * d1 + m[1] * d2), q[1].add_unnormalised(m[2] * d1 + m[3] * d2)]
 }
 
-/// Defines one instruction-set variant of [`Geometry::forward_batch`]: its body,
-/// [`Geometry::forward_lanes`], built with the target features `$features`.
-macro_rules! forward_batch_variant {
-    ($(#[$doc:meta])* $name:ident, $features:literal) => {
-        impl Geometry {
-            $(#[$doc])*
-            #[cfg(all(feature = "std", target_arch = "x86_64"))]
-            #[target_feature(enable = $features)]
-            fn $name(
-                &self,
-                front_mm: &[f64; FORWARD_BATCH],
-                rear_mm: &[f64; FORWARD_BATCH],
-                warm: &mut [WarmStart; FORWARD_BATCH],
-                out: &mut [Solution; FORWARD_BATCH],
-            ) {
-                self.forward_lanes::<FORWARD_BATCH, true>(front_mm, rear_mm, warm, out)
-            }
+/// Lanes per vector of the AVX2 build of [`Geometry::forward_batch`] (and of its baseline build):
+/// it solves [`FORWARD_BATCH`] supports as consecutive groups of this many.
+const HALF_BATCH: usize = 4;
+
+/// Which instruction set [`Geometry::forward_lanes`] is built for: `BASELINE` (any processor),
+/// `AVX2` (AVX2 detected; its 4x4 transposes), `AVX512` (AVX-512F detected; its 8x4 transposes).
+const BASELINE: u8 = 0;
+/// See [`BASELINE`].
+const AVX2: u8 = 1;
+/// See [`BASELINE`].
+const AVX512: u8 = 2;
+
+impl Geometry {
+    /// [`Geometry::forward_batch`] built for AVX-512F: all [`FORWARD_BATCH`] (eight) lanes in one
+    /// 512-bit vector per value, so each instruction does twice the work of an AVX2 one (measured:
+    /// a median 13 % less wall time per support than four lanes in 256-bit vectors). Rust never fuses
+    /// a multiply and an add (FMA comes with AVX-512F but is not used): the lanes stay
+    /// bit-identical to the scalar solve.
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    #[target_feature(enable = "avx512f,avx512vl,avx512dq")]
+    fn forward_batch_avx512(
+        &self,
+        front_mm: &[f64; FORWARD_BATCH],
+        rear_mm: &[f64; FORWARD_BATCH],
+        warm: &mut [WarmStart; FORWARD_BATCH],
+        out: &mut [Solution; FORWARD_BATCH],
+    ) {
+        self.forward_lanes::<FORWARD_BATCH, AVX512>(front_mm, rear_mm, warm, out)
+    }
+
+    /// [`Geometry::forward_batch`] built for AVX2 (four `f64` lanes per instruction), without FMA
+    /// (the lanes stay bit-identical to the scalar solve): the supports in groups of
+    /// [`HALF_BATCH`], one 256-bit vector per value.
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    #[target_feature(enable = "avx2")]
+    fn forward_batch_avx2(
+        &self,
+        front_mm: &[f64; FORWARD_BATCH],
+        rear_mm: &[f64; FORWARD_BATCH],
+        warm: &mut [WarmStart; FORWARD_BATCH],
+        out: &mut [Solution; FORWARD_BATCH],
+    ) {
+        let (w, o) = (warm.as_chunks_mut::<HALF_BATCH>().0, out.as_chunks_mut::<HALF_BATCH>().0);
+        let (f, r) = (front_mm.as_chunks::<HALF_BATCH>().0, rear_mm.as_chunks::<HALF_BATCH>().0);
+        for (((f, r), w), o) in f.iter().zip(r).zip(w).zip(o) {
+            self.forward_lanes::<HALF_BATCH, AVX2>(f, r, w, o);
         }
-    };
+    }
+
+    /// [`Geometry::forward_batch`] for the baseline instruction set: the supports in groups of
+    /// [`HALF_BATCH`], as in the AVX2 build.
+    fn forward_batch_baseline(
+        &self,
+        front_mm: &[f64; FORWARD_BATCH],
+        rear_mm: &[f64; FORWARD_BATCH],
+        warm: &mut [WarmStart; FORWARD_BATCH],
+        out: &mut [Solution; FORWARD_BATCH],
+    ) {
+        let (w, o) = (warm.as_chunks_mut::<HALF_BATCH>().0, out.as_chunks_mut::<HALF_BATCH>().0);
+        let (f, r) = (front_mm.as_chunks::<HALF_BATCH>().0, rear_mm.as_chunks::<HALF_BATCH>().0);
+        for (((f, r), w), o) in f.iter().zip(r).zip(w).zip(o) {
+            self.forward_lanes::<HALF_BATCH, BASELINE>(f, r, w, o);
+        }
+    }
 }
-
-forward_batch_variant!(
-    /// [`Geometry::forward_batch`] built for AVX-512 with 256-bit vectors (VL): the same four
-    /// lanes per instruction as AVX2, but 32 vector registers instead of 16, so that far fewer of
-    /// the solve's values are spilled to the stack. Rust never fuses a multiply and an add (FMA
-    /// comes with AVX-512F but is not used): the lanes stay bit-identical to the scalar solve.
-    forward_batch_avx512,
-    "avx512f,avx512vl"
-);
-
-forward_batch_variant!(
-    /// [`Geometry::forward_batch`] built for AVX2 (four `f64` lanes per instruction), without FMA:
-    /// the lanes stay bit-identical to the scalar solve.
-    forward_batch_avx2,
-    "avx2"
-);
 
 /// A placeholder for the gathers of a warm state that holds no solution (never used: such a support
 /// is not solved in a lane).
 const ZERO_ANGLES: [Angle; 2] = [Angle { rad: 0.0, u: Vec2::new(1.0, 0.0) }; 2];
 
-/// The inputs of [`Geometry::forward_lanes`], support `src[k]`'s in lane `k`.
+/// The inputs of [`Geometry::forward_lanes`], support `src[k]`'s in lane `k`. Aligned to 64 bytes so
+/// that with eight lanes each field is one aligned 512-bit vector.
+#[repr(align(64))]
 struct LaneInputs<const N: usize> {
     s1: Lanes<N>,
     s2: Lanes<N>,
@@ -326,7 +359,8 @@ struct LaneInputs<const N: usize> {
 }
 
 /// The results of [`Geometry::forward_lanes`] for all lanes, for [`scatter_transposed`] (every lane
-/// solved, AVX2) or [`Geometry::scatter_outputs`].
+/// solved, AVX2 or AVX-512) or [`Geometry::scatter_outputs`]. Aligned as [`LaneInputs`].
+#[repr(align(64))]
 struct LaneOutputs<const N: usize> {
     pose: Pose<Lanes<N>>,
     residual_mm: Lanes<N>,
@@ -412,13 +446,15 @@ fn gather_inputs<const N: usize>(
 }
 
 /// `Angle` keeps Rust's layout (`#[repr(C)]` on it cost the scalar solve 7 instructions), so the
-/// 4x4 transposes ([`gather_transposed`], [`scatter_transposed`]) rely on this check that its
-/// fields lie in the same order in one lane and in four.
+/// transposes ([`gather_transposed`], [`gather_transposed8`], [`scatter_transposed`]) rely on this
+/// check that its fields lie in the same order in one lane, in four and in eight.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 const _: () = {
     use core::mem::offset_of;
     assert!(offset_of!(Angle<Lanes<4>>, rad) == 4 * offset_of!(Angle, rad));
     assert!(offset_of!(Angle<Lanes<4>>, u) == 4 * offset_of!(Angle, u));
+    assert!(offset_of!(Angle<Lanes<8>>, rad) == 8 * offset_of!(Angle, rad));
+    assert!(offset_of!(Angle<Lanes<8>>, u) == 8 * offset_of!(Angle, u));
 };
 
 /// `t` as the `M` `f64`s it is made of.
@@ -436,50 +472,55 @@ unsafe fn as_f64s_mut<T, const M: usize>(t: &mut T) -> &mut [f64; M] {
     unsafe { &mut *(t as *mut T).cast::<[f64; M]>() }
 }
 
-/// `t`, made of `M` lane vectors of four `f64`s, as those vectors (one row per field, one column
+/// `t`, made of `M` lane vectors of `N` `f64`s, as those vectors (one row per field, one column
 /// per lane).
 ///
 /// # Safety
-/// As [`as_f64s_mut`], with `[f64; 4]` (a `Lanes<4>`) in place of `f64`.
+/// As [`as_f64s_mut`], with `[f64; N]` (a `Lanes<N>`) in place of `f64`.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[inline(always)]
-unsafe fn as_f64s<T, const M: usize>(t: &T) -> &[[f64; 4]; M] {
-    const { assert!(core::mem::size_of::<T>() == 32 * M) };
-    // SAFETY: the caller's contract: `T` is `M` `[f64; 4]`s (size checked above).
-    unsafe { &*(t as *const T).cast::<[[f64; 4]; M]>() }
+unsafe fn as_f64s<T, const N: usize, const M: usize>(t: &T) -> &[[f64; N]; M] {
+    const { assert!(core::mem::size_of::<T>() == 8 * N * M) };
+    // SAFETY: the caller's contract: `T` is `M` `[f64; N]`s (size checked above).
+    unsafe { &*(t as *const T).cast::<[[f64; N]; M]>() }
 }
 
-/// Writes lane `k` of `src` (`M` fields of four lanes each) to `dst[k]`, four fields of the four
-/// lanes at a time by a 4x4 transpose in AVX registers. For four lanes only (`N == 4`; any other
-/// `N` writes nothing).
+/// Writes lane `k` of `src` (`M` fields of `N` lanes each) to `dst[k]`, four fields of four lanes
+/// at a time by a 4x4 transpose in AVX registers. For `N` a multiple of four (the AVX2 build's
+/// `N == 4`); the lanes beyond the last multiple of four are not written.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[target_feature(enable = "avx2")]
 #[inline]
-fn transpose4<const M: usize, const N: usize>(src: &[[f64; 4]; M], mut dst: [&mut [f64; M]; N]) {
+fn transpose4<const M: usize, const N: usize>(src: &[[f64; N]; M], mut dst: [&mut [f64; M]; N]) {
     use core::arch::x86_64::{_mm256_loadu_pd, _mm256_storeu_pd};
-    let [d0, d1, d2, d3] = &mut dst[..] else { return };
-    let mut f = 0;
-    while f + 4 <= M {
-        let r = &src[f..f + 4];
-        // SAFETY: `r` holds four rows of four `f64`s and each `dst[k][f..f + 4]` four `f64`s
-        // (`f + 4 <= M`); the loads and stores are unaligned ones.
-        unsafe {
-            let t = transpose_4x4([0, 1, 2, 3].map(|j| _mm256_loadu_pd(r[j].as_ptr())));
-            _mm256_storeu_pd(d0[f..f + 4].as_mut_ptr(), t[0]);
-            _mm256_storeu_pd(d1[f..f + 4].as_mut_ptr(), t[1]);
-            _mm256_storeu_pd(d2[f..f + 4].as_mut_ptr(), t[2]);
-            _mm256_storeu_pd(d3[f..f + 4].as_mut_ptr(), t[3]);
+    for (b, d) in dst.chunks_exact_mut(4).enumerate() {
+        let [d0, d1, d2, d3] = d else { return };
+        let l = 4 * b;
+        let mut f = 0;
+        while f + 4 <= M {
+            let r = &src[f..f + 4];
+            // SAFETY: `r` holds four rows of `N` `f64`s, lanes `l..l + 4` of which are read
+            // (`l + 4 <= N`), and each `dst[k][f..f + 4]` four `f64`s (`f + 4 <= M`); the loads and
+            // stores are unaligned ones.
+            unsafe {
+                let t = transpose_4x4([0, 1, 2, 3].map(|j| _mm256_loadu_pd(r[j][l..l + 4].as_ptr())));
+                _mm256_storeu_pd(d0[f..f + 4].as_mut_ptr(), t[0]);
+                _mm256_storeu_pd(d1[f..f + 4].as_mut_ptr(), t[1]);
+                _mm256_storeu_pd(d2[f..f + 4].as_mut_ptr(), t[2]);
+                _mm256_storeu_pd(d3[f..f + 4].as_mut_ptr(), t[3]);
+            }
+            f += 4;
         }
-        f += 4;
-    }
-    while f < M {
-        (d0[f], d1[f], d2[f], d3[f]) = (src[f][0], src[f][1], src[f][2], src[f][3]);
-        f += 1;
+        while f < M {
+            (d0[f], d1[f], d2[f], d3[f]) = (src[f][l], src[f][l + 1], src[f][l + 2], src[f][l + 3]);
+            f += 1;
+        }
     }
 }
 
 /// [`gather_inputs`] for four supports that are all ready (`src` the identity), the warm states'
-/// `q`, `out` and `dq_ds` read by 4x4 transposes ([`transpose_4x4`]).
+/// `q`, `out` and `dq_ds` read by 4x4 transposes ([`transpose_4x4`]). For `N == 4` (the AVX2
+/// build); eight lanes have [`gather_transposed8`].
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[target_feature(enable = "avx2")]
 #[inline(never)]
@@ -505,30 +546,139 @@ fn gather_transposed<const N: usize>(front_mm: &[f64; N], rear_mm: &[f64; N], wa
     r
 }
 
-/// The inverse of [`transpose4`]: field `f` of `src[k]` written to lane `k` of field `f` of `dst`.
+/// [`transpose4`] for eight lanes (`N == 8`; any other `N` writes nothing), with AVX-512F: each
+/// row of four fields is read as one 512-bit vector per field and its halves (lanes 0-3, 4-7)
+/// transposed as there.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx512f")]
 #[inline]
-fn gather4<const M: usize, const N: usize>(src: [&[f64; M]; N], dst: &mut [[f64; 4]; M]) {
-    use core::arch::x86_64::{_mm256_loadu_pd, _mm256_storeu_pd};
-    let [s0, s1, s2, s3] = &src[..] else { return };
+fn transpose8<const M: usize, const N: usize>(src: &[[f64; N]; M], mut dst: [&mut [f64; M]; N]) {
+    use core::arch::x86_64::{_mm256_storeu_pd, _mm512_castpd512_pd256, _mm512_extractf64x4_pd, _mm512_loadu_pd};
+    let [d0, d1, d2, d3, d4, d5, d6, d7] = &mut dst[..] else { return };
     let mut f = 0;
     while f + 4 <= M {
-        let d = &mut dst[f..f + 4];
-        // SAFETY: each `src[k][f..f + 4]` and `d` hold four `f64`s, four rows of four (`f + 4 <= M`);
-        // unaligned loads and stores.
+        let r = &src[f..f + 4];
+        // SAFETY: `r` holds four rows of eight `f64`s and each `dst[k][f..f + 4]` four `f64`s
+        // (`f + 4 <= M`); the loads and stores are unaligned ones.
         unsafe {
-            let r = [s0, s1, s2, s3].map(|s| _mm256_loadu_pd(s[f..f + 4].as_ptr()));
-            let t = transpose_4x4(r);
-            for j in 0..4 {
-                _mm256_storeu_pd(d[j].as_mut_ptr(), t[j]);
+            let v = [0, 1, 2, 3].map(|j| _mm512_loadu_pd(r[j].as_ptr()));
+            let lo = transpose_4x4(v.map(|x| _mm512_castpd512_pd256(x)));
+            let hi = transpose_4x4(v.map(|x| _mm512_extractf64x4_pd::<1>(x)));
+            for (d, t) in [&mut *d0, &mut *d1, &mut *d2, &mut *d3].into_iter().zip(lo) {
+                _mm256_storeu_pd(d[f..f + 4].as_mut_ptr(), t);
+            }
+            for (d, t) in [&mut *d4, &mut *d5, &mut *d6, &mut *d7].into_iter().zip(hi) {
+                _mm256_storeu_pd(d[f..f + 4].as_mut_ptr(), t);
             }
         }
         f += 4;
     }
     while f < M {
-        dst[f] = [s0[f], s1[f], s2[f], s3[f]];
+        for (k, d) in
+            [&mut *d0, &mut *d1, &mut *d2, &mut *d3, &mut *d4, &mut *d5, &mut *d6, &mut *d7].into_iter().enumerate()
+        {
+            d[f] = src[f][k];
+        }
         f += 1;
+    }
+}
+
+/// [`gather4`] for eight lanes (`N == 8`; any other `N` writes nothing), with AVX-512F: the two
+/// halves' 4x4 transposes joined into one 512-bit vector per field, stored whole (so that the
+/// solve's 512-bit loads of them are forwarded from the stores).
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn gather8<const M: usize, const N: usize>(src: [&[f64; M]; N], dst: &mut [[f64; N]; M]) {
+    use core::arch::x86_64::{
+        _mm256_loadu_pd, _mm512_castpd256_pd512, _mm512_insertf64x4, _mm512_set_pd, _mm512_storeu_pd,
+    };
+    let [s0, s1, s2, s3, s4, s5, s6, s7] = &src[..] else { return };
+    let mut f = 0;
+    while f + 4 <= M {
+        let d = &mut dst[f..f + 4];
+        // SAFETY: each `src[k][f..f + 4]` holds four `f64`s (`f + 4 <= M`) and each row of `d`
+        // eight; unaligned loads and stores.
+        unsafe {
+            let lo = transpose_4x4([s0, s1, s2, s3].map(|s| _mm256_loadu_pd(s[f..f + 4].as_ptr())));
+            let hi = transpose_4x4([s4, s5, s6, s7].map(|s| _mm256_loadu_pd(s[f..f + 4].as_ptr())));
+            for j in 0..4 {
+                let v = _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(lo[j]), hi[j]);
+                _mm512_storeu_pd(d[j].as_mut_ptr(), v);
+            }
+        }
+        f += 4;
+    }
+    while f < M {
+        // SAFETY: `dst[f]` holds eight `f64`s; an unaligned store.
+        unsafe {
+            let v = _mm512_set_pd(s7[f], s6[f], s5[f], s4[f], s3[f], s2[f], s1[f], s0[f]);
+            _mm512_storeu_pd(dst[f].as_mut_ptr(), v);
+        }
+        f += 1;
+    }
+}
+
+/// [`gather_transposed`] for eight supports, with [`gather8`]'s 8x4 transposes.
+///
+/// # Safety
+/// The processor has AVX-512F.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[inline(always)]
+unsafe fn gather_transposed8<const N: usize>(
+    front_mm: &[f64; N],
+    rear_mm: &[f64; N],
+    warm: &[WarmStart; N],
+) -> LaneInputs<N> {
+    let zero = Lanes::from(0.0);
+    let angle = Angle { rad: zero, u: Vector2::new(zero, zero) };
+    let mut r = LaneInputs {
+        s1: Lanes(*front_mm),
+        s2: Lanes(*rear_mm),
+        q: [angle; 2],
+        s: [Lanes(core::array::from_fn(|k| warm[k].s[0])), Lanes(core::array::from_fn(|k| warm[k].s[1]))],
+        dq_ds: [zero; 4],
+        out: [angle; 4],
+    };
+    // SAFETY: as in `gather_transposed`, with eight lanes; the processor has AVX-512F (the
+    // caller's contract).
+    unsafe {
+        let q = warm.each_ref().map(|w| as_f64s_ref(w.q.as_ref().unwrap_or(&ZERO_ANGLES)));
+        gather8::<6, N>(q, as_lanes_mut(&mut r.q));
+        gather8::<12, N>(warm.each_ref().map(|w| as_f64s_ref(&w.out)), as_lanes_mut(&mut r.out));
+        gather8::<4, N>(warm.each_ref().map(|w| &w.dq_ds), as_lanes_mut(&mut r.dq_ds));
+    }
+    r
+}
+
+/// The inverse of [`transpose4`]: field `f` of `src[k]` written to lane `k` of field `f` of `dst`,
+/// for `N` a multiple of four as there.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn gather4<const M: usize, const N: usize>(src: [&[f64; M]; N], dst: &mut [[f64; N]; M]) {
+    use core::arch::x86_64::{_mm256_loadu_pd, _mm256_storeu_pd};
+    for (b, s) in src.chunks_exact(4).enumerate() {
+        let [s0, s1, s2, s3] = s else { return };
+        let l = 4 * b;
+        let mut f = 0;
+        while f + 4 <= M {
+            let d = &mut dst[f..f + 4];
+            // SAFETY: each `src[k][f..f + 4]` holds four `f64`s (`f + 4 <= M`) and each row of `d`
+            // `N`, of which lanes `l..l + 4` are written (`l + 4 <= N`); unaligned loads and stores.
+            unsafe {
+                let r = [s0, s1, s2, s3].map(|s| _mm256_loadu_pd(s[f..f + 4].as_ptr()));
+                let t = transpose_4x4(r);
+                for j in 0..4 {
+                    _mm256_storeu_pd(d[j][l..l + 4].as_mut_ptr(), t[j]);
+                }
+            }
+            f += 4;
+        }
+        while f < M {
+            dst[f][l..l + 4].copy_from_slice(&[s0[f], s1[f], s2[f], s3[f]]);
+            f += 1;
+        }
     }
 }
 
@@ -566,10 +716,10 @@ unsafe fn as_f64s_ref<T, const M: usize>(t: &T) -> &[f64; M] {
 /// As [`as_f64s`].
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[inline(always)]
-unsafe fn as_lanes_mut<T, const M: usize>(t: &mut T) -> &mut [[f64; 4]; M] {
-    const { assert!(core::mem::size_of::<T>() == 32 * M) };
-    // SAFETY: the caller's contract: `T` is `M` `[f64; 4]`s (size checked above).
-    unsafe { &mut *(t as *mut T).cast::<[[f64; 4]; M]>() }
+unsafe fn as_lanes_mut<T, const N: usize, const M: usize>(t: &mut T) -> &mut [[f64; N]; M] {
+    const { assert!(core::mem::size_of::<T>() == 8 * N * M) };
+    // SAFETY: the caller's contract: `T` is `M` `[f64; N]`s (size checked above).
+    unsafe { &mut *(t as *mut T).cast::<[[f64; N]; M]>() }
 }
 
 /// A placeholder for a solution that holds no pose yet, before the transposes overwrite every
@@ -594,14 +744,14 @@ fn placeholder_pose() -> Pose {
 /// Writes every lane of `lanes` to support `k`'s solution and warm state (lane `k` to `sols[k]` and
 /// `warm[k]`): what [`Geometry::forward`] gives on its usual course, one Newton step from the
 /// prediction, for inputs `front_mm`, `rear_mm`. The fields that are `f64`s are written by 4x4
-/// transposes ([`transpose4`]). A field that is an `Option` is made `Some` first and then
+/// transposes ([`transpose4`] for four lanes, [`transpose8`] for eight). A field that is an `Option` is made `Some` first and then
 /// overwritten: a solution's pose is `Some` after its first solve, and a solved lane's warm state
 /// holds a solution (`WarmStart::lane_ready`). Inlined into the solve, so that the lanes' results
 /// go from registers into the transposes instead of through a stack copy of [`LaneOutputs`] (a
 /// function with `#[target_feature]` cannot be `#[inline(always)]`, and LLVM kept it out of line).
 ///
 /// # Safety
-/// The processor has AVX2.
+/// The processor has AVX2, and AVX-512F if `N` is 8.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[inline(always)]
 unsafe fn scatter_transposed<const N: usize>(
@@ -615,15 +765,23 @@ unsafe fn scatter_transposed<const N: usize>(
     // state's `q` (two angles of three `f64`s), `out` (four) and `dq_ds`.
     // SAFETY: each view is of a type made of `f64`s only, in the same order in one lane and in four
     // (`Pose`, `PinPoints` and nalgebra's matrices are `#[repr(C)]`, `Angle`'s order is asserted
-    // at compile time after `gather_inputs`, `Lanes` is an array), and `N` is 4 (checked by the caller and by the views' sizes);
-    // the processor has AVX2 (the caller's contract).
+    // at compile time after `gather_inputs`, `Lanes` is an array), and `N` is 4 or 8 (checked by
+    // the caller and by the views' sizes); the processor has AVX2, and AVX-512F for eight lanes
+    // (the caller's contract).
     unsafe {
         let pose = sols.each_mut().map(|s| as_f64s_mut(&mut *s.pose.get_or_insert_with(placeholder_pose)));
-        transpose4::<37, N>(as_f64s(&lanes.pose), pose);
         let q = warm.each_mut().map(|w| as_f64s_mut(&mut *w.q.get_or_insert(ZERO_ANGLES)));
-        transpose4::<6, N>(as_f64s(&lanes.q), q);
-        transpose4::<12, N>(as_f64s(&lanes.out), warm.each_mut().map(|w| as_f64s_mut(&mut w.out)));
-        transpose4::<4, N>(as_f64s(&lanes.dq_ds), warm.each_mut().map(|w| &mut w.dq_ds));
+        if N == 8 {
+            transpose8::<37, N>(as_f64s(&lanes.pose), pose);
+            transpose8::<6, N>(as_f64s(&lanes.q), q);
+            transpose8::<12, N>(as_f64s(&lanes.out), warm.each_mut().map(|w| as_f64s_mut(&mut w.out)));
+            transpose8::<4, N>(as_f64s(&lanes.dq_ds), warm.each_mut().map(|w| &mut w.dq_ds));
+        } else {
+            transpose4::<37, N>(as_f64s(&lanes.pose), pose);
+            transpose4::<6, N>(as_f64s(&lanes.q), q);
+            transpose4::<12, N>(as_f64s(&lanes.out), warm.each_mut().map(|w| as_f64s_mut(&mut w.out)));
+            transpose4::<4, N>(as_f64s(&lanes.dq_ds), warm.each_mut().map(|w| &mut w.dq_ds));
+        }
     }
     for k in 0..N {
         let sol = &mut sols[k];
@@ -828,9 +986,10 @@ impl Geometry {
     /// input, a step that does not settle, the periodic resynchronisation) is solved afterwards by
     /// [`Geometry::forward`] itself. The lanes run the scalar solver's own code (generic over its
     /// number type) with the same operations in the same order: no fused multiply-add, so no
-    /// rounding differs. With `std` on x86-64 the lanes use AVX-512 (F and VL, on 256-bit vectors)
-    /// or AVX2 where the processor has it (detected at run time); elsewhere the same code is built
-    /// for the baseline instruction set.
+    /// rounding differs. With `std` on x86-64 the lanes use AVX-512 (F, VL and DQ; all eight lanes in
+    /// 512-bit vectors) or AVX2 (two groups of four lanes in 256-bit vectors) where the processor
+    /// has it (detected at run time); elsewhere the same code is built for the baseline instruction
+    /// set, in groups of four.
     ///
     /// No allocation, no I/O; the work is bounded as for [`Geometry::forward`].
     #[inline]
@@ -843,8 +1002,11 @@ impl Geometry {
     ) {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         {
-            if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl") {
-                // SAFETY: the processor has AVX-512F and VL (checked just above).
+            if std::is_x86_feature_detected!("avx512f")
+                && std::is_x86_feature_detected!("avx512vl")
+                && std::is_x86_feature_detected!("avx512dq")
+            {
+                // SAFETY: the processor has AVX-512F, VL and DQ (checked just above).
                 return unsafe { self.forward_batch_avx512(front_mm, rear_mm, warm, out) };
             }
             if std::is_x86_feature_detected!("avx2") {
@@ -852,15 +1014,16 @@ impl Geometry {
                 return unsafe { self.forward_batch_avx2(front_mm, rear_mm, warm, out) };
             }
         }
-        self.forward_lanes::<FORWARD_BATCH, false>(front_mm, rear_mm, warm, out)
+        self.forward_batch_baseline(front_mm, rear_mm, warm, out)
     }
 
     /// The body of [`Geometry::forward_batch`] for `N` lanes, inlined into each instruction-set
-    /// variant. `AVX2` is true only in the variants built for AVX2 or AVX-512 (so reached only on a
-    /// processor that has AVX2): their results are written out by 4x4 transposes
-    /// ([`scatter_transposed`]).
+    /// variant. `ISA` is [`AVX2`] or [`AVX512`] only in the variants built for them (so reached only
+    /// on a processor that has them): their inputs are read and their results written out by
+    /// transposes in vector registers ([`gather_transposed`] or [`gather_transposed8`],
+    /// [`scatter_transposed`]).
     #[inline(always)]
-    fn forward_lanes<const N: usize, const AVX2: bool>(
+    fn forward_lanes<const N: usize, const ISA: u8>(
         &self,
         front_mm: &[f64; N],
         rear_mm: &[f64; N],
@@ -880,8 +1043,12 @@ impl Geometry {
             // `out` only for the pose): read up front, they stay live, and LLVM copied them from
             // this slot to spill slots.
             #[cfg(all(feature = "std", target_arch = "x86_64"))]
-            let inputs = if AVX2 && N == 4 && ready.iter().all(|&r| r) {
-                // SAFETY: as for `scatter_transposed` below: `AVX2` is true only in
+            let inputs = if ISA == AVX512 && N == 8 && ready.iter().all(|&r| r) {
+                // SAFETY: `ISA` is `AVX512` only in `forward_batch_avx512`, reached after detecting
+                // AVX-512F.
+                unsafe { gather_transposed8(front_mm, rear_mm, warm) }
+            } else if ISA != BASELINE && N == 4 && ready.iter().all(|&r| r) {
+                // SAFETY: as for `scatter_transposed` below: `ISA` is not `BASELINE` only in
                 // the variants reached after detecting AVX2 or AVX-512F.
                 unsafe { gather_transposed(front_mm, rear_mm, warm) }
             } else {
@@ -905,11 +1072,12 @@ impl Geometry {
                     status: self.status_lanes(pose.pitch_rad, pose.min_transmission, inputs.s1, inputs.s2),
                 };
                 #[cfg(all(feature = "std", target_arch = "x86_64"))]
-                if AVX2 && N == 4 && solved.iter().all(|&x| x) {
+                if ISA != BASELINE && (N == 4 || N == 8 && ISA == AVX512) && solved.iter().all(|&x| x) {
                     // The usual case, every lane solved.
-                    // SAFETY: `AVX2` is true only in `forward_batch_avx2` and `forward_batch_avx512`,
-                    // which `forward_batch` calls only after detecting AVX2, or AVX-512F (a superset
-                    // of AVX2, as its own variant's code already assumes).
+                    // SAFETY: `ISA` is not `BASELINE` only in `forward_batch_avx2` and
+                    // `forward_batch_avx512`, which `forward_batch` calls only after detecting AVX2,
+                    // or AVX-512F (a superset of AVX2, as its own variant's code already assumes);
+                    // eight lanes only in the latter.
                     unsafe { scatter_transposed(&lanes, front_mm, rear_mm, sols, warm) };
                     return;
                 }
@@ -1460,7 +1628,7 @@ mod batch_tests {
     use proptest::prelude::*;
 
     const B: usize = FORWARD_BATCH;
-    const _: () = assert!(B == 4, "the strategies below make four supports");
+    const _: () = assert!(B == 8, "the strategies below make eight supports");
 
     /// Every bit of a solution, pose included (angles, pins, Jacobian).
     fn bits(s: &Solution) -> Vec<u64> {
@@ -1528,7 +1696,7 @@ mod batch_tests {
             #[cfg(all(feature = "std", target_arch = "x86_64"))]
             // SAFETY: the processor has AVX2 (checked in the guard).
             1 if std::is_x86_feature_detected!("avx2") => unsafe { g.forward_batch_avx2(front, rear, w, o) },
-            _ => g.forward_lanes::<B, false>(front, rear, w, o),
+            _ => g.forward_batch_baseline(front, rear, w, o),
         }
     }
 
@@ -1597,14 +1765,14 @@ mod batch_tests {
         /// batched solution and warm state is the scalar solver's, bit for bit.
         #[test]
         fn batch_is_bit_identical_to_scalar(
-            starts in proptest::array::uniform4((1150.0f64..2350.0, 1150.0f64..2350.0)),
-            steps in proptest::collection::vec(proptest::array::uniform4(step()), 1..60),
+            starts in proptest::array::uniform8((1150.0f64..2350.0, 1150.0f64..2350.0)),
+            steps in proptest::collection::vec(proptest::array::uniform8(step()), 1..60),
         ) {
             agree(&Geometry::paper(), starts, &steps)?;
         }
     }
 
-    /// 3000 cycles of four supports on smooth trajectories at different speeds (through the
+    /// 3000 cycles of eight supports on smooth trajectories at different speeds (through the
     /// resynchronisation every 1024 warm solves, and with one support's readings missing now and
     /// then): bit for bit the scalar solver, with most lanes on the one-step course.
     #[test]
@@ -1613,7 +1781,7 @@ mod batch_tests {
         let steps: Vec<[Step; B]> = (0..3000)
             .map(|n| {
                 core::array::from_fn(|k| {
-                    let speed = 0.2 + 0.3 * k as f64;
+                    let speed = 0.2 + 0.3 * (k % 4) as f64;
                     let t = n as f64 * 1e-3 * speed;
                     if k == 3 && n % 500 == 499 {
                         Step::Invalid(f64::NAN)
@@ -1623,8 +1791,17 @@ mod batch_tests {
                 })
             })
             .collect();
-        let starts = [(1750.0, 1750.0), (1600.0, 1900.0), (2000.0, 1700.0), (1400.0, 1450.0)];
+        let starts = [
+            (1750.0, 1750.0),
+            (1600.0, 1900.0),
+            (2000.0, 1700.0),
+            (1400.0, 1450.0),
+            (1850.0, 1650.0),
+            (1500.0, 1550.0),
+            (2100.0, 2050.0),
+            (1300.0, 1350.0),
+        ];
         let (laned, alone) = agree(&g, starts, &steps).unwrap();
-        assert!(laned > 11_900 && alone >= 4, "{laned} solves in lanes, {alone} alone");
+        assert!(laned > 23_800 && alone >= 8, "{laned} solves in lanes, {alone} alone");
     }
 }
