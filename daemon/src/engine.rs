@@ -10,8 +10,7 @@ use core::mem::MaybeUninit;
 use shieldpose_adapters::{CanId, DecodeCounters, DecodeErrorKind, FrameMap, Quantity, Reading, ReceivedFrame};
 use shieldpose_config::daemon::CheckConfig;
 use shieldpose_kinematics::{
-    AttitudeSigma, FORWARD_BATCH, Geometry, Pose, RoofLoad, Solution, Status, WarmStart, propagate_sigma,
-    propagate_sigma_batch,
+    AttitudeSigma, FORWARD_BATCH, Geometry, Pose, RoofLoad, Solution, Status, WarmStart, propagate_sigma_batch,
 };
 use shieldpose_shm_types::{FaceAttitude, MAX_SUPPORTS, SolverOutcome, SupportAttitude, SupportStatus};
 
@@ -117,9 +116,9 @@ pub struct Engine {
     /// Per signal index of `map`.
     destinations: Box<[Destination]>,
     slots: Vec<Slot>,
-    /// The forward solver's warm start of each slot (by slot index). Apart from the slots: four
-    /// consecutive ones are the batched solver's `&mut [WarmStart; 4]` in place, not copied in
-    /// and out (about 200 bytes each way per support).
+    /// The forward solver's warm start of each slot (by slot index). Apart from the slots:
+    /// [`FORWARD_BATCH`] consecutive ones are the batched solver's `&mut [WarmStart;
+    /// FORWARD_BATCH]` in place, not copied in and out (about 200 bytes each way per support).
     warm: Vec<WarmStart>,
     unknown_std: [u64; 32],
     unknown_ext: [u32; EXTENDED_UNKNOWN_SLOTS],
@@ -368,10 +367,10 @@ fn value(i: &Input) -> f64 {
 /// Solves the supports whose inputs changed (`dirty`, left set for the write pass) into their
 /// `last` attitude, [`FORWARD_BATCH`] at a time through [`Geometry::forward_batch`],
 /// [`Geometry::roof_load_batch`] and [`propagate_sigma_batch`] (the dependency chains overlap
-/// across supports; the results are bit for bit those of one-by-one solves), the last few one by
-/// one. A support's solve
-/// time is its share of its group's (from the first one's inputs to the last one's outputs); a
-/// support with a length missing is not solved (time 0). `warm` holds each slot's warm start.
+/// across supports; the results are bit for bit those of one-by-one solves); the last group,
+/// when fewer are left, is padded with lanes that have no input. A support's solve time is its
+/// share of its group's (from the first one's inputs to the last one's outputs); a support with a
+/// length missing is not solved (time 0). `warm` holds each slot's warm start.
 fn solve_dirty(
     g: &Geometry,
     sigma_mm: f64,
@@ -380,9 +379,8 @@ fn solve_dirty(
     warm: &mut [WarmStart],
     clock: &impl Fn() -> u64,
 ) {
-    let mut group = [0usize; FORWARD_BATCH];
-    let (mut front, mut rear) = ([0.0; FORWARD_BATCH], [0.0; FORWARD_BATCH]);
-    let mut sols = [Solution::default(); FORWARD_BATCH];
+    let mut group =
+        Group { slot: [0; FORWARD_BATCH], front: [f64::NAN; FORWARD_BATCH], rear: [f64::NAN; FORWARD_BATCH] };
     let (mut n, mut t0) = (0, 0);
     for k in 0..slots.len() {
         if !slots[k].dirty {
@@ -393,55 +391,69 @@ fn solve_dirty(
         }
         // Not solved (a length missing): its attitude, solve time 0 included, is final.
         let Some((f, r)) = prepare_slot(checks, &mut slots[k], &mut warm[k]) else { continue };
-        (group[n], front[n], rear[n]) = (k, f, r);
+        (group.slot[n], group.front[n], group.rear[n]) = (k, f, r);
         n += 1;
         if n == FORWARD_BATCH {
-            // Ascending slot indices: consecutive exactly when the last is the first plus 3.
-            let first = group[0];
-            match warm[first..].first_chunk_mut::<FORWARD_BATCH>() {
-                Some(w) if group[FORWARD_BATCH - 1] == first + FORWARD_BATCH - 1 => {
-                    g.forward_batch(&front, &rear, w, &mut sols);
-                }
-                _ => {
-                    let mut w = group.map(|k| warm[k]);
-                    g.forward_batch(&front, &rear, &mut w, &mut sols);
-                    for (j, &k) in group.iter().enumerate() {
-                        warm[k] = w[j];
-                    }
-                }
-            }
-            // The column group forces of the supports with a pose and every pressure.
-            let mut poses: [Option<&Pose>; FORWARD_BATCH] = [None; FORWARD_BATCH];
-            let (mut f1, mut f2) = ([f64::NAN; FORWARD_BATCH], [f64::NAN; FORWARD_BATCH]);
-            for (j, &k) in group.iter().enumerate() {
-                if let Some((a, b)) = group_forces(g, &slots[k].last) {
-                    (f1[j], f2[j]) = (a, b);
-                    poses[j] = sols[j].pose.as_ref();
-                }
-            }
-            let loads = g.roof_load_batch(poses, &f1, &f2);
-            let sigmas = propagate_sigma_batch(sols.each_ref().map(|s| s.pose.as_ref()), sigma_mm, sigma_mm);
-            for (j, &k) in group.iter().enumerate() {
-                finish_slot(g, &mut slots[k], &mut warm[k], &sols[j], sigmas[j], (f1[j], f2[j]), loads[j]);
-            }
-            share_time(slots, &group, clock().saturating_sub(t0));
+            solve_group(g, sigma_mm, slots, warm, &group, n);
+            share_time(slots, &group.slot, clock().saturating_sub(t0));
             n = 0;
         }
     }
     if n > 0 {
-        for (j, &k) in group[..n].iter().enumerate() {
-            let slot = &mut slots[k];
-            let sol = g.forward(front[j], rear[j], &mut warm[k]);
-            let forces = group_forces(g, &slot.last);
-            let load = match (&sol.pose, forces) {
-                (Some(pose), Some((a, b))) => g.roof_load(pose, a, b),
-                _ => None,
-            };
-            let sigma =
-                sol.pose.as_ref().and_then(|p| g.attitude_jacobian(p)).map(|j| propagate_sigma(&j, sigma_mm, sigma_mm));
-            finish_slot(g, slot, &mut warm[k], &sol, sigma, forces.unwrap_or((f64::NAN, f64::NAN)), load);
+        // The lanes past `n` get no input (NaN lengths): the batch solves them alone, at once, as
+        // invalid, and their results are dropped.
+        group.front[n..].fill(f64::NAN);
+        group.rear[n..].fill(f64::NAN);
+        solve_group(g, sigma_mm, slots, warm, &group, n);
+        share_time(slots, &group.slot[..n], clock().saturating_sub(t0));
+    }
+}
+
+/// The supports of one [`FORWARD_BATCH`] group: slot indices (ascending) and column lengths.
+struct Group {
+    slot: [usize; FORWARD_BATCH],
+    front: [f64; FORWARD_BATCH],
+    rear: [f64; FORWARD_BATCH],
+}
+
+/// Solves the first `n` supports of `group` (the lanes past `n` have NaN lengths and no slot) and
+/// finishes their attitudes: forward solve, roof load and sensor noise, each in lanes.
+fn solve_group(g: &Geometry, sigma_mm: f64, slots: &mut [Slot], warm: &mut [WarmStart], group: &Group, n: usize) {
+    let mut sols = [Solution::default(); FORWARD_BATCH];
+    let first = group.slot[0];
+    // Ascending slot indices: consecutive exactly when the last is the first plus FORWARD_BATCH - 1.
+    match warm[first..].first_chunk_mut::<FORWARD_BATCH>() {
+        Some(w) if n == FORWARD_BATCH && group.slot[FORWARD_BATCH - 1] == first + FORWARD_BATCH - 1 => {
+            g.forward_batch(&group.front, &group.rear, w, &mut sols);
         }
-        share_time(slots, &group[..n], clock().saturating_sub(t0));
+        _ => {
+            let mut w = [WarmStart::default(); FORWARD_BATCH];
+            for (j, &k) in group.slot[..n].iter().enumerate() {
+                w[j] = warm[k];
+            }
+            g.forward_batch(&group.front, &group.rear, &mut w, &mut sols);
+            for (j, &k) in group.slot[..n].iter().enumerate() {
+                warm[k] = w[j];
+            }
+        }
+    }
+    // The column group forces of the supports with a pose and every pressure.
+    let mut poses: [Option<&Pose>; FORWARD_BATCH] = [None; FORWARD_BATCH];
+    let (mut f1, mut f2) = ([f64::NAN; FORWARD_BATCH], [f64::NAN; FORWARD_BATCH]);
+    for (j, &k) in group.slot[..n].iter().enumerate() {
+        if let Some((a, b)) = group_forces(g, &slots[k].last) {
+            (f1[j], f2[j]) = (a, b);
+            poses[j] = sols[j].pose.as_ref();
+        }
+    }
+    let loads = g.roof_load_batch(poses, &f1, &f2);
+    let mut solved: [Option<&Pose>; FORWARD_BATCH] = [None; FORWARD_BATCH];
+    for j in 0..n {
+        solved[j] = sols[j].pose.as_ref();
+    }
+    let sigmas = propagate_sigma_batch(solved, sigma_mm, sigma_mm);
+    for (j, &k) in group.slot[..n].iter().enumerate() {
+        finish_slot(g, &mut slots[k], &mut warm[k], &sols[j], sigmas[j], (f1[j], f2[j]), loads[j]);
     }
 }
 

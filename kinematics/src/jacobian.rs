@@ -82,9 +82,9 @@ pub fn propagate_sigma(j: &Matrix2, sigma_front_mm: f64, sigma_rear_mm: f64) -> 
 /// finite (where [`Geometry::attitude_jacobian`] is `None`). Bit for bit the one-support values:
 /// every lane runs the same IEEE operations in the same order.
 ///
-/// Why: a live face propagates the sensor noise of every support every cycle; in lanes the four
-/// supports' products and square roots take one instruction each, and the finiteness of the 16
-/// entries one comparison.
+/// Why: a live face propagates the sensor noise of every support every cycle; in lanes the
+/// supports' products and square roots share their instructions, and the finiteness of all their
+/// Jacobians' entries is one comparison.
 pub fn propagate_sigma_batch(
     poses: [Option<&Pose>; FORWARD_BATCH],
     sigma_front_mm: f64,
@@ -95,6 +95,10 @@ pub fn propagate_sigma_batch(
     let p = poses.map(|p| p.unwrap_or(any));
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     {
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor has AVX-512F (checked just above).
+            return unsafe { sigma_batch_avx512(&p, &poses, sigma_front_mm, sigma_rear_mm) };
+        }
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor has AVX2 (checked just above).
             return unsafe { sigma_batch_avx2(&p, &poses, sigma_front_mm, sigma_rear_mm) };
@@ -103,7 +107,20 @@ pub fn propagate_sigma_batch(
     sigma_batch_body(&p, &poses, sigma_front_mm, sigma_rear_mm)
 }
 
-/// [`propagate_sigma_batch`] built for AVX2 (4 lanes in one 256-bit register).
+/// [`propagate_sigma_batch`] built for AVX-512F (the eight lanes in one 512-bit register; no FMA,
+/// so the lanes stay bit-identical to [`propagate_sigma`]).
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx512f")]
+fn sigma_batch_avx512(
+    p: &[&Pose; FORWARD_BATCH],
+    poses: &[Option<&Pose>; FORWARD_BATCH],
+    sigma_front_mm: f64,
+    sigma_rear_mm: f64,
+) -> [Option<AttitudeSigma>; FORWARD_BATCH] {
+    sigma_batch_body(p, poses, sigma_front_mm, sigma_rear_mm)
+}
+
+/// [`propagate_sigma_batch`] built for AVX2 (the eight lanes in two 256-bit registers).
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[target_feature(enable = "avx2")]
 fn sigma_batch_avx2(
@@ -126,7 +143,7 @@ fn sigma_batch_body(
 ) -> [Option<AttitudeSigma>; FORWARD_BATCH] {
     let l = |f: fn(&Matrix2) -> f64| Lanes(p.map(|p| f(&p.jacobian)));
     let j = nalgebra::Matrix2::new(l(|j| j.m11), l(|j| j.m12), l(|j| j.m21), l(|j| j.m22));
-    // `x * 0` is 0 for a finite `x` and NaN otherwise: the sum is 0 exactly where all four are.
+    // `x * 0` is 0 for a finite `x` and NaN otherwise: the sum is 0 exactly where all four entries are.
     let finite = !(j.m11 * 0.0 + j.m12 * 0.0 + j.m21 * 0.0 + j.m22 * 0.0).ne(0.0);
     let (h, pitch, corr) = sigma_lanes(&j, sigma_front_mm, sigma_rear_mm);
     core::array::from_fn(|k| {

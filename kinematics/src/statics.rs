@@ -254,7 +254,7 @@ impl Geometry {
     /// [`Geometry::roof_load`]: every lane runs the same IEEE operations in the same order.
     ///
     /// Why: the equilibrium is a short chain of dependent products and two divisions per support;
-    /// side by side in lanes the four chains overlap and take a quarter of the instructions.
+    /// side by side in lanes the supports' chains overlap and share their instructions.
     #[inline]
     pub fn roof_load_batch(
         &self,
@@ -267,6 +267,10 @@ impl Geometry {
         let p = poses.map(|p| p.unwrap_or(any));
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         {
+            if std::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the processor has AVX-512F (checked just above).
+                return unsafe { self.roof_load_batch_avx512(&p, &poses, front_column_n, rear_column_n) };
+            }
             if std::is_x86_feature_detected!("avx2") {
                 // SAFETY: the processor has AVX2 (checked just above).
                 return unsafe { self.roof_load_batch_avx2(&p, &poses, front_column_n, rear_column_n) };
@@ -275,7 +279,21 @@ impl Geometry {
         self.roof_load_batch_body(&p, &poses, front_column_n, rear_column_n)
     }
 
-    /// [`Geometry::roof_load_batch`] built for AVX2 (4 lanes in one 256-bit register).
+    /// [`Geometry::roof_load_batch`] built for AVX-512F (the eight lanes in one 512-bit register;
+    /// no FMA, so the lanes stay bit-identical to [`Geometry::roof_load`]).
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    #[target_feature(enable = "avx512f")]
+    fn roof_load_batch_avx512(
+        &self,
+        p: &[&Pose; FORWARD_BATCH],
+        poses: &[Option<&Pose>; FORWARD_BATCH],
+        front_column_n: &[f64; FORWARD_BATCH],
+        rear_column_n: &[f64; FORWARD_BATCH],
+    ) -> [Option<RoofLoad>; FORWARD_BATCH] {
+        self.roof_load_batch_body(p, poses, front_column_n, rear_column_n)
+    }
+
+    /// [`Geometry::roof_load_batch`] built for AVX2 (the eight lanes in two 256-bit registers).
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     #[target_feature(enable = "avx2")]
     fn roof_load_batch_avx2(
@@ -560,6 +578,6 @@ mod tests {
             }
         }
         assert!(checked > 4000 && placed > 1000 && none > 500, "{checked} {placed} {none}");
-        assert_eq!(g.roof_load_batch([None; FORWARD_BATCH], &[1.0; FORWARD_BATCH], &[1.0; FORWARD_BATCH]), [None; 4]);
+        assert_eq!(g.roof_load_batch([None; FORWARD_BATCH], &[1.0; FORWARD_BATCH], &[1.0; FORWARD_BATCH]), [None; FORWARD_BATCH]);
     }
 }
