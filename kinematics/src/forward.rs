@@ -518,6 +518,24 @@ fn transpose4<const M: usize, const N: usize>(src: &[[f64; N]; M], mut dst: [&mu
     }
 }
 
+/// The lanes' inputs with the lengths (given and at the warm solution) filled in and the angles
+/// and `dq_ds` zero: the part of [`gather_transposed`] and [`gather_transposed8`] that needs no
+/// transpose.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[inline(always)]
+fn lengths_only<const N: usize>(front_mm: &[f64; N], rear_mm: &[f64; N], warm: &[WarmStart; N]) -> LaneInputs<N> {
+    let zero = Lanes::from(0.0);
+    let angle = Angle { rad: zero, u: Vector2::new(zero, zero) };
+    LaneInputs {
+        s1: Lanes(*front_mm),
+        s2: Lanes(*rear_mm),
+        q: [angle; 2],
+        s: [Lanes(core::array::from_fn(|k| warm[k].s[0])), Lanes(core::array::from_fn(|k| warm[k].s[1]))],
+        dq_ds: [zero; 4],
+        out: [angle; 4],
+    }
+}
+
 /// [`gather_inputs`] for four supports that are all ready (`src` the identity), the warm states'
 /// `q`, `out` and `dq_ds` read by 4x4 transposes ([`transpose_4x4`]). For `N == 4` (the AVX2
 /// build); eight lanes have [`gather_transposed8`].
@@ -525,16 +543,7 @@ fn transpose4<const M: usize, const N: usize>(src: &[[f64; N]; M], mut dst: [&mu
 #[target_feature(enable = "avx2")]
 #[inline(never)]
 fn gather_transposed<const N: usize>(front_mm: &[f64; N], rear_mm: &[f64; N], warm: &[WarmStart; N]) -> LaneInputs<N> {
-    let zero = Lanes::from(0.0);
-    let angle = Angle { rad: zero, u: Vector2::new(zero, zero) };
-    let mut r = LaneInputs {
-        s1: Lanes(*front_mm),
-        s2: Lanes(*rear_mm),
-        q: [angle; 2],
-        s: [Lanes(core::array::from_fn(|k| warm[k].s[0])), Lanes(core::array::from_fn(|k| warm[k].s[1]))],
-        dq_ds: [zero; 4],
-        out: [angle; 4],
-    };
+    let mut r = lengths_only(front_mm, rear_mm, warm);
     // SAFETY: as in `scatter_transposed`: views of `f64`s in the same order in one lane and in
     // four (`Angle`'s order asserted at compile time after `gather_inputs`), `N` 4.
     unsafe {
@@ -630,16 +639,7 @@ unsafe fn gather_transposed8<const N: usize>(
     rear_mm: &[f64; N],
     warm: &[WarmStart; N],
 ) -> LaneInputs<N> {
-    let zero = Lanes::from(0.0);
-    let angle = Angle { rad: zero, u: Vector2::new(zero, zero) };
-    let mut r = LaneInputs {
-        s1: Lanes(*front_mm),
-        s2: Lanes(*rear_mm),
-        q: [angle; 2],
-        s: [Lanes(core::array::from_fn(|k| warm[k].s[0])), Lanes(core::array::from_fn(|k| warm[k].s[1]))],
-        dq_ds: [zero; 4],
-        out: [angle; 4],
-    };
+    let mut r = lengths_only(front_mm, rear_mm, warm);
     // SAFETY: as in `gather_transposed`, with eight lanes; the processor has AVX-512F (the
     // caller's contract).
     unsafe {

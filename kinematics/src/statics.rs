@@ -578,6 +578,9 @@ mod tests {
             }
         }
         assert!(checked > 4000 && placed > 1000 && none > 500, "{checked} {placed} {none}");
-        assert_eq!(g.roof_load_batch([None; FORWARD_BATCH], &[1.0; FORWARD_BATCH], &[1.0; FORWARD_BATCH]), [None; FORWARD_BATCH]);
+        assert_eq!(
+            g.roof_load_batch([None; FORWARD_BATCH], &[1.0; FORWARD_BATCH], &[1.0; FORWARD_BATCH]),
+            [None; FORWARD_BATCH]
+        );
     }
 }
