@@ -289,8 +289,9 @@ const AVX512: u8 = 2;
 
 impl Geometry {
     /// [`Geometry::forward_batch`] built for AVX-512F: all [`FORWARD_BATCH`] (eight) lanes in one
-    /// 512-bit vector per value, so each instruction does twice the work of an AVX2 one (measured:
-    /// a median 13 % less wall time per support than four lanes in 256-bit vectors). Rust never fuses
+    /// 512-bit vector per value, so each instruction does twice the work of an AVX2 one (measured
+    /// against four lanes in 256-bit vectors, alternating rounds: a median 13 % to 23 % less wall
+    /// time per support, by how busy the machine was). Rust never fuses
     /// a multiply and an add (FMA comes with AVX-512F but is not used): the lanes stay
     /// bit-identical to the scalar solve.
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
