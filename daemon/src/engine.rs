@@ -453,7 +453,7 @@ fn solve_group(g: &Geometry, sigma_mm: f64, slots: &mut [Slot], warm: &mut [Warm
     }
     let sigmas = propagate_sigma_batch(solved, sigma_mm, sigma_mm);
     for (j, &k) in group.slot[..n].iter().enumerate() {
-        finish_slot(g, &mut slots[k], &mut warm[k], &sols[j], sigmas[j], (f1[j], f2[j]), loads[j]);
+        finish_slot(&mut slots[k], &mut warm[k], &sols[j], sigmas[j], (f1[j], f2[j]), loads[j]);
     }
 }
 
@@ -527,12 +527,11 @@ fn prepare_slot(checks: &CheckConfig, slot: &mut Slot, warm: &mut WarmStart) -> 
 
 /// The solution `sol` of one support, prepared by [`prepare_slot`], into `slot.last` (flags from
 /// the solve, pose, uncertainty, forces and statics). `sigma` is the column-length noise propagated
-/// to height and pitch at the pose ([`propagate_sigma`]; `None` without a pose, or at a singular
+/// to height and pitch at the pose ([`propagate_sigma_batch`]; `None` without a pose, or at a singular
 /// one). `forces` are its column group forces (N) when every pressure was seen ([`group_forces`];
 /// else unused), `load` the statics' roof load at the pose under them ([`Geometry::roof_load`];
 /// `None` without a pose or a pressure, and where the statics have no solution).
 fn finish_slot(
-    g: &Geometry,
     slot: &mut Slot,
     warm: &mut WarmStart,
     sol: &Solution,
@@ -553,6 +552,10 @@ fn finish_slot(
     };
     a.status.insert(flag);
     a.solver_outcome = outcome.code();
+    if pressures_seen {
+        a.front_force_kn = forces.0 / 1e3;
+        a.rear_force_kn = forces.1 / 1e3;
+    }
     if let Some(pose) = &sol.pose {
         let deg = |r: f64| r.to_degrees();
         a.height_mm = pose.height_mm;
@@ -567,9 +570,6 @@ fn finish_slot(
             a.sigma_pitch_deg = s.pitch_rad.to_degrees();
         }
         if pressures_seen {
-            let (f1, f2) = forces;
-            a.front_force_kn = f1 / 1e3;
-            a.rear_force_kn = f2 / 1e3;
             match load {
                 Some(st) => {
                     a.roof_load_kn = st.roof_load_n / 1e3;
@@ -583,9 +583,5 @@ fn finish_slot(
         }
     } else {
         warm.reset();
-    }
-    if pressures_seen && a.front_force_kn.is_nan() {
-        a.front_force_kn = g.group_force_n(a.front_pressure_mpa) / 1e3;
-        a.rear_force_kn = g.group_force_n(a.rear_pressure_mpa) / 1e3;
     }
 }

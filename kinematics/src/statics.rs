@@ -72,17 +72,33 @@ pub struct Imbalance {
     pub shield_moment_nmm: f64,
 }
 
-struct Frame {
-    e1: Vec2,
-    e2: Vec2,
-    uac: Vec2,
-    ubd: Vec2,
+/// The directions and weights of the statics' equations at a pose, for one support (`f64`) or for
+/// several at once (one per lane).
+struct Frame<R = f64> {
+    e1: Vector2<R>,
+    e2: Vector2<R>,
+    uac: Vector2<R>,
+    ubd: Vector2<R>,
     /// u(theta6), the canopy's direction F->G.
-    u6: Vec2,
-    wc: f64,
-    ws: f64,
-    gc: Vec2,
-    gs: Vec2,
+    u6: Vector2<R>,
+    wc: R,
+    ws: R,
+    gc: Vector2<R>,
+    gs: Vector2<R>,
+}
+
+/// The unknowns of the forward statics ([`Geometry::statics`]) as its block-triangular solve
+/// gives them, with the determinant of its 2x2 step (zero: no statics at this pose; the other
+/// values are then meaningless).
+struct ForwardSolve<R> {
+    ex: R,
+    ey: R,
+    n_ac: R,
+    n_bd: R,
+    roof: R,
+    /// `M = R (x_R - E_x)`, the roof load's moment about E with its sign in the equations.
+    m: R,
+    det: R,
 }
 
 /// The part of a [`Statics`] solution a live attitude carries: the roof load and where it acts.
@@ -165,51 +181,45 @@ fn sub<R: Real>(a: Vector2<R>, b: Vector2<R>) -> Vector2<R> {
 
 impl Geometry {
     fn frame(&self, pose: &Pose) -> Frame {
-        let pt = &pose.points;
+        self.frame_of(&roof_inputs(pose, 0.0, 0.0))
+    }
+
+    /// [`Frame`] of the pins in `q`, for every [`Real`].
+    #[inline(always)]
+    fn frame_of<R: Real>(&self, q: &RoofInputs<R>) -> Frame<R> {
+        let c = R::from;
         let m = &self.p.masses;
         // u(theta6) and u(theta4) from the pins (F = G - L_FG u6, E = C + L_CE u4): no trigonometry.
-        let u6 = (pt.g - pt.f) / self.p.canopy_fg_mm;
-        let u4 = (pt.e - pt.c) / self.p.shield_ce_mm;
+        let u6 = div(sub(q.g, q.f), c(self.p.canopy_fg_mm));
+        let u4 = div(sub(q.e, q.c), c(self.p.shield_ce_mm));
         Frame {
-            e1: (pt.g - pt.i) / pose.front_mm,
-            e2: (pt.f - pt.h) / pose.rear_mm,
-            uac: (pt.c - pt.a) / self.p.rear_link_mm,
-            ubd: (pt.d - pt.b) / self.p.front_link_mm,
+            e1: div(sub(q.g, q.i), q.front_mm),
+            e2: div(sub(q.f, q.h), q.rear_mm),
+            uac: div(sub(q.c, q.a), c(self.p.rear_link_mm)),
+            ubd: div(sub(q.d, q.b), c(self.p.front_link_mm)),
             u6,
-            wc: m.canopy_kg * m.gravity_mps2,
-            ws: m.shield_kg * m.gravity_mps2,
-            gc: pt.g + u6 * m.canopy_cg_mm[0] - perp(u6) * m.canopy_cg_mm[1],
-            gs: pt.c + u4 * m.shield_cg_mm[0] + perp(u4) * m.shield_cg_mm[1],
+            wc: c(m.canopy_kg * m.gravity_mps2),
+            ws: c(m.shield_kg * m.gravity_mps2),
+            gc: sub(add(q.g, scale(u6, c(m.canopy_cg_mm[0]))), scale(perp(u6), c(m.canopy_cg_mm[1]))),
+            gs: add(add(q.c, scale(u4, c(m.shield_cg_mm[0]))), scale(perp(u4), c(m.shield_cg_mm[1]))),
         }
     }
 
-    /// Column group force from its rodless-chamber pressure, F = n p A1 (N).
-    pub fn group_force_n(&self, pressure_mpa: f64) -> f64 {
-        self.p.columns.group_force_n(pressure_mpa)
-    }
-
-    /// Roof-load resultant, link forces and pin forces from the column group forces (N) at a
-    /// rigid `pose`. `None` if the equilibrium equations are singular at this pose.
-    pub fn statics(&self, pose: &Pose, front_column_n: f64, rear_column_n: f64) -> Option<Statics> {
-        let fr = self.frame(pose);
-        let pt = &pose.points;
-        let (e, c) = (pt.e, pt.c);
-        // Unknowns (Ex, Ey, N_AC, N_BD, R, M) with M = R (x_R - E_x); the six equations are
-        // Canopy: F1 e1 + F2 e2 + (Ex,Ey) + (0,-Wc) + (0,-R) = 0;
-        //         (G-E)x F1 e1 + (F-E)x F2 e2 + (Gc-E)x(0,-Wc) - M = 0.
-        // Shield: -(Ex,Ey) + N_AC uac + N_BD ubd + (0,-Ws) = 0;
-        //         (E-C)x(-(Ex,Ey)) + (D-C)x N_BD ubd + (Gs-C)x(0,-Ws) = 0 (C-moment; N_AC through C).
-        // They are block-triangular: the canopy's x-force and moment give Ex and M at once, the
-        // shield's three equations then give (Ey, N_AC, N_BD), and the canopy's y-force gives R.
-        let col = fr.e1 * front_column_n + fr.e2 * rear_column_n;
-        let m_col = cross(pt.g - e, fr.e1 * front_column_n) + cross(pt.f - e, fr.e2 * rear_column_n);
+    /// The forward statics' block-triangular solve ([`Geometry::statics`] gives the equations)
+    /// with the column group forces of `q` in the frame `fr`, for every [`Real`].
+    #[inline(always)]
+    fn forward_solve<R: Real>(q: &RoofInputs<R>, fr: &Frame<R>) -> ForwardSolve<R> {
+        let (e, cc) = (q.e, q.c);
+        let col = add(scale(fr.e1, q.front_column_n), scale(fr.e2, q.rear_column_n));
+        let m_col =
+            cross(sub(q.g, e), scale(fr.e1, q.front_column_n)) + cross(sub(q.f, e), scale(fr.e2, q.rear_column_n));
         let m_wc = -(fr.gc.x - e.x) * fr.wc;
-        let m_ws = -(fr.gs.x - c.x) * fr.ws;
+        let m_ws = -(fr.gs.x - cc.x) * fr.ws;
         let ex = -col.x;
         let m = m_col + m_wc;
         // Shield moment about C gives N_BD in terms of Ey: ec.y Ex - ec.x Ey + k_bd N_BD = -m_ws.
-        let ec = e - c;
-        let k_bd = cross(pt.d - c, fr.ubd);
+        let ec = sub(e, cc);
+        let k_bd = cross(sub(q.d, cc), fr.ubd);
         // Shield forces: N_AC uac + N_BD ubd = (Ex, Ey + Ws). Three equations in (Ey, N_AC, N_BD):
         //   [ 0      uac.x  ubd.x ] [Ey  ]   [ Ex       ]
         //   [ -1     uac.y  ubd.y ] [N_AC] = [ Ws       ]
@@ -223,19 +233,38 @@ impl Geometry {
         let a22 = k_bd - ec.x * b.y;
         let r2 = -m_ws - ec.y * ex - ec.x * fr.ws;
         let det = u.x * a22 + b.x * (ec.x * u.y);
-        if det == 0.0 {
-            return None;
-        }
-        let inv = 1.0 / det;
+        let inv = R::from(1.0) / det;
         let n_ac = (ex * a22 - b.x * r2) * inv;
         let n_bd = (u.x * r2 + (ec.x * u.y) * ex) * inv;
         let ey = u.y * n_ac + b.y * n_bd - fr.ws;
         // Canopy y-force: col.y + Ey - Wc - R = 0.
         let roof = col.y + ey - fr.wc;
-        if !(roof.is_finite() && n_ac.is_finite() && n_bd.is_finite()) {
+        ForwardSolve { ex, ey, n_ac, n_bd, roof, m, det }
+    }
+
+    /// Column group force from its rodless-chamber pressure, F = n p A1 (N).
+    pub fn group_force_n(&self, pressure_mpa: f64) -> f64 {
+        self.p.columns.group_force_n(pressure_mpa)
+    }
+
+    /// Roof-load resultant, link forces and pin forces from the column group forces (N) at a
+    /// rigid `pose`. `None` if the equilibrium equations are singular at this pose.
+    pub fn statics(&self, pose: &Pose, front_column_n: f64, rear_column_n: f64) -> Option<Statics> {
+        // Unknowns (Ex, Ey, N_AC, N_BD, R, M) with M = R (x_R - E_x); the six equations are
+        // Canopy: F1 e1 + F2 e2 + (Ex,Ey) + (0,-Wc) + (0,-R) = 0;
+        //         (G-E)x F1 e1 + (F-E)x F2 e2 + (Gc-E)x(0,-Wc) - M = 0.
+        // Shield: -(Ex,Ey) + N_AC uac + N_BD ubd + (0,-Ws) = 0;
+        //         (E-C)x(-(Ex,Ey)) + (D-C)x N_BD ubd + (Gs-C)x(0,-Ws) = 0 (C-moment; N_AC through C).
+        // They are block-triangular: the canopy's x-force and moment give Ex and M at once, the
+        // shield's three equations then give (Ey, N_AC, N_BD), and the canopy's y-force gives R
+        // ([`Geometry::forward_solve`]).
+        let q = roof_inputs(pose, front_column_n, rear_column_n);
+        let fr = self.frame_of(&q);
+        let ForwardSolve { ex, ey, n_ac, n_bd, roof, m, det } = Self::forward_solve(&q, &fr);
+        if det == 0.0 || !(roof.is_finite() && n_ac.is_finite() && n_bd.is_finite()) {
             return None;
         }
-        let load_x = (roof >= MIN_ROOF_LOAD_N).then(|| e.x + m / roof);
+        let load_x = (roof >= MIN_ROOF_LOAD_N).then(|| pose.points.e.x + m / roof);
         Some(Self::assemble(pose, &fr, [front_column_n, rear_column_n], roof, -m, load_x, [ex, ey, n_ac, n_bd]))
     }
 
@@ -352,45 +381,16 @@ impl Geometry {
         })
     }
 
-    /// The equations of [`Geometry::statics`] (its [`Geometry::frame`] and block-triangular solve,
-    /// operation for operation) down to the roof load `R` and its position, for every [`Real`]:
+    /// The roof load `R` and its position by [`Geometry::statics`]' own frame and solve
+    /// ([`Geometry::frame_of`], [`Geometry::forward_solve`]), for every [`Real`]:
     /// `(R, distance from the tip, solved, placed)`, where `solved` is false where
     /// [`Geometry::statics`] gives `None` (the other values are then meaningless) and `placed`
     /// false where it has no position (`R` < [`MIN_ROOF_LOAD_N`]).
     #[inline(always)]
     fn roof_load_lanes<R: Real>(&self, q: &RoofInputs<R>) -> (R, R, R::Mask, R::Mask) {
-        let c = R::from;
-        let m = &self.p.masses;
-        // The frame (see `Geometry::frame`).
-        let u6 = div(sub(q.g, q.f), c(self.p.canopy_fg_mm));
-        let u4 = div(sub(q.e, q.c), c(self.p.shield_ce_mm));
-        let e1 = div(sub(q.g, q.i), q.front_mm);
-        let e2 = div(sub(q.f, q.h), q.rear_mm);
-        let uac = div(sub(q.c, q.a), c(self.p.rear_link_mm));
-        let ubd = div(sub(q.d, q.b), c(self.p.front_link_mm));
-        let wc = c(m.canopy_kg * m.gravity_mps2);
-        let ws = c(m.shield_kg * m.gravity_mps2);
-        let gc = sub(add(q.g, scale(u6, c(m.canopy_cg_mm[0]))), scale(perp(u6), c(m.canopy_cg_mm[1])));
-        let gs = add(add(q.c, scale(u4, c(m.shield_cg_mm[0]))), scale(perp(u4), c(m.shield_cg_mm[1])));
-        // The solve (see `Geometry::statics` for the equations).
-        let (e, cc) = (q.e, q.c);
-        let col = add(scale(e1, q.front_column_n), scale(e2, q.rear_column_n));
-        let m_col = cross(sub(q.g, e), scale(e1, q.front_column_n)) + cross(sub(q.f, e), scale(e2, q.rear_column_n));
-        let m_wc = -(gc.x - e.x) * wc;
-        let m_ws = -(gs.x - cc.x) * ws;
-        let ex = -col.x;
-        let mo = m_col + m_wc;
-        let ec = sub(e, cc);
-        let k_bd = cross(sub(q.d, cc), ubd);
-        let (u, b) = (uac, ubd);
-        let a22 = k_bd - ec.x * b.y;
-        let r2 = -m_ws - ec.y * ex - ec.x * ws;
-        let det = u.x * a22 + b.x * (ec.x * u.y);
-        let inv = c(1.0) / det;
-        let n_ac = (ex * a22 - b.x * r2) * inv;
-        let n_bd = (u.x * r2 + (ec.x * u.y) * ex) * inv;
-        let ey = u.y * n_ac + b.y * n_bd - ws;
-        let roof = col.y + ey - wc;
+        let fr = self.frame_of(q);
+        let ForwardSolve { n_ac, n_bd, roof, m: mo, det, .. } = Self::forward_solve(q, &fr);
+        let (e, u6) = (q.e, fr.u6);
         // All three finite exactly where `x * 0` is zero for each (it is NaN for an infinite or NaN
         // `x`), so where their sum is: one comparison instead of three class tests.
         let ok = det.ne(0.0) & !(roof * 0.0 + n_ac * 0.0 + n_bd * 0.0).ne(0.0);
