@@ -151,11 +151,7 @@ fn main() -> ExitCode {
                 s.latency.p50_ns as f64 / 1e6,
                 s.latency.p99_ns as f64 / 1e6,
                 s.deadline_misses,
-                if s.witnessed {
-                    format!(" ({} in platform stalls, {:.1} ms stalled)", s.stalled_misses, s.stalled_ns as f64 / 1e6)
-                } else {
-                    String::new()
-                },
+                miss_split(&s),
                 s.solver_failures
             );
             ExitCode::SUCCESS
@@ -165,4 +161,16 @@ fn main() -> ExitCode {
             ExitCode::from(1)
         }
     }
+}
+
+/// How the exit summary splits the deadline misses ([`shieldposed::run::MissCause`]): the
+/// platform's (with a stall witness) and the connection upkeep's (always), with the longest
+/// upkeep of one cycle.
+fn miss_split(s: &shieldposed::run::RunSummary) -> String {
+    let stalls = if s.witnessed {
+        format!("{} in platform stalls, {:.1} ms stalled, ", s.stalled_misses, s.stalled_ns as f64 / 1e6)
+    } else {
+        String::new()
+    };
+    format!(" ({stalls}{} in connection upkeep, longest {:.1} us)", s.connection_misses, s.upkeep_max_ns as f64 / 1e3)
 }

@@ -14,6 +14,7 @@ use crate::witness::StallWitness;
 use iceoryx2::node::NodeView;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use shieldpose_adapters::source::Clock;
 use shieldpose_adapters::{
@@ -90,6 +91,12 @@ pub struct RunSummary {
     pub stalled_misses: u64,
     /// Time the witness was held off, in total (0 without a witness).
     pub stalled_ns: u64,
+    /// Of the misses not the platform's, those the cycle's connection upkeep accounts for
+    /// ([`MissCause::ConnectionUpkeep`]): the cycle's wall time minus the time it spent bringing
+    /// the connections to subscribers and listeners up to date was within the deadline.
+    pub connection_misses: u64,
+    /// The longest connection upkeep of one cycle (microseconds when nothing changed).
+    pub upkeep_max_ns: u64,
     /// A stall witness ran (the two fields above mean something).
     pub witnessed: bool,
     /// Cycle work time over the whole run.
@@ -103,6 +110,34 @@ pub struct RunSummary {
     /// Rejected frames by kind: unknown id, wrong length, out of range, FD/classic mismatch,
     /// error frame, remote frame (the `DecodeErrorCode` order).
     pub rejected_by_kind: [u64; 6],
+}
+
+/// What a deadline miss is put down to (each is still a miss).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MissCause {
+    /// The stall witness was held off long enough that the rest of the cycle was within the
+    /// deadline: the platform took the CPU.
+    Platform,
+    /// Not the platform's, but the cycle's connection upkeep (subscribers or listeners that came
+    /// or went, see [`Daemon::cycle`]) took long enough that the rest was within the deadline.
+    ConnectionUpkeep,
+    /// Neither accounts for it: the cycle's own work overran.
+    Work,
+}
+
+impl MissCause {
+    /// Classifies a cycle of `work_ns` wall time, of which the witness saw `stalled_ns` stalled
+    /// and the connection upkeep took `upkeep_ns`, against `deadline_ns`. Each explanation must
+    /// account for the overrun alone (they may overlap in time, so they are not added).
+    pub fn of(work_ns: u64, stalled_ns: u64, upkeep_ns: u64, deadline_ns: u64) -> Self {
+        if stalled_ns > 0 && work_ns.saturating_sub(stalled_ns) <= deadline_ns {
+            Self::Platform
+        } else if upkeep_ns > 0 && work_ns.saturating_sub(upkeep_ns) <= deadline_ns {
+            Self::ConnectionUpkeep
+        } else {
+            Self::Work
+        }
+    }
 }
 
 struct SourceSlot {
@@ -186,6 +221,8 @@ pub struct Daemon {
     lat_total: Histogram,
     deadline_misses: u64,
     stalled_misses: u64,
+    connection_misses: u64,
+    upkeep_max_ns: u64,
     witness: Option<StallWitness>,
     interval_misses: u64,
     interval_cycles: u64,
@@ -317,6 +354,8 @@ impl Daemon {
             lat_total: Histogram::new(),
             deadline_misses: 0,
             stalled_misses: 0,
+            connection_misses: 0,
+            upkeep_max_ns: 0,
             witness: None,
             interval_misses: 0,
             interval_cycles: 0,
@@ -346,11 +385,12 @@ impl Daemon {
         &self.engine
     }
 
-    fn poll_source(&mut self) {
+    /// Drains the source (opening it when due); returns the frames taken.
+    fn poll_source(&mut self) -> usize {
         let slot = &mut self.source;
         if slot.current.is_none() {
             if Instant::now() < slot.retry_at {
-                return;
+                return 0;
             }
             match (slot.opener)() {
                 Ok(s) => {
@@ -366,11 +406,11 @@ impl Daemon {
                     }
                     slot.retry_at = now + slot.backoff;
                     slot.backoff = (slot.backoff * 2).min(Duration::from_secs(10));
-                    return;
+                    return 0;
                 }
             }
         }
-        let Some(src) = slot.current.as_mut() else { return };
+        let Some(src) = slot.current.as_mut() else { return 0 };
         let mut taken = 0usize;
         while taken < self.max_frames {
             let room = (self.max_frames - taken).min(self.frames.len());
@@ -396,10 +436,11 @@ impl Daemon {
                     slot.current = None;
                     slot.retry_at = now + slot.backoff;
                     slot.backoff = (slot.backoff * 2).min(Duration::from_secs(10));
-                    return;
+                    return taken;
                 }
             }
         }
+        taken
     }
 
     /// Statistics samples published so far.
@@ -423,21 +464,29 @@ impl Daemon {
         self.witness = Some(witness);
     }
 
-    /// One cycle: drain, solve, publish, notify, measure.
+    /// One cycle: connection upkeep, drain, solve, publish, notify, measure.
+    ///
+    /// The upkeep first brings the ports' connections up to date with the subscribers and
+    /// listeners that came or went, timed, so a miss it accounts for is counted apart
+    /// ([`MissCause`]); iceoryx2 would otherwise do the same inside the send.
     pub fn cycle(&mut self) -> Result<CycleSummary, DaemonError> {
         let stalled0 = self.witness.as_ref().map_or(0, StallWitness::stalled_ns);
         let t0 = Instant::now();
+        let upkeep_ns = self.update_connections()?;
         if let Some(link) = &mut self.link {
             // Logs a transition; the supports' STALE flags carry the outage in the samples.
             link.poll();
         }
-        self.poll_source();
+        let frames = self.poll_source();
+        let t_drained = Instant::now();
         let now_ns = wall_ns();
         let newest = self.engine.take_newest_frame_ns();
         let mut sample = self.attitude.loan_uninit().map_err(ipc("loaning an attitude sample"))?;
+        let t_loaned = Instant::now();
         let base_ns = self.mono_base_ns;
         let clock = move || monotonic_ns().saturating_sub(base_ns);
         let (face, summary) = self.engine.write_face(now_ns, sample.payload_mut(), &clock);
+        let t_solved = Instant::now();
         face.cycle = self.cycle;
         face.newest_frame_ns = newest;
         face.monotonic_ns = clock();
@@ -465,8 +514,10 @@ impl Daemon {
             // The witness runs above this thread: whatever held it off, held this cycle off too,
             // and it has recorded that before this thread got the CPU back.
             let stalled_ns = self.witness.as_ref().map_or(0, |w| w.stalled_ns() - stalled0);
-            if stalled_ns > 0 && work_ns.saturating_sub(stalled_ns) <= self.deadline.as_nanos() as u64 {
-                self.stalled_misses += 1;
+            match MissCause::of(work_ns, stalled_ns, upkeep_ns, self.deadline.as_nanos() as u64) {
+                MissCause::Platform => self.stalled_misses += 1,
+                MissCause::ConnectionUpkeep => self.connection_misses += 1,
+                MissCause::Work => {}
             }
             let now = Instant::now();
             if self.last_miss_log.is_none_or(|t| now - t >= Duration::from_secs(1)) {
@@ -474,6 +525,11 @@ impl Daemon {
                     cycle = self.cycle - 1,
                     work_us = work_ns / 1000,
                     platform_stall_us = stalled_ns / 1000,
+                    connection_upkeep_us = upkeep_ns / 1000,
+                    drain_us = ((t_drained - t0).as_nanos() as u64).saturating_sub(upkeep_ns) / 1000,
+                    frames,
+                    loan_us = (t_loaned - t_drained).as_micros() as u64,
+                    solve_us = (t_solved - t_loaned).as_micros() as u64,
                     deadline_us = self.deadline.as_micros() as u64,
                     misses = self.misses_since_log,
                     "deadline missed"
@@ -493,6 +549,23 @@ impl Daemon {
             self.last_ping = Instant::now();
         }
         Ok(summary)
+    }
+
+    /// Brings the ports' connections up to date with the subscribers and listeners that came or
+    /// went, and returns how long that took. iceoryx2 does this inside the next `send` or
+    /// `notify` anyway (opening each newcomer's shared-memory connection file, mapping it,
+    /// delivering history; closing and unlinking a leaver's): 0.15-1 ms natively per change,
+    /// 10-50 times that under emulation, against ~0.3 us when nothing changed. Doing it first,
+    /// timed, lets a cycle that overran because a subscriber came or went be told from one that
+    /// overran through its own work; it is still counted as a miss.
+    fn update_connections(&mut self) -> Result<u64, DaemonError> {
+        let t = Instant::now();
+        self.attitude.update_connections().map_err(ipc("updating the attitude subscribers' connections"))?;
+        self.stats.update_connections().map_err(ipc("updating the statistics subscribers' connections"))?;
+        self.event.update_connections().map_err(ipc("updating the listeners' connections"))?;
+        let ns = t.elapsed().as_nanos() as u64;
+        self.upkeep_max_ns = self.upkeep_max_ns.max(ns);
+        Ok(ns)
     }
 
     fn publish_stats(&mut self) -> Result<(), DaemonError> {
@@ -593,6 +666,8 @@ impl Daemon {
             frames: c.frames,
             deadline_misses: self.deadline_misses,
             stalled_misses: self.stalled_misses,
+            connection_misses: self.connection_misses,
+            upkeep_max_ns: self.upkeep_max_ns,
             stalled_ns: self.witness.as_ref().map_or(0, StallWitness::stalled_ns),
             witnessed: self.witness.is_some(),
             work: work.summary(),
@@ -601,5 +676,25 @@ impl Daemon {
             rejected_frames: c.decode.rejected.iter().sum(),
             rejected_by_kind: core::array::from_fn(|k| c.decode.rejected.get(k).copied().unwrap_or(0)),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::MissCause;
+
+    #[test]
+    fn a_miss_is_put_down_to_what_alone_accounts_for_it() {
+        const D: u64 = 2_000_000;
+        // 3 ms cycle: a 1.5 ms witnessed stall accounts for it, whatever the upkeep.
+        assert_eq!(MissCause::of(3_000_000, 1_500_000, 0, D), MissCause::Platform);
+        assert_eq!(MissCause::of(3_000_000, 1_500_000, 2_000_000, D), MissCause::Platform);
+        // No stall; 1 ms upkeep (a subscriber joined) leaves 2 ms: the upkeep's.
+        assert_eq!(MissCause::of(3_000_000, 0, 1_000_000, D), MissCause::ConnectionUpkeep);
+        // A stall and an upkeep that each fall short are not added (they may overlap): work.
+        assert_eq!(MissCause::of(3_000_000, 600_000, 600_000, D), MissCause::Work);
+        // Neither: the work's.
+        assert_eq!(MissCause::of(3_000_000, 0, 300, D), MissCause::Work);
+        assert_eq!(MissCause::of(2_000_001, 0, 0, D), MissCause::Work);
     }
 }
