@@ -19,9 +19,11 @@
 //!    `--cpu`, a stall witness beside it tells the platform's misses from the work's.
 //!
 //! `cargo run --release -p shieldposed --bin shieldposed-bench -- [--paced-cycles N] [--fifo PRIO]
-//! [--cpu N] [--cycle-only | --latency-only] [--supports 1|64|255] [--feed memory|candump]`
+//! [--cpu N] [--cycle-only | --latency-only | --paced-only] [--supports 1|64|255] [--feed memory|candump]`
 //! (`--cpu N` with `--fifo`: pinned to CPU N; `--cycle-only`: the cycle work figures of 1 only;
-//! `--latency-only`: the latency figures of 2 only; `--supports`, `--feed`: only those of 1).
+//! `--latency-only`: the latency figures of 2 only; `--paced-only`: the paced run of 3 only;
+//! `--supports`, `--feed`: only those of 1). The daemon's warnings go to stderr: each deadline
+//! miss with its phases, at most one line a second.
 
 use iceoryx2::prelude::*;
 use shieldpose_adapters::{CandumpOptions, CandumpSource, Clock, Pace, Source, SystemClock};
@@ -374,6 +376,13 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     // Also in the subscriber children (else each warns that it runs without a config file).
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    // The daemon's own warnings on stderr: each deadline miss of the paced run with its phases
+    // (connection upkeep, drain, loan, solve), rate-limited to one a second.
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::new("warn"))
+        .with_writer(std::io::stderr)
+        .without_time()
+        .init();
     if args.get(1).map(String::as_str) == Some("--subscribe") {
         subscriber(&args[2], args[3].parse().unwrap(), args.iter().any(|a| a == "--bare"));
         return;
@@ -416,6 +425,10 @@ fn main() {
     let only_feed = args.iter().position(|a| a == "--feed").and_then(|i| args.get(i + 1)).map(String::as_str);
     if args.iter().any(|a| a == "--latency-only") {
         latency(64);
+        return;
+    }
+    if args.iter().any(|a| a == "--paced-only") {
+        paced(255, paced_cycles, pinned);
         return;
     }
     for n in [1, 64, 255].into_iter().filter(|n| only_supports.is_none_or(|o| o == *n)) {

@@ -83,9 +83,9 @@ flood_stop() { for f in flood_std flood_ext flood_rtr; do bg_alive "$f" || { bg_
 # A warm-up flood of WARMUP_S first. Under TCG one cycle about 1 s into a daemon's first flood
 # took 6-15 ms inside the engine's write_face (pure computation, no system call; ~0.06 ms
 # natively and in every other cycle here), in 4 of 5 runs, never in a second flood of the same
-# daemon (measured with a 3 ms deadline and each miss's phase split): a one-off cost of the
-# emulator (first execution of code paths only garbage reaches), not of the work. The check
-# is on the flood after it.
+# daemon (measured with a 3 ms deadline and each miss's phase split): a one-off cost, most
+# likely the emulator translating code paths that only garbage reaches the first time they
+# run, not a cost of the work. The check is on the flood after it.
 flood_start
 sleep "$WARMUP_S"
 flood_stop
