@@ -16,14 +16,17 @@
 //!    calls), the form of the target (within 2x of bare iceoryx2 plus the solve).
 //! 3. A paced run at 100 Hz with 256 supports changing every cycle: deadline misses, CPU use of
 //!    the cycle thread, and the frame rate that fits in 5 % of one core; peak RSS. With `--fifo` and
-//!    `--cpu`, a stall witness beside it tells the platform's misses from the work's.
+//!    `--cpu`, a stall witness beside it tells the platform's misses from the work's; a fixed
+//!    control timed after each cycle shows whether the processor ran slowly after a missed one.
 //!
 //! `cargo run --release -p shieldposed --bin shieldposed-bench -- [--paced-cycles N] [--fifo PRIO]
-//! [--cpu N] [--cycle-only | --latency-only | --paced-only] [--supports 1|64|255] [--feed memory|candump]`
+//! [--cpu N [--witness-us N]] [--cycle-only | --latency-only | --paced-only] [--supports 1|64|255]
+//! [--feed memory|candump]`
 //! (`--cpu N` with `--fifo`: pinned to CPU N; `--cycle-only`: the cycle work figures of 1 only;
 //! `--latency-only`: the latency figures of 2 only; `--paced-only`: the paced run of 3 only;
-//! `--supports`, `--feed`: only those of 1). The daemon's warnings go to stderr: each deadline
-//! miss with its phases, at most one line a second.
+//! `--supports`, `--feed`: only those of 1, and `--feed` the paced run's feed (default candump);
+//! `--witness-us`: the paced run's stall-witness period, default 500). The daemon's warnings go
+//! to stderr: each deadline miss with its phases, at most one line a second.
 
 use iceoryx2::prelude::*;
 use shieldpose_adapters::{CandumpOptions, CandumpSource, Clock, Pace, Source, SystemClock};
@@ -309,11 +312,12 @@ fn peak_rss_kib() -> u64 {
 /// The paced run. With `rt` (the SCHED_FIFO priority and the one CPU the bench is pinned to) a
 /// stall witness runs beside it (as `realtime.stall_witness_us` does in the daemon), and the
 /// misses are split into the platform's (the witnessed stall accounts for the overrun) and the
-/// work's.
-fn paced(supports: u32, cycles: u64, rt: Option<(u8, usize)>) {
-    let mut d = daemon(supports, 10.0, &format!("bp{}", std::process::id()));
+/// work's. A short fixed control after each cycle shows, for each missed one, whether the
+/// processor itself was running slowly then.
+fn paced(supports: u32, cycles: u64, rt: Option<(u8, usize)>, witness_us: u64, feed: Feed) {
+    let mut d = daemon_fed(supports, 10.0, &format!("bp{}", std::process::id()), feed);
     let witnessed = rt.is_some_and(|(prio, cpu)| {
-        match shieldposed::witness::StallWitness::start(Duration::from_micros(500), Some(prio), &[cpu]) {
+        match shieldposed::witness::StallWitness::start(Duration::from_micros(witness_us), Some(prio), &[cpu]) {
             Ok(w) => {
                 d.attach_witness(w);
                 true
@@ -325,6 +329,16 @@ fn paced(supports: u32, cycles: u64, rt: Option<(u8, usize)>) {
         }
     });
     d.cycle().unwrap();
+    // A fixed control right after each cycle (register-only, about 20 us): after a missed cycle,
+    // the control running as slow as the cycle points at the platform (the vCPU running slowly,
+    // in slices too short for the witness), the control at its usual speed at the work.
+    let probe = 100_000;
+    let t = Instant::now();
+    std::hint::black_box(control_work(probe));
+    let rounds = (probe as f64 * 20_000.0 / t.elapsed().as_nanos().max(1) as f64) as u64;
+    let mut control: Vec<u64> = Vec::with_capacity(cycles as usize);
+    let mut missed: Vec<(u64, u64)> = Vec::with_capacity(64);
+    let mut control_ns = 0;
     let before = d.summary();
     let cpu0 = cpu_ns();
     let t0 = Instant::now();
@@ -337,8 +351,16 @@ fn paced(supports: u32, cycles: u64, rt: Option<(u8, usize)>) {
         d.cycle().unwrap();
         let w = t.elapsed();
         h.record(w.as_nanos() as u64);
+        let t = Instant::now();
+        std::hint::black_box(control_work(rounds));
+        let c = t.elapsed().as_nanos() as u64;
+        control.push(c);
+        control_ns += c;
         if w > Duration::from_millis(2) {
             misses += 1;
+            if missed.len() < missed.capacity() {
+                missed.push((w.as_nanos() as u64, c));
+            }
         }
         next += Duration::from_millis(10);
         if let Some(w) = next.checked_duration_since(Instant::now()) {
@@ -346,13 +368,15 @@ fn paced(supports: u32, cycles: u64, rt: Option<(u8, usize)>) {
         }
     }
     let wall = t0.elapsed().as_secs_f64();
-    let cpu = (cpu_ns() - cpu0) as f64 / 1e9;
+    // The cycle thread's own share: the controls' time taken out.
+    let cpu = (cpu_ns() - cpu0).saturating_sub(control_ns) as f64 / 1e9;
     let frames = (d.engine().counters().frames - frames0) as f64;
     let share = cpu / wall;
     let s = h.summary();
     println!(
-        "paced 100 Hz, {supports} supports all changing, {cycles} cycles ({wall:.1} s): {misses} deadline misses (2 ms), \
+        "paced 100 Hz, {supports} supports all changing, {}, {cycles} cycles ({wall:.1} s): {misses} deadline misses (2 ms), \
          work p99 {:.1} us max {:.1} us; {:.0} frames/s at {:.1} % of one core (the cycle thread) -> {:.0} frames/s fit in 5 %; peak RSS {} KiB",
+        if feed == Feed::Memory { "binary frames" } else { "candump text" },
         us(s.p99_ns),
         us(s.max_ns),
         frames / wall,
@@ -360,10 +384,21 @@ fn paced(supports: u32, cycles: u64, rt: Option<(u8, usize)>) {
         frames / wall * 0.05 / share.max(1e-9),
         peak_rss_kib()
     );
+    let c = Percentiles::of(&mut control);
+    let after: Vec<String> = missed
+        .iter()
+        .map(|&(w, c_ns)| format!("{:.2} ms: x{:.1}", w as f64 / 1e6, c_ns as f64 / c.p50_ns.max(1) as f64))
+        .collect();
+    println!(
+        "  control (fixed register-only work right after each cycle): p50 {:.1} us p99 {:.1} us; after each missed cycle, over its p50: [{}]",
+        us(c.p50_ns),
+        us(c.p99_ns),
+        after.join(", ")
+    );
     if witnessed {
         let after = d.summary();
         println!(
-            "  stall witness (500 us, one priority above, same CPU): the daemon counted {} misses, {} of them the \
+            "  stall witness ({witness_us} us, one priority above, same CPU): the daemon counted {} misses, {} of them the \
              platform's (held off {:.1} ms in all during the run)",
             after.deadline_misses - before.deadline_misses,
             after.stalled_misses - before.stalled_misses,
@@ -393,6 +428,13 @@ fn main() {
         .and_then(|i| args.get(i + 1))
         .and_then(|v| v.parse().ok())
         .unwrap_or(1000);
+    // `--witness-us N`: the paced run's stall-witness period (with `--fifo` and `--cpu`).
+    let witness_us: u64 = args
+        .iter()
+        .position(|a| a == "--witness-us")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(500);
     // Node ids are 1..=255 in the CAN layout, so 255 is the largest face one bus carries.
     // `--fifo PRIO`: run the measurements under SCHED_FIFO with locked memory (as the daemon's
     // [realtime] section does), so other load on the machine cannot preempt the cycle.
@@ -427,8 +469,10 @@ fn main() {
         latency(64);
         return;
     }
+    // The paced run replays the candump text log unless `--feed memory` asks for binary frames.
+    let paced_feed = if only_feed == Some("memory") { Feed::Memory } else { Feed::Candump };
     if args.iter().any(|a| a == "--paced-only") {
-        paced(255, paced_cycles, pinned);
+        paced(255, paced_cycles, pinned, witness_us, paced_feed);
         return;
     }
     for n in [1, 64, 255].into_iter().filter(|n| only_supports.is_none_or(|o| o == *n)) {
@@ -443,5 +487,5 @@ fn main() {
         return;
     }
     latency(64);
-    paced(255, paced_cycles, pinned);
+    paced(255, paced_cycles, pinned, witness_us, paced_feed);
 }
