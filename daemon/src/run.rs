@@ -91,14 +91,14 @@ pub struct RunSummary {
     pub stalled_misses: u64,
     /// Time the witness was held off, in total (0 without a witness).
     pub stalled_ns: u64,
+    /// A stall witness ran (the two fields above mean something).
+    pub witnessed: bool,
     /// Of the misses not the platform's, those the cycle's connection upkeep accounts for
     /// ([`MissCause::ConnectionUpkeep`]): the cycle's wall time minus the time it spent bringing
     /// the connections to subscribers and listeners up to date was within the deadline.
     pub connection_misses: u64,
     /// The longest connection upkeep of one cycle (microseconds when nothing changed).
     pub upkeep_max_ns: u64,
-    /// A stall witness ran (the two fields above mean something).
-    pub witnessed: bool,
     /// Cycle work time over the whole run.
     pub work: TimingSummary,
     /// Input-to-publish latency over the whole run.
@@ -554,10 +554,11 @@ impl Daemon {
     /// Brings the ports' connections up to date with the subscribers and listeners that came or
     /// went, and returns how long that took. iceoryx2 does this inside the next `send` or
     /// `notify` anyway (opening each newcomer's shared-memory connection file, mapping it,
-    /// delivering history; closing and unlinking a leaver's): 0.15-1 ms natively per change,
-    /// 10-50 times that under emulation, against ~0.3 us when nothing changed. Doing it first,
-    /// timed, lets a cycle that overran because a subscriber came or went be told from one that
-    /// overran through its own work; it is still counted as a miss.
+    /// delivering history; closing and unlinking a leaver's): up to 0.26 ms natively for a
+    /// `shieldpose status --once` joining or leaving, 3-6 ms in the emulated VM, against 2-3 us
+    /// logged in slow cycles when nothing changed. Doing it first, timed, lets a cycle that
+    /// overran because a subscriber came or went be told from one that overran through its own
+    /// work; it is still counted as a miss.
     fn update_connections(&mut self) -> Result<u64, DaemonError> {
         let t = Instant::now();
         self.attitude.update_connections().map_err(ipc("updating the attitude subscribers' connections"))?;

@@ -113,6 +113,19 @@ fn control_work(rounds: u64) -> f64 {
     x
 }
 
+/// Rounds of [`control_work`] that take about `target_ns` here, from one timed probe.
+fn control_rounds(target_ns: u64) -> u64 {
+    let probe = 100_000;
+    let t = Instant::now();
+    std::hint::black_box(control_work(probe));
+    (probe as f64 * target_ns as f64 / t.elapsed().as_nanos().max(1) as f64) as u64
+}
+
+/// The value after `--name` on the command line, if given.
+fn flag<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
+    args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).map(String::as_str)
+}
+
 fn cycle_work(supports: u32, feed: Feed) {
     let mut d = daemon_fed(supports, 10.0, &format!("bw{}x{supports}", std::process::id()), feed);
     // Exact percentiles (sorted samples), not the daemon's histogram: its 10 us buckets above
@@ -126,11 +139,7 @@ fn cycle_work(supports: u32, feed: Feed) {
         warm.push(t.elapsed().as_nanos() as u64);
     }
     // The control takes about as long as a cycle's median: calibrated on the warm-up's.
-    let target_ns = Percentiles::of(&mut warm).p50_ns.max(1_000);
-    let probe = 100_000;
-    let t = Instant::now();
-    std::hint::black_box(control_work(probe));
-    let rounds = (probe as f64 * target_ns as f64 / t.elapsed().as_nanos().max(1) as f64) as u64;
+    let rounds = control_rounds(Percentiles::of(&mut warm).p50_ns.max(1_000));
     for _ in 0..10_000 {
         let t = Instant::now();
         let s = d.cycle().unwrap();
@@ -332,10 +341,7 @@ fn paced(supports: u32, cycles: u64, rt: Option<(u8, usize)>, witness_us: u64, f
     // A fixed control right after each cycle (register-only, about 20 us): after a missed cycle,
     // the control running as slow as the cycle points at the platform (the vCPU running slowly,
     // in slices too short for the witness), the control at its usual speed at the work.
-    let probe = 100_000;
-    let t = Instant::now();
-    std::hint::black_box(control_work(probe));
-    let rounds = (probe as f64 * 20_000.0 / t.elapsed().as_nanos().max(1) as f64) as u64;
+    let rounds = control_rounds(20_000);
     let mut control: Vec<u64> = Vec::with_capacity(cycles as usize);
     let mut missed: Vec<(u64, u64)> = Vec::with_capacity(64);
     let mut control_ns = 0;
@@ -422,33 +428,16 @@ fn main() {
         subscriber(&args[2], args[3].parse().unwrap(), args.iter().any(|a| a == "--bare"));
         return;
     }
-    let paced_cycles = args
-        .iter()
-        .position(|a| a == "--paced-cycles")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(1000);
+    let paced_cycles = flag(&args, "--paced-cycles").and_then(|v| v.parse().ok()).unwrap_or(1000);
     // `--witness-us N`: the paced run's stall-witness period (with `--fifo` and `--cpu`).
-    let witness_us: u64 = args
-        .iter()
-        .position(|a| a == "--witness-us")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(500);
+    let witness_us: u64 = flag(&args, "--witness-us").and_then(|v| v.parse().ok()).unwrap_or(500);
     // Node ids are 1..=255 in the CAN layout, so 255 is the largest face one bus carries.
     // `--fifo PRIO`: run the measurements under SCHED_FIFO with locked memory (as the daemon's
     // [realtime] section does), so other load on the machine cannot preempt the cycle.
     let mut pinned: Option<(u8, usize)> = None;
-    if let Some(prio) =
-        args.iter().position(|a| a == "--fifo").and_then(|i| args.get(i + 1)).and_then(|v| v.parse::<u8>().ok())
-    {
+    if let Some(prio) = flag(&args, "--fifo").and_then(|v| v.parse::<u8>().ok()) {
         // `--cpu N`: also pin the process to CPU N (as `[realtime] cpu_affinity` does).
-        let cpus = args
-            .iter()
-            .position(|a| a == "--cpu")
-            .and_then(|i| args.get(i + 1))
-            .and_then(|v| v.parse().ok())
-            .map_or_else(Vec::new, |c: usize| vec![c]);
+        let cpus = flag(&args, "--cpu").and_then(|v| v.parse().ok()).map_or_else(Vec::new, |c: usize| vec![c]);
         let r = shieldposed::rt::apply(&shieldpose_config::daemon::RealtimeConfig {
             mlockall: true,
             fifo_priority: Some(prio),
@@ -462,9 +451,8 @@ fn main() {
     }
     // `--supports N`: only that face size; `--feed memory|candump`: only that feed (for A/B runs
     // of two builds alternating quickly, as this machine's speed drifts within minutes).
-    let only_supports: Option<u32> =
-        args.iter().position(|a| a == "--supports").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok());
-    let only_feed = args.iter().position(|a| a == "--feed").and_then(|i| args.get(i + 1)).map(String::as_str);
+    let only_supports: Option<u32> = flag(&args, "--supports").and_then(|v| v.parse().ok());
+    let only_feed = flag(&args, "--feed");
     if args.iter().any(|a| a == "--latency-only") {
         latency(64);
         return;
