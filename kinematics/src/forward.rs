@@ -276,8 +276,10 @@ fn predicted<R: Real>(q: [Angle<R>; 2], s: [R; 2], m: [R; 4], s1: R, s2: R) -> [
 }
 
 /// Lanes per vector of the AVX2 build of [`Geometry::forward_batch`] (and of its baseline build):
-/// it solves [`FORWARD_BATCH`] supports as consecutive groups of this many.
+/// it solves [`FORWARD_BATCH`] supports as consecutive groups of this many. Never eight: eight
+/// lanes are the AVX-512 variant's, whose operations are 512-bit intrinsics (`lanes::zmm`).
 const HALF_BATCH: usize = 4;
+const _: () = assert!(HALF_BATCH != 8);
 
 /// Which instruction set [`Geometry::forward_lanes`] is built for: `BASELINE` (any processor),
 /// `AVX2` (AVX2 detected; its 4x4 transposes), `AVX512` (AVX-512F detected; its 8x4 transposes).
@@ -291,9 +293,9 @@ impl Geometry {
     /// [`Geometry::forward_batch`] built for AVX-512F: all [`FORWARD_BATCH`] (eight) lanes in one
     /// 512-bit vector per value, so each instruction does twice the work of an AVX2 one (measured
     /// against four lanes in 256-bit vectors, alternating rounds: a median 13 % to 23 % less wall
-    /// time per support, by how busy the machine was). Rust never fuses
-    /// a multiply and an add (FMA comes with AVX-512F but is not used): the lanes stay
-    /// bit-identical to the scalar solve.
+    /// time per support, by how busy the machine was; the eight-lane operations written as 512-bit
+    /// intrinsics, `lanes::zmm`, took 16 % more off). Rust never fuses a multiply and an add (FMA
+    /// comes with AVX-512F but is not used): the lanes stay bit-identical to the scalar solve.
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     #[target_feature(enable = "avx512f,avx512vl,avx512dq")]
     fn forward_batch_avx512(

@@ -13,6 +13,10 @@
 //! taken. Where the scalar code gives up (a loop that does not close, a singular Jacobian), the
 //! generic code returns a [`Real::Mask`] of the lanes that succeeded instead of `None`; failed
 //! lanes are solved again by the scalar path.
+//!
+//! Eight lanes are the AVX-512 build's ([`zmm`]): their arithmetic, comparisons, selects and lane
+//! tests are written with 512-bit intrinsics, because LLVM's vectoriser, left to itself, did about
+//! half of the eight-lane operations as two 256-bit halves.
 
 use crate::fmath;
 use core::fmt::Debug;
@@ -261,12 +265,119 @@ impl<const N: usize> From<f64> for Lanes<N> {
     }
 }
 
+/// The eight-lane operations in 512-bit vectors (AVX-512F and DQ): each is the IEEE operation of
+/// the lane loop it replaces, so results stay bit for bit the scalar solve's (the batch tests
+/// compare them). LLVM's SLP vectoriser split about half of the loops' eight-lane operations into
+/// two 256-bit halves (perf, AVX-512 build: 822 of the hot path's 1753 sampled instructions were
+/// 256-bit); with these, a batched warm solve takes 16 % less time (warm_count, best of five
+/// alternating runs: 1.21 s -> 1.04 s for 20 million solves).
+///
+/// Eight lanes exist only in [`crate::Geometry::forward_batch`]'s AVX-512 variant
+/// (`forward_batch_avx512`, called after detecting AVX-512F, VL and DQ); the AVX2 and baseline
+/// variants solve in groups of four (`HALF_BATCH`). That is the safety contract of every
+/// `on_eight!` call site. Each function panics unless `N` is 8 (a constant per instantiation, so
+/// the test costs nothing), and it is never called for any other `N`: `on_eight!` tests first.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+mod zmm {
+    use super::{LaneMask, Lanes};
+    use core::arch::x86_64::*;
+
+    /// The lanes of `a` as one vector.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn load<const N: usize>(a: &Lanes<N>) -> __m512d {
+        assert!(N == 8);
+        // SAFETY: `a` holds eight `f64`s (just checked); an unaligned load.
+        unsafe { _mm512_loadu_pd(a.0.as_ptr()) }
+    }
+
+    /// `v` as lanes.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn store<const N: usize>(v: __m512d) -> Lanes<N> {
+        assert!(N == 8);
+        let mut r = Lanes([0.0; N]);
+        // SAFETY: `r` holds eight `f64`s (just checked); an unaligned store.
+        unsafe { _mm512_storeu_pd(r.0.as_mut_ptr(), v) };
+        r
+    }
+
+    /// The mask `m` as a bit per lane.
+    #[inline]
+    #[target_feature(enable = "avx512f,avx512dq")]
+    pub(super) fn bits<const N: usize>(m: LaneMask<N>) -> u8 {
+        assert!(N == 8);
+        // SAFETY: `m` holds eight `i64`s (just checked); an unaligned load.
+        _mm512_movepi64_mask(unsafe { _mm512_loadu_epi64(m.0.as_ptr()) })
+    }
+
+    macro_rules! binary {
+        ($($f:ident $i:ident),*) => {$(
+            #[doc = concat!("`", stringify!($i), "`: the lane loop's `", stringify!($f), "`.")]
+            #[inline]
+            #[target_feature(enable = "avx512f")]
+            pub(super) fn $f<const N: usize>(a: Lanes<N>, b: Lanes<N>) -> Lanes<N> {
+                store($i(load(&a), load(&b)))
+            }
+        )*};
+    }
+    binary!(add _mm512_add_pd, sub _mm512_sub_pd, mul _mm512_mul_pd, div _mm512_div_pd);
+
+    /// Square root, correctly rounded as `f64::sqrt`.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn sqrt<const N: usize>(a: Lanes<N>) -> Lanes<N> {
+        store(_mm512_sqrt_pd(load(&a)))
+    }
+
+    /// `f64::abs` (the sign bit cleared).
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn abs<const N: usize>(a: Lanes<N>) -> Lanes<N> {
+        store(_mm512_abs_pd(load(&a)))
+    }
+
+    /// The comparison `P` (`_CMP_*`), all bits set where it holds: `LT_OQ`, `LE_OQ`, `GT_OQ`,
+    /// `GE_OQ` and `EQ_OQ` are false for NaN as `<`, `<=`, `>`, `>=` and `==`, `NEQ_UQ` true as `!=`.
+    #[inline]
+    #[target_feature(enable = "avx512f,avx512dq")]
+    pub(super) fn cmp<const P: i32, const N: usize>(a: Lanes<N>, b: Lanes<N>) -> LaneMask<N> {
+        assert!(N == 8);
+        let m = _mm512_movm_epi64(_mm512_cmp_pd_mask::<P>(load(&a), load(&b)));
+        let mut r = LaneMask([0; N]);
+        // SAFETY: `r` holds eight `i64`s (just checked); an unaligned store.
+        unsafe { _mm512_storeu_epi64(r.0.as_mut_ptr(), m) };
+        r
+    }
+
+    /// `a` where `m`, else `b` (a mask lane is all bits set or none, so this is the bitwise select
+    /// of the lane loop).
+    #[inline]
+    #[target_feature(enable = "avx512f,avx512dq")]
+    pub(super) fn select<const N: usize>(m: LaneMask<N>, a: Lanes<N>, b: Lanes<N>) -> Lanes<N> {
+        store(_mm512_mask_blend_pd(bits(m), load(&b), load(&a)))
+    }
+}
+
+/// Returns `$e` (a [`zmm`] call) from the enclosing lane operation when it has eight lanes (`$n`,
+/// its lane count); otherwise falls through to the lane loop.
+macro_rules! on_eight {
+    ($n:ident, $e:expr) => {
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        if $n == 8 {
+            // SAFETY: eight lanes run only on a processor with AVX-512F and DQ (see `zmm`).
+            return unsafe { $e };
+        }
+    };
+}
+
 macro_rules! lane_ops {
     ($($op:ident $f:ident $opa:ident $fa:ident),*) => {$(
         impl<const N: usize> $op for Lanes<N> {
             type Output = Self;
             #[inline(always)]
             fn $f(self, o: Self) -> Self {
+                on_eight!(N, zmm::$f(self, o));
                 self.zip(o, |a, b| $op::$f(a, b))
             }
         }
@@ -274,6 +385,7 @@ macro_rules! lane_ops {
             type Output = Self;
             #[inline(always)]
             fn $f(self, o: f64) -> Self {
+                on_eight!(N, zmm::$f(self, Lanes::from(o)));
                 self.map(|a| $op::$f(a, o))
             }
         }
@@ -323,10 +435,12 @@ impl<const N: usize> Not for LaneMask<N> {
 impl<const N: usize> Mask for LaneMask<N> {
     #[inline(always)]
     fn all(self) -> bool {
+        on_eight!(N, zmm::bits(self) == 0xff);
         self.0.iter().fold(-1, |a, &x| a & x) != 0
     }
     #[inline(always)]
     fn any(self) -> bool {
+        on_eight!(N, zmm::bits(self) != 0);
         self.0.iter().fold(0, |a, &x| a | x) != 0
     }
 }
@@ -342,10 +456,12 @@ impl<const N: usize> Real for Lanes<N> {
     type Mask = LaneMask<N>;
     #[inline(always)]
     fn sqrt(self) -> Self {
+        on_eight!(N, zmm::sqrt(self));
         self.map(fmath::sqrt)
     }
     #[inline(always)]
     fn abs(self) -> Self {
+        on_eight!(N, zmm::abs(self));
         self.map(f64::abs)
     }
     #[inline(always)]
@@ -378,23 +494,33 @@ impl<const N: usize> Real for Lanes<N> {
     }
     #[inline(always)]
     fn lt(self, o: impl Into<Self>) -> LaneMask<N> {
-        self.test(o.into(), |a, b| a < b)
+        let o = o.into();
+        on_eight!(N, zmm::cmp::<{ core::arch::x86_64::_CMP_LT_OQ }, N>(self, o));
+        self.test(o, |a, b| a < b)
     }
     #[inline(always)]
     fn le(self, o: impl Into<Self>) -> LaneMask<N> {
-        self.test(o.into(), |a, b| a <= b)
+        let o = o.into();
+        on_eight!(N, zmm::cmp::<{ core::arch::x86_64::_CMP_LE_OQ }, N>(self, o));
+        self.test(o, |a, b| a <= b)
     }
     #[inline(always)]
     fn gt(self, o: impl Into<Self>) -> LaneMask<N> {
-        self.test(o.into(), |a, b| a > b)
+        let o = o.into();
+        on_eight!(N, zmm::cmp::<{ core::arch::x86_64::_CMP_GT_OQ }, N>(self, o));
+        self.test(o, |a, b| a > b)
     }
     #[inline(always)]
     fn ge(self, o: impl Into<Self>) -> LaneMask<N> {
-        self.test(o.into(), |a, b| a >= b)
+        let o = o.into();
+        on_eight!(N, zmm::cmp::<{ core::arch::x86_64::_CMP_GE_OQ }, N>(self, o));
+        self.test(o, |a, b| a >= b)
     }
     #[inline(always)]
     fn ne(self, o: impl Into<Self>) -> LaneMask<N> {
-        self.test(o.into(), |a, b| a != b)
+        let o = o.into();
+        on_eight!(N, zmm::cmp::<{ core::arch::x86_64::_CMP_NEQ_UQ }, N>(self, o));
+        self.test(o, |a, b| a != b)
     }
     #[inline(always)]
     fn is_finite(self) -> LaneMask<N> {
@@ -402,10 +528,13 @@ impl<const N: usize> Real for Lanes<N> {
         // `f64::is_finite`, in a form that stays a vector comparison. LLVM merges `is_finite` and
         // a comparison next to it (`x > 0`, `x != 0`) into one floating-point class test, which
         // AVX2 does lane by lane in integer registers (about 15 instructions per lane).
-        (self * 0.0).test(Lanes([0.0; N]), |a, b| a == b)
+        let zero = Lanes([0.0; N]);
+        on_eight!(N, zmm::cmp::<{ core::arch::x86_64::_CMP_EQ_OQ }, N>(self * 0.0, zero));
+        (self * 0.0).test(zero, |a, b| a == b)
     }
     #[inline(always)]
     fn select(m: LaneMask<N>, a: Self, b: Self) -> Self {
+        on_eight!(N, zmm::select(m, a, b));
         let mut r = b.0;
         for (i, x) in r.iter_mut().enumerate() {
             *x = f64::from_bits((a.0[i].to_bits() & m.0[i] as u64) | (x.to_bits() & !m.0[i] as u64));
