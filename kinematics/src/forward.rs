@@ -278,8 +278,19 @@ fn predicted<R: Real>(q: [Angle<R>; 2], s: [R; 2], m: [R; 4], s1: R, s2: R) -> [
 /// Lanes per vector of the AVX2 build of [`Geometry::forward_batch`] (and of its baseline build):
 /// it solves [`FORWARD_BATCH`] supports as consecutive groups of this many. Never eight: eight
 /// lanes are the AVX-512 variant's, whose operations are 512-bit intrinsics (`lanes::zmm`).
-const HALF_BATCH: usize = 4;
+pub(crate) const HALF_BATCH: usize = 4;
 const _: () = assert!(HALF_BATCH != 8);
+
+/// Whether the processor has what the batch functions' AVX-512 variants are built for: AVX-512F,
+/// VL and DQ (the eight-lane operations of `lanes::zmm` use F and DQ). Only those variants work on
+/// eight lanes at once ([`HALF_BATCH`]).
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[inline]
+pub(crate) fn has_avx512() -> bool {
+    std::is_x86_feature_detected!("avx512f")
+        && std::is_x86_feature_detected!("avx512vl")
+        && std::is_x86_feature_detected!("avx512dq")
+}
 
 /// Which instruction set [`Geometry::forward_lanes`] is built for: `BASELINE` (any processor),
 /// `AVX2` (AVX2 detected; its 4x4 transposes), `AVX512` (AVX-512F detected; its 8x4 transposes).
@@ -1005,10 +1016,7 @@ impl Geometry {
     ) {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         {
-            if std::is_x86_feature_detected!("avx512f")
-                && std::is_x86_feature_detected!("avx512vl")
-                && std::is_x86_feature_detected!("avx512dq")
-            {
+            if has_avx512() {
                 // SAFETY: the processor has AVX-512F, VL and DQ (checked just above).
                 return unsafe { self.forward_batch_avx512(front_mm, rear_mm, warm, out) };
             }

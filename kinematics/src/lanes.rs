@@ -270,7 +270,7 @@ impl<const N: usize> From<f64> for Lanes<N> {
 /// compare them). LLVM's SLP vectoriser split about half of the loops' eight-lane operations into
 /// two 256-bit halves (perf, AVX-512 build: 822 of the hot path's 1753 sampled instructions were
 /// 256-bit); with these, a batched warm solve takes 16 % less time (warm_count, best of five
-/// alternating runs: 1.21 s -> 1.04 s for 20 million solves).
+/// alternating runs: 1.29 s -> 1.11 s for 20 million solves).
 ///
 /// Eight lanes exist only in [`crate::Geometry::forward_batch`]'s AVX-512 variant
 /// (`forward_batch_avx512`, called after detecting AVX-512F, VL and DQ); the AVX2 and baseline
