@@ -569,16 +569,31 @@ fn gather_transposed<const N: usize>(front_mm: &[f64; N], rear_mm: &[f64; N], wa
     r
 }
 
-/// [`transpose4`] for eight lanes (`N == 8`; any other `N` writes nothing), with AVX-512F: each
-/// row of four fields is read as one 512-bit vector per field and its halves (lanes 0-3, 4-7)
-/// transposed as there.
+/// [`transpose4`] for eight lanes (`N == 8`; any other `N` writes nothing), with AVX-512F: eight
+/// fields at a time by [`transpose_8x8`]; then each row of four fields is read as one 512-bit
+/// vector per field and its halves (lanes 0-3, 4-7) transposed as there.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[target_feature(enable = "avx512f")]
 #[inline]
 fn transpose8<const M: usize, const N: usize>(src: &[[f64; N]; M], mut dst: [&mut [f64; M]; N]) {
+    use core::arch::x86_64::_mm512_storeu_pd;
     use core::arch::x86_64::{_mm256_storeu_pd, _mm512_castpd512_pd256, _mm512_extractf64x4_pd, _mm512_loadu_pd};
     let [d0, d1, d2, d3, d4, d5, d6, d7] = &mut dst[..] else { return };
     let mut f = 0;
+    while f + 8 <= M {
+        let r = &src[f..f + 8];
+        // SAFETY: `r` holds eight rows of eight `f64`s and each `dst[k][f..f + 8]` eight `f64`s
+        // (`f + 8 <= M`); the loads and stores are unaligned ones.
+        unsafe {
+            let t = transpose_8x8(core::array::from_fn(|j| _mm512_loadu_pd(r[j].as_ptr())));
+            for (d, t) in
+                [&mut *d0, &mut *d1, &mut *d2, &mut *d3, &mut *d4, &mut *d5, &mut *d6, &mut *d7].into_iter().zip(t)
+            {
+                _mm512_storeu_pd(d[f..f + 8].as_mut_ptr(), t);
+            }
+        }
+        f += 8;
+    }
     while f + 4 <= M {
         let r = &src[f..f + 4];
         // SAFETY: `r` holds four rows of eight `f64`s and each `dst[k][f..f + 4]` four `f64`s
@@ -606,9 +621,10 @@ fn transpose8<const M: usize, const N: usize>(src: &[[f64; N]; M], mut dst: [&mu
     }
 }
 
-/// [`gather4`] for eight lanes (`N == 8`; any other `N` writes nothing), with AVX-512F: the two
-/// halves' 4x4 transposes joined into one 512-bit vector per field, stored whole (so that the
-/// solve's 512-bit loads of them are forwarded from the stores).
+/// [`gather4`] for eight lanes (`N == 8`; any other `N` writes nothing), with AVX-512F: eight
+/// fields at a time by [`transpose_8x8`], then four at a time by the two halves' 4x4 transposes
+/// joined into one 512-bit vector per field; stored whole (so that the solve's 512-bit loads of
+/// them are forwarded from the stores).
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[target_feature(enable = "avx512f")]
 #[inline]
@@ -618,6 +634,19 @@ fn gather8<const M: usize, const N: usize>(src: [&[f64; M]; N], dst: &mut [[f64;
     };
     let [s0, s1, s2, s3, s4, s5, s6, s7] = &src[..] else { return };
     let mut f = 0;
+    while f + 8 <= M {
+        let d = &mut dst[f..f + 8];
+        // SAFETY: each `src[k][f..f + 8]` holds eight `f64`s (`f + 8 <= M`) and each row of `d`
+        // eight; unaligned loads and stores.
+        unsafe {
+            let rows =
+                [s0, s1, s2, s3, s4, s5, s6, s7].map(|s| core::arch::x86_64::_mm512_loadu_pd(s[f..f + 8].as_ptr()));
+            for (d, t) in d.iter_mut().zip(transpose_8x8(rows)) {
+                _mm512_storeu_pd(d.as_mut_ptr(), t);
+            }
+        }
+        f += 8;
+    }
     while f + 4 <= M {
         let d = &mut dst[f..f + 4];
         // SAFETY: each `src[k][f..f + 4]` holds four `f64`s (`f + 4 <= M`) and each row of `d`
@@ -709,6 +738,44 @@ fn transpose_4x4(r: [core::arch::x86_64::__m256d; 4]) -> [core::arch::x86_64::__
         _mm256_permute2f128_pd::<0x20>(t1, t3),
         _mm256_permute2f128_pd::<0x31>(t0, t2),
         _mm256_permute2f128_pd::<0x31>(t1, t3),
+    ]
+}
+
+/// The 8x8 transpose of `r` (row `i` lane `j` to row `j` lane `i`) in AVX-512F registers: 8
+/// unpacks of pairs of rows, then two rounds of 8 shuffles of 128-bit pairs (24 shuffles for 64
+/// values; two [`transpose_4x4`]s per four fields of eight lanes take 16 for 32, plus the joins).
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn transpose_8x8(r: [core::arch::x86_64::__m512d; 8]) -> [core::arch::x86_64::__m512d; 8] {
+    use core::arch::x86_64::{_mm512_shuffle_f64x2, _mm512_unpackhi_pd, _mm512_unpacklo_pd};
+    // t[2k] = (r[2k][0], r[2k+1][0], r[2k][2], r[2k+1][2], ...), t[2k+1] the odd columns.
+    let t: [_; 8] = core::array::from_fn(|i| {
+        if i % 2 == 0 { _mm512_unpacklo_pd(r[i], r[i + 1]) } else { _mm512_unpackhi_pd(r[i - 1], r[i]) }
+    });
+    // 128-bit pairs (0, 2, 0, 2) and (1, 3, 1, 3) of two vectors: 0x88 and 0xdd.
+    let even = |a, b| _mm512_shuffle_f64x2::<0x88>(a, b);
+    let odd = |a, b| _mm512_shuffle_f64x2::<0xdd>(a, b);
+    // u: columns (0, 4), (2, 6), (1, 5), (3, 7) of rows 0-3, then of rows 4-7.
+    let u = [
+        even(t[0], t[2]),
+        odd(t[0], t[2]),
+        even(t[1], t[3]),
+        odd(t[1], t[3]),
+        even(t[4], t[6]),
+        odd(t[4], t[6]),
+        even(t[5], t[7]),
+        odd(t[5], t[7]),
+    ];
+    [
+        even(u[0], u[4]),
+        even(u[2], u[6]),
+        even(u[1], u[5]),
+        even(u[3], u[7]),
+        odd(u[0], u[4]),
+        odd(u[2], u[6]),
+        odd(u[1], u[5]),
+        odd(u[3], u[7]),
     ]
 }
 
