@@ -277,13 +277,14 @@ fn predicted<R: Real>(q: [Angle<R>; 2], s: [R; 2], m: [R; 4], s1: R, s2: R) -> [
 
 /// Lanes per vector of the AVX2 build of [`Geometry::forward_batch`] (and of its baseline build):
 /// it solves [`FORWARD_BATCH`] supports as consecutive groups of this many. Never eight: eight
-/// lanes are the AVX-512 variant's, whose operations are 512-bit intrinsics (`lanes::zmm`).
-pub(crate) const HALF_BATCH: usize = 4;
+/// lanes (`Lanes<8>`) are the AVX-512 variant's, whose operations are 512-bit intrinsics
+/// (`lanes::zmm`).
+const HALF_BATCH: usize = 4;
 const _: () = assert!(HALF_BATCH != 8);
 
 /// Whether the processor has what the batch functions' AVX-512 variants are built for: AVX-512F,
 /// VL and DQ (the eight-lane operations of `lanes::zmm` use F and DQ). Only those variants work on
-/// eight lanes at once ([`HALF_BATCH`]).
+/// eight lanes with 512-bit operations (`Lanes<8, true>`).
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[inline]
 pub(crate) fn has_avx512() -> bool {

@@ -211,17 +211,23 @@ impl Real for f64 {
 }
 
 /// `N` independent `f64`s, one per support; every operation is the `f64` one on each lane.
+///
+/// `Z`: whether eight lanes run their operations as 512-bit intrinsics ([`zmm`]). True (the
+/// default) only where the code runs on a processor with AVX-512F and DQ: eight lanes of the
+/// forward solve exist only in its AVX-512 variant. The eight-lane roof load and noise
+/// propagation also run in AVX2 and baseline variants, with `Z = false` there (lane loops).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C, align(32))]
-pub(crate) struct Lanes<const N: usize>(pub [f64; N]);
+pub(crate) struct Lanes<const N: usize, const Z: bool = true>(pub [f64; N]);
 
 /// Per-lane truth values of [`Lanes`]: all bits set (-1) for true, 0 for false, as SIMD
-/// comparisons give them, so that comparing, selecting and testing stay in vector registers.
+/// comparisons give them, so that comparing, selecting and testing stay in vector registers. `Z`
+/// as for [`Lanes`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C, align(32))]
-pub(crate) struct LaneMask<const N: usize>(pub [i64; N]);
+pub(crate) struct LaneMask<const N: usize, const Z: bool = true>(pub [i64; N]);
 
-impl<const N: usize> LaneMask<N> {
+impl<const N: usize, const Z: bool> LaneMask<N, Z> {
     /// Whether lane `i` is true.
     #[inline(always)]
     pub fn get(self, i: usize) -> bool {
@@ -229,7 +235,7 @@ impl<const N: usize> LaneMask<N> {
     }
 }
 
-impl<const N: usize> Lanes<N> {
+impl<const N: usize, const Z: bool> Lanes<N, Z> {
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
         let mut r = self.0;
@@ -249,7 +255,7 @@ impl<const N: usize> Lanes<N> {
     }
 
     #[inline(always)]
-    fn test(self, o: Self, f: impl Fn(f64, f64) -> bool) -> LaneMask<N> {
+    fn test(self, o: Self, f: impl Fn(f64, f64) -> bool) -> LaneMask<N, Z> {
         let mut r = [0; N];
         for (i, m) in r.iter_mut().enumerate() {
             *m = -i64::from(f(self.0[i], o.0[i]));
@@ -258,7 +264,7 @@ impl<const N: usize> Lanes<N> {
     }
 }
 
-impl<const N: usize> From<f64> for Lanes<N> {
+impl<const N: usize, const Z: bool> From<f64> for Lanes<N, Z> {
     #[inline(always)]
     fn from(x: f64) -> Self {
         Lanes([x; N])
@@ -272,11 +278,13 @@ impl<const N: usize> From<f64> for Lanes<N> {
 /// 256-bit); with these, a batched warm solve takes 16 % less time (warm_count, best of five
 /// alternating runs: 1.29 s -> 1.11 s for 20 million solves).
 ///
-/// Eight lanes exist only in [`crate::Geometry::forward_batch`]'s AVX-512 variant
-/// (`forward_batch_avx512`, called after detecting AVX-512F, VL and DQ); the AVX2 and baseline
-/// variants solve in groups of four (`HALF_BATCH`). That is the safety contract of every
-/// `on_eight!` call site. Each function panics unless `N` is 8 (a constant per instantiation, so
-/// the test costs nothing), and it is never called for any other `N`: `on_eight!` tests first.
+/// Used only for `Lanes<8, true>` (`Z`, see [`Lanes`]), which exists only in the AVX-512 variants
+/// of the batch functions (`forward_batch_avx512`, `roof_load_batch_avx512`,
+/// `sigma_batch_avx512`, each called after detecting AVX-512F, VL and DQ); the AVX2 and baseline
+/// variants use four lanes (`forward_batch`) or `Z = false` (the roof load and the noise
+/// propagation). That is the safety contract of every `on_eight!` call site. Each function panics
+/// unless `N` is 8 (a constant per instantiation, so the test costs nothing), and it is never
+/// called for any other `N`: `on_eight!` tests first.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 mod zmm {
     use super::{LaneMask, Lanes};
@@ -285,7 +293,7 @@ mod zmm {
     /// The lanes of `a` as one vector.
     #[inline]
     #[target_feature(enable = "avx512f")]
-    fn load<const N: usize>(a: &Lanes<N>) -> __m512d {
+    fn load<const N: usize, const Z: bool>(a: &Lanes<N, Z>) -> __m512d {
         assert!(N == 8);
         // SAFETY: `a` holds eight `f64`s (just checked); an unaligned load.
         unsafe { _mm512_loadu_pd(a.0.as_ptr()) }
@@ -294,7 +302,7 @@ mod zmm {
     /// `v` as lanes.
     #[inline]
     #[target_feature(enable = "avx512f")]
-    fn store<const N: usize>(v: __m512d) -> Lanes<N> {
+    fn store<const N: usize, const Z: bool>(v: __m512d) -> Lanes<N, Z> {
         assert!(N == 8);
         let mut r = Lanes([0.0; N]);
         // SAFETY: `r` holds eight `f64`s (just checked); an unaligned store.
@@ -305,7 +313,7 @@ mod zmm {
     /// The mask `m` as a bit per lane.
     #[inline]
     #[target_feature(enable = "avx512f,avx512dq")]
-    pub(super) fn bits<const N: usize>(m: LaneMask<N>) -> u8 {
+    pub(super) fn bits<const N: usize, const Z: bool>(m: LaneMask<N, Z>) -> u8 {
         assert!(N == 8);
         // SAFETY: `m` holds eight `i64`s (just checked); an unaligned load.
         _mm512_movepi64_mask(unsafe { _mm512_loadu_epi64(m.0.as_ptr()) })
@@ -316,7 +324,7 @@ mod zmm {
             #[doc = concat!("`", stringify!($i), "`: the lane loop's `", stringify!($f), "`.")]
             #[inline]
             #[target_feature(enable = "avx512f")]
-            pub(super) fn $f<const N: usize>(a: Lanes<N>, b: Lanes<N>) -> Lanes<N> {
+            pub(super) fn $f<const N: usize, const Z: bool>(a: Lanes<N, Z>, b: Lanes<N, Z>) -> Lanes<N, Z> {
                 store($i(load(&a), load(&b)))
             }
         )*};
@@ -326,14 +334,14 @@ mod zmm {
     /// Square root, correctly rounded as `f64::sqrt`.
     #[inline]
     #[target_feature(enable = "avx512f")]
-    pub(super) fn sqrt<const N: usize>(a: Lanes<N>) -> Lanes<N> {
+    pub(super) fn sqrt<const N: usize, const Z: bool>(a: Lanes<N, Z>) -> Lanes<N, Z> {
         store(_mm512_sqrt_pd(load(&a)))
     }
 
     /// `f64::abs` (the sign bit cleared).
     #[inline]
     #[target_feature(enable = "avx512f")]
-    pub(super) fn abs<const N: usize>(a: Lanes<N>) -> Lanes<N> {
+    pub(super) fn abs<const N: usize, const Z: bool>(a: Lanes<N, Z>) -> Lanes<N, Z> {
         store(_mm512_abs_pd(load(&a)))
     }
 
@@ -341,7 +349,7 @@ mod zmm {
     /// `GE_OQ` and `EQ_OQ` are false for NaN as `<`, `<=`, `>`, `>=` and `==`, `NEQ_UQ` true as `!=`.
     #[inline]
     #[target_feature(enable = "avx512f,avx512dq")]
-    pub(super) fn cmp<const P: i32, const N: usize>(a: Lanes<N>, b: Lanes<N>) -> LaneMask<N> {
+    pub(super) fn cmp<const P: i32, const N: usize, const Z: bool>(a: Lanes<N, Z>, b: Lanes<N, Z>) -> LaneMask<N, Z> {
         assert!(N == 8);
         let m = _mm512_movm_epi64(_mm512_cmp_pd_mask::<P>(load(&a), load(&b)));
         let mut r = LaneMask([0; N]);
@@ -354,17 +362,22 @@ mod zmm {
     /// of the lane loop).
     #[inline]
     #[target_feature(enable = "avx512f,avx512dq")]
-    pub(super) fn select<const N: usize>(m: LaneMask<N>, a: Lanes<N>, b: Lanes<N>) -> Lanes<N> {
+    pub(super) fn select<const N: usize, const Z: bool>(
+        m: LaneMask<N, Z>,
+        a: Lanes<N, Z>,
+        b: Lanes<N, Z>,
+    ) -> Lanes<N, Z> {
         store(_mm512_mask_blend_pd(bits(m), load(&b), load(&a)))
     }
 }
 
 /// Returns `$e` (a [`zmm`] call) from the enclosing lane operation when it has eight lanes (`$n`,
-/// its lane count); otherwise falls through to the lane loop.
+/// its lane count) that may use AVX-512 (`$z`, the type's `Z`); otherwise falls through to the lane
+/// loop.
 macro_rules! on_eight {
-    ($n:ident, $e:expr) => {
+    ($z:ident, $n:ident, $e:expr) => {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
-        if $n == 8 {
+        if $z && $n == 8 {
             // SAFETY: eight lanes run only on a processor with AVX-512F and DQ (see `zmm`).
             return unsafe { $e };
         }
@@ -373,23 +386,23 @@ macro_rules! on_eight {
 
 macro_rules! lane_ops {
     ($($op:ident $f:ident $opa:ident $fa:ident),*) => {$(
-        impl<const N: usize> $op for Lanes<N> {
+        impl<const N: usize, const Z: bool> $op for Lanes<N, Z> {
             type Output = Self;
             #[inline(always)]
             fn $f(self, o: Self) -> Self {
-                on_eight!(N, zmm::$f(self, o));
+                on_eight!(Z, N, zmm::$f(self, o));
                 self.zip(o, |a, b| $op::$f(a, b))
             }
         }
-        impl<const N: usize> $op<f64> for Lanes<N> {
+        impl<const N: usize, const Z: bool> $op<f64> for Lanes<N, Z> {
             type Output = Self;
             #[inline(always)]
             fn $f(self, o: f64) -> Self {
-                on_eight!(N, zmm::$f(self, Lanes::from(o)));
+                on_eight!(Z, N, zmm::$f(self, Lanes::from(o)));
                 self.map(|a| $op::$f(a, o))
             }
         }
-        impl<const N: usize> $opa for Lanes<N> {
+        impl<const N: usize, const Z: bool> $opa for Lanes<N, Z> {
             #[inline(always)]
             fn $fa(&mut self, o: Self) {
                 *self = $op::$f(*self, o);
@@ -399,7 +412,7 @@ macro_rules! lane_ops {
 }
 lane_ops!(Add add AddAssign add_assign, Sub sub SubAssign sub_assign, Mul mul MulAssign mul_assign, Div div DivAssign div_assign);
 
-impl<const N: usize> Neg for Lanes<N> {
+impl<const N: usize, const Z: bool> Neg for Lanes<N, Z> {
     type Output = Self;
     #[inline(always)]
     fn neg(self) -> Self {
@@ -409,7 +422,7 @@ impl<const N: usize> Neg for Lanes<N> {
 
 macro_rules! mask_ops {
     ($($op:ident $f:ident),*) => {$(
-        impl<const N: usize> $op for LaneMask<N> {
+        impl<const N: usize, const Z: bool> $op for LaneMask<N, Z> {
             type Output = Self;
             #[inline(always)]
             fn $f(self, o: Self) -> Self {
@@ -424,7 +437,7 @@ macro_rules! mask_ops {
 }
 mask_ops!(BitAnd bitand, BitOr bitor);
 
-impl<const N: usize> Not for LaneMask<N> {
+impl<const N: usize, const Z: bool> Not for LaneMask<N, Z> {
     type Output = Self;
     #[inline(always)]
     fn not(self) -> Self {
@@ -432,36 +445,36 @@ impl<const N: usize> Not for LaneMask<N> {
     }
 }
 
-impl<const N: usize> Mask for LaneMask<N> {
+impl<const N: usize, const Z: bool> Mask for LaneMask<N, Z> {
     #[inline(always)]
     fn all(self) -> bool {
-        on_eight!(N, zmm::bits(self) == 0xff);
+        on_eight!(Z, N, zmm::bits(self) == 0xff);
         self.0.iter().fold(-1, |a, &x| a & x) != 0
     }
     #[inline(always)]
     fn any(self) -> bool {
-        on_eight!(N, zmm::bits(self) != 0);
+        on_eight!(Z, N, zmm::bits(self) != 0);
         self.0.iter().fold(0, |a, &x| a | x) != 0
     }
 }
 
-impl<const N: usize> Blend<Lanes<N>> for LaneMask<N> {
+impl<const N: usize, const Z: bool> Blend<Lanes<N, Z>> for LaneMask<N, Z> {
     #[inline(always)]
-    fn blend(m: LaneMask<N>, a: Self, b: Self) -> Self {
+    fn blend(m: LaneMask<N, Z>, a: Self, b: Self) -> Self {
         (m & a) | (!m & b)
     }
 }
 
-impl<const N: usize> Real for Lanes<N> {
-    type Mask = LaneMask<N>;
+impl<const N: usize, const Z: bool> Real for Lanes<N, Z> {
+    type Mask = LaneMask<N, Z>;
     #[inline(always)]
     fn sqrt(self) -> Self {
-        on_eight!(N, zmm::sqrt(self));
+        on_eight!(Z, N, zmm::sqrt(self));
         self.map(fmath::sqrt)
     }
     #[inline(always)]
     fn abs(self) -> Self {
-        on_eight!(N, zmm::abs(self));
+        on_eight!(Z, N, zmm::abs(self));
         self.map(f64::abs)
     }
     #[inline(always)]
@@ -493,48 +506,48 @@ impl<const N: usize> Real for Lanes<N> {
         self.map(|a| a % m)
     }
     #[inline(always)]
-    fn lt(self, o: impl Into<Self>) -> LaneMask<N> {
+    fn lt(self, o: impl Into<Self>) -> LaneMask<N, Z> {
         let o = o.into();
-        on_eight!(N, zmm::cmp::<{ core::arch::x86_64::_CMP_LT_OQ }, N>(self, o));
+        on_eight!(Z, N, zmm::cmp::<{ core::arch::x86_64::_CMP_LT_OQ }, N, Z>(self, o));
         self.test(o, |a, b| a < b)
     }
     #[inline(always)]
-    fn le(self, o: impl Into<Self>) -> LaneMask<N> {
+    fn le(self, o: impl Into<Self>) -> LaneMask<N, Z> {
         let o = o.into();
-        on_eight!(N, zmm::cmp::<{ core::arch::x86_64::_CMP_LE_OQ }, N>(self, o));
+        on_eight!(Z, N, zmm::cmp::<{ core::arch::x86_64::_CMP_LE_OQ }, N, Z>(self, o));
         self.test(o, |a, b| a <= b)
     }
     #[inline(always)]
-    fn gt(self, o: impl Into<Self>) -> LaneMask<N> {
+    fn gt(self, o: impl Into<Self>) -> LaneMask<N, Z> {
         let o = o.into();
-        on_eight!(N, zmm::cmp::<{ core::arch::x86_64::_CMP_GT_OQ }, N>(self, o));
+        on_eight!(Z, N, zmm::cmp::<{ core::arch::x86_64::_CMP_GT_OQ }, N, Z>(self, o));
         self.test(o, |a, b| a > b)
     }
     #[inline(always)]
-    fn ge(self, o: impl Into<Self>) -> LaneMask<N> {
+    fn ge(self, o: impl Into<Self>) -> LaneMask<N, Z> {
         let o = o.into();
-        on_eight!(N, zmm::cmp::<{ core::arch::x86_64::_CMP_GE_OQ }, N>(self, o));
+        on_eight!(Z, N, zmm::cmp::<{ core::arch::x86_64::_CMP_GE_OQ }, N, Z>(self, o));
         self.test(o, |a, b| a >= b)
     }
     #[inline(always)]
-    fn ne(self, o: impl Into<Self>) -> LaneMask<N> {
+    fn ne(self, o: impl Into<Self>) -> LaneMask<N, Z> {
         let o = o.into();
-        on_eight!(N, zmm::cmp::<{ core::arch::x86_64::_CMP_NEQ_UQ }, N>(self, o));
+        on_eight!(Z, N, zmm::cmp::<{ core::arch::x86_64::_CMP_NEQ_UQ }, N, Z>(self, o));
         self.test(o, |a, b| a != b)
     }
     #[inline(always)]
-    fn is_finite(self) -> LaneMask<N> {
+    fn is_finite(self) -> LaneMask<N, Z> {
         // `x * 0` is zero for a finite `x` and NaN for an infinite or NaN one: the truth values of
         // `f64::is_finite`, in a form that stays a vector comparison. LLVM merges `is_finite` and
         // a comparison next to it (`x > 0`, `x != 0`) into one floating-point class test, which
         // AVX2 does lane by lane in integer registers (about 15 instructions per lane).
         let zero = Lanes([0.0; N]);
-        on_eight!(N, zmm::cmp::<{ core::arch::x86_64::_CMP_EQ_OQ }, N>(self * 0.0, zero));
+        on_eight!(Z, N, zmm::cmp::<{ core::arch::x86_64::_CMP_EQ_OQ }, N, Z>(self * 0.0, zero));
         (self * 0.0).test(zero, |a, b| a == b)
     }
     #[inline(always)]
-    fn select(m: LaneMask<N>, a: Self, b: Self) -> Self {
-        on_eight!(N, zmm::select(m, a, b));
+    fn select(m: LaneMask<N, Z>, a: Self, b: Self) -> Self {
+        on_eight!(Z, N, zmm::select(m, a, b));
         let mut r = b.0;
         for (i, x) in r.iter_mut().enumerate() {
             *x = f64::from_bits((a.0[i].to_bits() & m.0[i] as u64) | (x.to_bits() & !m.0[i] as u64));
@@ -542,7 +555,7 @@ impl<const N: usize> Real for Lanes<N> {
         Lanes(r)
     }
     #[inline(always)]
-    fn branch<T: Blend<Self>>(m: LaneMask<N>, a: impl FnOnce() -> T, b: impl FnOnce() -> T) -> T {
+    fn branch<T: Blend<Self>>(m: LaneMask<N, Z>, a: impl FnOnce() -> T, b: impl FnOnce() -> T) -> T {
         // Each side is inlined at each of its call sites (the callers mark the closures
         // `#[inline(always)]`), so the usual case, every lane agreeing, runs one side straight, with
         // no merge of the two sides' results (measured under callgrind on the AVX2 build: 30 fewer
@@ -571,7 +584,7 @@ pub(crate) trait Lane {
     fn lane(&self, i: usize) -> Self::One;
 }
 
-impl<const N: usize> Lane for Lanes<N> {
+impl<const N: usize, const Z: bool> Lane for Lanes<N, Z> {
     type One = f64;
     #[inline(always)]
     fn lane(&self, i: usize) -> f64 {
@@ -587,7 +600,7 @@ impl<T: Lane, const M: usize> Lane for [T; M] {
     }
 }
 
-impl<const N: usize> Lane for Vector2<Lanes<N>> {
+impl<const N: usize, const Z: bool> Lane for Vector2<Lanes<N, Z>> {
     type One = crate::Vec2;
     #[inline(always)]
     fn lane(&self, i: usize) -> crate::Vec2 {
@@ -597,7 +610,7 @@ impl<const N: usize> Lane for Vector2<Lanes<N>> {
     }
 }
 
-impl<const N: usize> Lane for nalgebra::Matrix2<Lanes<N>> {
+impl<const N: usize, const Z: bool> Lane for nalgebra::Matrix2<Lanes<N, Z>> {
     type One = crate::Matrix2;
     #[inline(always)]
     fn lane(&self, i: usize) -> crate::Matrix2 {

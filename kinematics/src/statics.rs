@@ -16,7 +16,7 @@
 //! `(Ex, Ey, N_AC, N_BD, F1, F2)` for the reverse (roof load and position known).
 
 use crate::fmath::{cross, perp};
-use crate::forward::{FORWARD_BATCH, HALF_BATCH, Pose};
+use crate::forward::{FORWARD_BATCH, Pose};
 use crate::geometry::Geometry;
 use crate::lanes::{LaneMask, Lanes, Real};
 use crate::{Matrix6, Vec2, Vector6};
@@ -305,7 +305,7 @@ impl Geometry {
                 return unsafe { self.roof_load_batch_avx2(&p, &poses, front_column_n, rear_column_n) };
             }
         }
-        self.roof_load_batch_halves(&p, &poses, front_column_n, rear_column_n)
+        self.roof_load_batch_body::<false>(&p, &poses, front_column_n, rear_column_n)
     }
 
     /// [`Geometry::roof_load_batch`] built for AVX-512F and DQ (the eight lanes in one 512-bit
@@ -319,10 +319,10 @@ impl Geometry {
         front_column_n: &[f64; FORWARD_BATCH],
         rear_column_n: &[f64; FORWARD_BATCH],
     ) -> [Option<RoofLoad>; FORWARD_BATCH] {
-        self.roof_load_batch_body(p, poses, front_column_n, rear_column_n)
+        self.roof_load_batch_body::<true>(p, poses, front_column_n, rear_column_n)
     }
 
-    /// [`Geometry::roof_load_batch`] built for AVX2 (groups of four lanes, one 256-bit register).
+    /// [`Geometry::roof_load_batch`] built for AVX2 (the eight lanes in two 256-bit registers).
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     #[target_feature(enable = "avx2")]
     fn roof_load_batch_avx2(
@@ -332,43 +332,23 @@ impl Geometry {
         front_column_n: &[f64; FORWARD_BATCH],
         rear_column_n: &[f64; FORWARD_BATCH],
     ) -> [Option<RoofLoad>; FORWARD_BATCH] {
-        self.roof_load_batch_halves(p, poses, front_column_n, rear_column_n)
+        self.roof_load_batch_body::<false>(p, poses, front_column_n, rear_column_n)
     }
 
-    /// [`Geometry::roof_load_batch_body`] in groups of [`HALF_BATCH`] lanes, inlined into the AVX2
-    /// and baseline variants (eight lanes at once are the AVX-512 variant's alone).
+    /// The body of [`Geometry::roof_load_batch`], inlined into each instruction-set variant; `Z`
+    /// (see [`Lanes`]) true only in the AVX-512 variant.
     #[inline(always)]
-    fn roof_load_batch_halves(
+    fn roof_load_batch_body<const Z: bool>(
         &self,
         p: &[&Pose; FORWARD_BATCH],
         poses: &[Option<&Pose>; FORWARD_BATCH],
         front_column_n: &[f64; FORWARD_BATCH],
         rear_column_n: &[f64; FORWARD_BATCH],
     ) -> [Option<RoofLoad>; FORWARD_BATCH] {
-        let mut out = [None; FORWARD_BATCH];
-        let (p, poses) = (p.as_chunks::<HALF_BATCH>().0, poses.as_chunks::<HALF_BATCH>().0);
-        let (f, r) = (front_column_n.as_chunks::<HALF_BATCH>().0, rear_column_n.as_chunks::<HALF_BATCH>().0);
-        for ((((o, p), poses), f), r) in out.as_chunks_mut::<HALF_BATCH>().0.iter_mut().zip(p).zip(poses).zip(f).zip(r)
-        {
-            *o = self.roof_load_batch_body(p, poses, f, r);
-        }
-        out
-    }
-
-    /// The body of [`Geometry::roof_load_batch`] for `N` lanes, inlined into each instruction-set
-    /// variant.
-    #[inline(always)]
-    fn roof_load_batch_body<const N: usize>(
-        &self,
-        p: &[&Pose; N],
-        poses: &[Option<&Pose>; N],
-        front_column_n: &[f64; N],
-        rear_column_n: &[f64; N],
-    ) -> [Option<RoofLoad>; N] {
         // Lane k of each input is support k's value.
         macro_rules! lanes {
             ($($field:tt)+) => {
-                Lanes(p.map(|p| p.$($field)+))
+                Lanes::<FORWARD_BATCH, Z>(p.map(|p| p.$($field)+))
             };
         }
         macro_rules! pin {
@@ -392,7 +372,8 @@ impl Geometry {
             front_column_n: Lanes(*front_column_n),
             rear_column_n: Lanes(*rear_column_n),
         };
-        let (roof, load_from_tip, ok, placed): (_, _, LaneMask<N>, LaneMask<N>) = self.roof_load_lanes(&inputs);
+        let (roof, load_from_tip, ok, placed): (_, _, LaneMask<FORWARD_BATCH, Z>, LaneMask<FORWARD_BATCH, Z>) =
+            self.roof_load_lanes(&inputs);
         core::array::from_fn(|k| {
             (poses[k].is_some() && ok.get(k)).then(|| RoofLoad {
                 roof_load_n: roof.0[k],
@@ -581,11 +562,11 @@ mod tests {
                     }
                 }
                 let batch = g.roof_load_batch(lanes, &f1s, &f2s);
-                // The AVX2 and baseline variants' course, four lanes at a time (the dispatch above
-                // takes the AVX-512 variant where the machine has it): the same bits.
+                // The AVX2 and baseline variants' course, lane loops (the dispatch above takes the
+                // AVX-512 variant where the machine has it): the same bits.
                 if let Some(&any) = lanes.iter().flatten().next() {
                     let p = lanes.map(|p| p.unwrap_or(any));
-                    assert_eq!(g.roof_load_batch_halves(&p, &lanes, &f1s, &f2s).map(bits), batch.map(bits));
+                    assert_eq!(g.roof_load_batch_body::<false>(&p, &lanes, &f1s, &f2s).map(bits), batch.map(bits));
                 }
                 for j in 0..FORWARD_BATCH {
                     let Some(p) = lanes[j] else {
