@@ -283,8 +283,8 @@ const HALF_BATCH: usize = 4;
 const _: () = assert!(HALF_BATCH != 8);
 
 /// Whether the processor has what the batch functions' AVX-512 variants are built for: AVX-512F,
-/// VL and DQ (the eight-lane operations of `lanes::zmm` use F and DQ). Only those variants work on
-/// eight lanes with 512-bit operations (`Lanes<8, true>`).
+/// VL and DQ (the eight-lane operations of `lanes::zmm` use F and DQ). Only the forward solve's
+/// AVX-512 variant works on eight lanes with 512-bit operations (`Lanes<8, true>`).
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[inline]
 pub(crate) fn has_avx512() -> bool {

@@ -104,7 +104,7 @@ pub fn propagate_sigma_batch(
             return unsafe { sigma_batch_avx2(&p, &poses, sigma_front_mm, sigma_rear_mm) };
         }
     }
-    sigma_batch_body::<false>(&p, &poses, sigma_front_mm, sigma_rear_mm)
+    sigma_batch_body(&p, &poses, sigma_front_mm, sigma_rear_mm)
 }
 
 /// [`propagate_sigma_batch`] built for AVX-512F and DQ (the eight lanes in one 512-bit register;
@@ -117,7 +117,7 @@ fn sigma_batch_avx512(
     sigma_front_mm: f64,
     sigma_rear_mm: f64,
 ) -> [Option<AttitudeSigma>; FORWARD_BATCH] {
-    sigma_batch_body::<true>(p, poses, sigma_front_mm, sigma_rear_mm)
+    sigma_batch_body(p, poses, sigma_front_mm, sigma_rear_mm)
 }
 
 /// [`propagate_sigma_batch`] built for AVX2 (the eight lanes in two 256-bit registers).
@@ -129,20 +129,20 @@ fn sigma_batch_avx2(
     sigma_front_mm: f64,
     sigma_rear_mm: f64,
 ) -> [Option<AttitudeSigma>; FORWARD_BATCH] {
-    sigma_batch_body::<false>(p, poses, sigma_front_mm, sigma_rear_mm)
+    sigma_batch_body(p, poses, sigma_front_mm, sigma_rear_mm)
 }
 
 /// The body of [`propagate_sigma_batch`] on the lanes' poses `p` (a stand-in where `poses` has
-/// none), inlined into each instruction-set variant; `Z` (see [`Lanes`]) true only in the AVX-512
-/// variant.
+/// none), inlined into each instruction-set variant. Lane loops in every variant (`Lanes<8,
+/// false>`, see [`Lanes`]): it also runs in the AVX2 and baseline builds.
 #[inline(always)]
-fn sigma_batch_body<const Z: bool>(
+fn sigma_batch_body(
     p: &[&Pose; FORWARD_BATCH],
     poses: &[Option<&Pose>; FORWARD_BATCH],
     sigma_front_mm: f64,
     sigma_rear_mm: f64,
 ) -> [Option<AttitudeSigma>; FORWARD_BATCH] {
-    let l = |f: fn(&Matrix2) -> f64| Lanes::<FORWARD_BATCH, Z>(p.map(|p| f(&p.jacobian)));
+    let l = |f: fn(&Matrix2) -> f64| Lanes::<FORWARD_BATCH, false>(p.map(|p| f(&p.jacobian)));
     let j = nalgebra::Matrix2::new(l(|j| j.m11), l(|j| j.m12), l(|j| j.m21), l(|j| j.m22));
     // `x * 0` is 0 for a finite `x` and NaN otherwise: the sum is 0 exactly where all four entries are.
     let finite = !(j.m11 * 0.0 + j.m12 * 0.0 + j.m21 * 0.0 + j.m22 * 0.0).ne(0.0);
@@ -209,12 +209,6 @@ mod tests {
                     }
                 }
                 let batch = propagate_sigma_batch(lanes, sf, sr);
-                // The AVX2 and baseline variants' course, lane loops (the dispatch above takes the
-                // AVX-512 variant where the machine has it): the same bits.
-                if let Some(&any) = lanes.iter().flatten().next() {
-                    let p = lanes.map(|p| p.unwrap_or(any));
-                    assert_eq!(sigma_batch_body::<false>(&p, &lanes, sf, sr).map(bits), batch.map(bits));
-                }
                 for j in 0..FORWARD_BATCH {
                     let want = lanes[j].and_then(|p| g.attitude_jacobian(p)).map(|m| propagate_sigma(&m, sf, sr));
                     assert_eq!(bits(batch[j]), bits(want), "lane {j} of chunk {n}");

@@ -215,7 +215,8 @@ impl Real for f64 {
 /// `Z`: whether eight lanes run their operations as 512-bit intrinsics ([`zmm`]). True (the
 /// default) only where the code runs on a processor with AVX-512F and DQ: eight lanes of the
 /// forward solve exist only in its AVX-512 variant. The eight-lane roof load and noise
-/// propagation also run in AVX2 and baseline variants, with `Z = false` there (lane loops).
+/// propagation, which also run in AVX2 and baseline builds, use `Z = false` (lane loops) in all
+/// of them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C, align(32))]
 pub(crate) struct Lanes<const N: usize, const Z: bool = true>(pub [f64; N]);
@@ -278,11 +279,10 @@ impl<const N: usize, const Z: bool> From<f64> for Lanes<N, Z> {
 /// 256-bit); with these, a batched warm solve takes 16 % less time (warm_count, best of five
 /// alternating runs: 1.29 s -> 1.11 s for 20 million solves).
 ///
-/// Used only for `Lanes<8, true>` (`Z`, see [`Lanes`]), which exists only in the AVX-512 variants
-/// of the batch functions (`forward_batch_avx512`, `roof_load_batch_avx512`,
-/// `sigma_batch_avx512`, each called after detecting AVX-512F, VL and DQ); the AVX2 and baseline
-/// variants use four lanes (`forward_batch`) or `Z = false` (the roof load and the noise
-/// propagation). That is the safety contract of every `on_eight!` call site. Each function panics
+/// Used only for `Lanes<8, true>` (`Z`, see [`Lanes`]), which exists only in the forward solve's
+/// AVX-512 variant (`forward_batch_avx512`, called after detecting AVX-512F, VL and DQ); its AVX2
+/// and baseline variants use four lanes, and the roof load and the noise propagation `Z = false`
+/// in every variant. That is the safety contract of every `on_eight!` call site. Each function panics
 /// unless `N` is 8 (a constant per instantiation, so the test costs nothing), and it is never
 /// called for any other `N`: `on_eight!` tests first.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]

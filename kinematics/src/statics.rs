@@ -305,7 +305,7 @@ impl Geometry {
                 return unsafe { self.roof_load_batch_avx2(&p, &poses, front_column_n, rear_column_n) };
             }
         }
-        self.roof_load_batch_body::<false>(&p, &poses, front_column_n, rear_column_n)
+        self.roof_load_batch_body(&p, &poses, front_column_n, rear_column_n)
     }
 
     /// [`Geometry::roof_load_batch`] built for AVX-512F and DQ (the eight lanes in one 512-bit
@@ -319,7 +319,7 @@ impl Geometry {
         front_column_n: &[f64; FORWARD_BATCH],
         rear_column_n: &[f64; FORWARD_BATCH],
     ) -> [Option<RoofLoad>; FORWARD_BATCH] {
-        self.roof_load_batch_body::<true>(p, poses, front_column_n, rear_column_n)
+        self.roof_load_batch_body(p, poses, front_column_n, rear_column_n)
     }
 
     /// [`Geometry::roof_load_batch`] built for AVX2 (the eight lanes in two 256-bit registers).
@@ -332,13 +332,15 @@ impl Geometry {
         front_column_n: &[f64; FORWARD_BATCH],
         rear_column_n: &[f64; FORWARD_BATCH],
     ) -> [Option<RoofLoad>; FORWARD_BATCH] {
-        self.roof_load_batch_body::<false>(p, poses, front_column_n, rear_column_n)
+        self.roof_load_batch_body(p, poses, front_column_n, rear_column_n)
     }
 
-    /// The body of [`Geometry::roof_load_batch`], inlined into each instruction-set variant; `Z`
-    /// (see [`Lanes`]) true only in the AVX-512 variant.
+    /// The body of [`Geometry::roof_load_batch`], inlined into each instruction-set variant. Lane
+    /// loops in every variant (`Lanes<8, false>`, see [`Lanes`]): it also runs in the AVX2 and
+    /// baseline builds, and written generic over `Z` (512-bit operations in the AVX-512 build
+    /// only), LLVM compiled its AVX2 build into 56 % more instructions (callgrind).
     #[inline(always)]
-    fn roof_load_batch_body<const Z: bool>(
+    fn roof_load_batch_body(
         &self,
         p: &[&Pose; FORWARD_BATCH],
         poses: &[Option<&Pose>; FORWARD_BATCH],
@@ -348,7 +350,7 @@ impl Geometry {
         // Lane k of each input is support k's value.
         macro_rules! lanes {
             ($($field:tt)+) => {
-                Lanes::<FORWARD_BATCH, Z>(p.map(|p| p.$($field)+))
+                Lanes::<FORWARD_BATCH, false>(p.map(|p| p.$($field)+))
             };
         }
         macro_rules! pin {
@@ -372,7 +374,7 @@ impl Geometry {
             front_column_n: Lanes(*front_column_n),
             rear_column_n: Lanes(*rear_column_n),
         };
-        let (roof, load_from_tip, ok, placed): (_, _, LaneMask<FORWARD_BATCH, Z>, LaneMask<FORWARD_BATCH, Z>) =
+        let (roof, load_from_tip, ok, placed): (_, _, LaneMask<FORWARD_BATCH, false>, LaneMask<FORWARD_BATCH, false>) =
             self.roof_load_lanes(&inputs);
         core::array::from_fn(|k| {
             (poses[k].is_some() && ok.get(k)).then(|| RoofLoad {
@@ -562,12 +564,6 @@ mod tests {
                     }
                 }
                 let batch = g.roof_load_batch(lanes, &f1s, &f2s);
-                // The AVX2 and baseline variants' course, lane loops (the dispatch above takes the
-                // AVX-512 variant where the machine has it): the same bits.
-                if let Some(&any) = lanes.iter().flatten().next() {
-                    let p = lanes.map(|p| p.unwrap_or(any));
-                    assert_eq!(g.roof_load_batch_body::<false>(&p, &lanes, &f1s, &f2s).map(bits), batch.map(bits));
-                }
                 for j in 0..FORWARD_BATCH {
                     let Some(p) = lanes[j] else {
                         assert_eq!(batch[j], None);
