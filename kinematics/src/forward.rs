@@ -282,17 +282,6 @@ fn predicted<R: Real>(q: [Angle<R>; 2], s: [R; 2], m: [R; 4], s1: R, s2: R) -> [
 const HALF_BATCH: usize = 4;
 const _: () = assert!(HALF_BATCH != 8);
 
-/// Whether the processor has what the batch functions' AVX-512 variants are built for: AVX-512F,
-/// VL and DQ (the eight-lane operations of `lanes::zmm` use F and DQ). Only the forward solve's
-/// AVX-512 variant works on eight lanes with 512-bit operations (`Lanes<8, true>`).
-#[cfg(all(feature = "std", target_arch = "x86_64"))]
-#[inline]
-pub(crate) fn has_avx512() -> bool {
-    std::is_x86_feature_detected!("avx512f")
-        && std::is_x86_feature_detected!("avx512vl")
-        && std::is_x86_feature_detected!("avx512dq")
-}
-
 /// Which instruction set [`Geometry::forward_lanes`] is built for: `BASELINE` (any processor),
 /// `AVX2` (AVX2 detected; its 4x4 transposes), `AVX512` (AVX-512F detected; its 8x4 transposes).
 const BASELINE: u8 = 0;
@@ -577,8 +566,9 @@ fn gather_transposed<const N: usize>(front_mm: &[f64; N], rear_mm: &[f64; N], wa
 #[target_feature(enable = "avx512f")]
 #[inline]
 fn transpose8<const M: usize, const N: usize>(src: &[[f64; N]; M], mut dst: [&mut [f64; M]; N]) {
-    use core::arch::x86_64::_mm512_storeu_pd;
-    use core::arch::x86_64::{_mm256_storeu_pd, _mm512_castpd512_pd256, _mm512_extractf64x4_pd, _mm512_loadu_pd};
+    use core::arch::x86_64::{
+        _mm256_storeu_pd, _mm512_castpd512_pd256, _mm512_extractf64x4_pd, _mm512_loadu_pd, _mm512_storeu_pd,
+    };
     let [d0, d1, d2, d3, d4, d5, d6, d7] = &mut dst[..] else { return };
     let mut f = 0;
     while f + 8 <= M {
@@ -631,7 +621,7 @@ fn transpose8<const M: usize, const N: usize>(src: &[[f64; N]; M], mut dst: [&mu
 #[inline]
 fn gather8<const M: usize, const N: usize>(src: [&[f64; M]; N], dst: &mut [[f64; N]; M]) {
     use core::arch::x86_64::{
-        _mm256_loadu_pd, _mm512_castpd256_pd512, _mm512_insertf64x4, _mm512_set_pd, _mm512_storeu_pd,
+        _mm256_loadu_pd, _mm512_castpd256_pd512, _mm512_insertf64x4, _mm512_loadu_pd, _mm512_set_pd, _mm512_storeu_pd,
     };
     let [s0, s1, s2, s3, s4, s5, s6, s7] = &src[..] else { return };
     let mut f = 0;
@@ -640,8 +630,7 @@ fn gather8<const M: usize, const N: usize>(src: [&[f64; M]; N], dst: &mut [[f64;
         // SAFETY: each `src[k][f..f + 8]` holds eight `f64`s (`f + 8 <= M`) and each row of `d`
         // eight; unaligned loads and stores.
         unsafe {
-            let rows =
-                [s0, s1, s2, s3, s4, s5, s6, s7].map(|s| core::arch::x86_64::_mm512_loadu_pd(s[f..f + 8].as_ptr()));
+            let rows = [s0, s1, s2, s3, s4, s5, s6, s7].map(|s| _mm512_loadu_pd(s[f..f + 8].as_ptr()));
             for (d, t) in d.iter_mut().zip(transpose_8x8(rows)) {
                 _mm512_storeu_pd(d.as_mut_ptr(), t);
             }
@@ -1084,7 +1073,10 @@ impl Geometry {
     ) {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         {
-            if has_avx512() {
+            if std::is_x86_feature_detected!("avx512f")
+                && std::is_x86_feature_detected!("avx512vl")
+                && std::is_x86_feature_detected!("avx512dq")
+            {
                 // SAFETY: the processor has AVX-512F, VL and DQ (checked just above).
                 return unsafe { self.forward_batch_avx512(front_mm, rear_mm, warm, out) };
             }

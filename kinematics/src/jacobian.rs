@@ -95,8 +95,8 @@ pub fn propagate_sigma_batch(
     let p = poses.map(|p| p.unwrap_or(any));
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     {
-        if crate::forward::has_avx512() {
-            // SAFETY: the processor has AVX-512F, VL and DQ (checked just above).
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor has AVX-512F (checked just above).
             return unsafe { sigma_batch_avx512(&p, &poses, sigma_front_mm, sigma_rear_mm) };
         }
         if std::is_x86_feature_detected!("avx2") {
@@ -107,10 +107,10 @@ pub fn propagate_sigma_batch(
     sigma_batch_body(&p, &poses, sigma_front_mm, sigma_rear_mm)
 }
 
-/// [`propagate_sigma_batch`] built for AVX-512F and DQ (the eight lanes in one 512-bit register;
-/// no FMA, so the lanes stay bit-identical to [`propagate_sigma`]).
+/// [`propagate_sigma_batch`] built for AVX-512F (the eight lanes in one 512-bit register; no FMA,
+/// so the lanes stay bit-identical to [`propagate_sigma`]).
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
-#[target_feature(enable = "avx512f,avx512vl,avx512dq")]
+#[target_feature(enable = "avx512f")]
 fn sigma_batch_avx512(
     p: &[&Pose; FORWARD_BATCH],
     poses: &[Option<&Pose>; FORWARD_BATCH],

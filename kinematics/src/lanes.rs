@@ -14,9 +14,9 @@
 //! generic code returns a [`Real::Mask`] of the lanes that succeeded instead of `None`; failed
 //! lanes are solved again by the scalar path.
 //!
-//! Eight lanes are the AVX-512 build's ([`zmm`]): their arithmetic, comparisons, selects and lane
-//! tests are written with 512-bit intrinsics, because LLVM's vectoriser, left to itself, did about
-//! half of the eight-lane operations as two 256-bit halves.
+//! The forward solve's eight lanes (`Lanes<8, true>`, its AVX-512 build's) run their arithmetic,
+//! comparisons, selects and lane tests as 512-bit intrinsics ([`zmm`]), because LLVM's
+//! vectoriser, left to itself, did about half of the eight-lane operations as two 256-bit halves.
 
 use crate::fmath;
 use core::fmt::Debug;
@@ -282,9 +282,9 @@ impl<const N: usize, const Z: bool> From<f64> for Lanes<N, Z> {
 /// Used only for `Lanes<8, true>` (`Z`, see [`Lanes`]), which exists only in the forward solve's
 /// AVX-512 variant (`forward_batch_avx512`, called after detecting AVX-512F, VL and DQ); its AVX2
 /// and baseline variants use four lanes, and the roof load and the noise propagation `Z = false`
-/// in every variant. That is the safety contract of every `on_eight!` call site. Each function panics
-/// unless `N` is 8 (a constant per instantiation, so the test costs nothing), and it is never
-/// called for any other `N`: `on_eight!` tests first.
+/// in every variant. That is the safety contract of every `on_eight!` call site. Each function
+/// panics unless `N` is 8 (a constant per instantiation, so the test costs nothing), and it is
+/// never called for any other `N`: `on_eight!` tests first.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 mod zmm {
     use super::{LaneMask, Lanes};
@@ -541,9 +541,9 @@ impl<const N: usize, const Z: bool> Real for Lanes<N, Z> {
         // `f64::is_finite`, in a form that stays a vector comparison. LLVM merges `is_finite` and
         // a comparison next to it (`x > 0`, `x != 0`) into one floating-point class test, which
         // AVX2 does lane by lane in integer registers (about 15 instructions per lane).
-        let zero = Lanes([0.0; N]);
-        on_eight!(Z, N, zmm::cmp::<{ core::arch::x86_64::_CMP_EQ_OQ }, N, Z>(self * 0.0, zero));
-        (self * 0.0).test(zero, |a, b| a == b)
+        let (x0, zero) = (self * 0.0, Lanes([0.0; N]));
+        on_eight!(Z, N, zmm::cmp::<{ core::arch::x86_64::_CMP_EQ_OQ }, N, Z>(x0, zero));
+        x0.test(zero, |a, b| a == b)
     }
     #[inline(always)]
     fn select(m: LaneMask<N, Z>, a: Self, b: Self) -> Self {

@@ -296,8 +296,8 @@ impl Geometry {
         let p = poses.map(|p| p.unwrap_or(any));
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         {
-            if crate::forward::has_avx512() {
-                // SAFETY: the processor has AVX-512F, VL and DQ (checked just above).
+            if std::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the processor has AVX-512F (checked just above).
                 return unsafe { self.roof_load_batch_avx512(&p, &poses, front_column_n, rear_column_n) };
             }
             if std::is_x86_feature_detected!("avx2") {
@@ -308,10 +308,10 @@ impl Geometry {
         self.roof_load_batch_body(&p, &poses, front_column_n, rear_column_n)
     }
 
-    /// [`Geometry::roof_load_batch`] built for AVX-512F and DQ (the eight lanes in one 512-bit
-    /// register; no FMA, so the lanes stay bit-identical to [`Geometry::roof_load`]).
+    /// [`Geometry::roof_load_batch`] built for AVX-512F (the eight lanes in one 512-bit register;
+    /// no FMA, so the lanes stay bit-identical to [`Geometry::roof_load`]).
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
-    #[target_feature(enable = "avx512f,avx512vl,avx512dq")]
+    #[target_feature(enable = "avx512f")]
     fn roof_load_batch_avx512(
         &self,
         p: &[&Pose; FORWARD_BATCH],
