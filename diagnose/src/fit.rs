@@ -51,8 +51,11 @@ pub struct FitResult {
     pub mask: u8,
     /// Fitted parameters; zero for effects outside the mask.
     pub theta: Theta,
-    /// Indices into `theta` of the fitted parameters.
+    /// Indices into `theta` of the fitted (free) parameters.
     pub active: Vec<usize>,
+    /// Indices into `theta` of the mask's parameters held at their physical bound of zero
+    /// (see [`fit`]); not in `active`, no covariance.
+    pub at_bound: Vec<usize>,
     /// Covariance of the active parameters (fitting units), `None` if `J^T J` is singular.
     pub covariance: Option<DMatrix<f64>>,
     /// Condition number of the column-normalised `J^T J`.
@@ -90,12 +93,14 @@ struct Problem<'a> {
     rows: &'a [&'a RowModel],
     w: Weights,
     active: &'a [usize],
+    /// Values of the parameters that are not fitted.
+    base: Theta,
     p: DVector<f64>,
 }
 
 impl Problem<'_> {
     fn theta(&self, p: &DVector<f64>) -> Theta {
-        let mut th = [0.0; N_THETA];
+        let mut th = self.base;
         for (k, &i) in self.active.iter().enumerate() {
             th[i] = p[k];
         }
@@ -154,17 +159,70 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
     }
 }
 
-/// Fits the effects of `mask` to `rows` with weights `w`.
+/// Parameters that no material can make negative, with what pinning each at zero pins too: the
+/// link and shield compliances (`lambda`, `kappa`) and the canopy's flexural compliance `phi`,
+/// whose product `psi = phi dL` goes to zero with it ([`crate::model::Theta`]).
+const NON_NEGATIVE: [(usize, &[usize]); 3] = [(2, &[]), (3, &[]), (4, &[5])];
+
+/// Fits the effects of `mask` to `rows` with weights `w`, the compliances of [`NON_NEGATIVE`]
+/// bounded below by zero.
+///
+/// The bound is an active set: fit the free parameters; if a bounded one came out negative, hold
+/// the most negative at zero ([`FitResult::at_bound`]) and fit the rest again, from where they
+/// were. A negative compliance would be the fit bending a weakly determined parameter to soak up
+/// the mismatch of another part of the model; held at its bound, the effect keeps only what the
+/// physics allows and the withheld rows judge whether that is enough.
 pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights) -> FitResult {
-    let active = active_indices(mask);
-    let start: Vec<f64> = Effect::in_mask(mask).flat_map(|e| e.start().iter().copied()).collect();
-    let problem = Problem { cols, rows, w, active: &active, p: DVector::from_vec(start) };
+    let mut active = active_indices(mask);
+    let mut at_bound = Vec::new();
+    let mut theta = [0.0; N_THETA];
+    for e in Effect::in_mask(mask) {
+        for (i, v) in e.theta_range().zip(e.start()) {
+            theta[i] = *v;
+        }
+    }
+    loop {
+        let mut f = fit_free(cols, rows, mask, active.clone(), &theta, w);
+        let worst = NON_NEGATIVE
+            .iter()
+            .filter(|(i, _)| active.contains(i) && f.theta[*i] < 0.0)
+            .min_by(|a, b| f.theta[a.0].total_cmp(&f.theta[b.0]));
+        match worst {
+            Some(&(i, with)) => {
+                theta = f.theta;
+                for &k in std::iter::once(&i).chain(with) {
+                    theta[k] = 0.0;
+                    active.retain(|&a| a != k);
+                    at_bound.push(k);
+                }
+            }
+            None => {
+                at_bound.sort_unstable();
+                f.at_bound = at_bound;
+                return f;
+            }
+        }
+    }
+}
+
+/// The unbounded fit of the parameters `active` of `mask`, the others held at `start`'s values.
+fn fit_free(
+    cols: &ColumnSpec,
+    rows: &[&RowModel],
+    mask: u8,
+    active: Vec<usize>,
+    start: &Theta,
+    w: Weights,
+) -> FitResult {
+    let p0: Vec<f64> = active.iter().map(|&i| start[i]).collect();
+    let problem = Problem { cols, rows, w, active: &active, base: *start, p: DVector::from_vec(p0) };
     if active.is_empty() {
         let r = problem.residuals_at(&problem.p);
         return FitResult {
             mask,
-            theta: [0.0; N_THETA],
+            theta: *start,
             active,
+            at_bound: Vec::new(),
             covariance: None,
             condition: 1.0,
             sse: r.norm_squared(),
@@ -189,10 +247,12 @@ pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights) -> FitRe
         .try_inverse()
         .map(|inv| DMatrix::from_fn(n, n, |a, b| inv[(a, b)] / (d[a] * d[b]) * s2))
         .filter(|c| c.iter().all(|v| v.is_finite()));
+    let theta = problem.theta(&p);
     FitResult {
         mask,
-        theta: problem.theta(&p),
-        active,
+        theta,
+        active: problem.active.to_vec(),
+        at_bound: Vec::new(),
         covariance,
         condition,
         sse,
@@ -235,5 +295,51 @@ mod tests {
         let full = fit(g.columns(), &refs, 0b1111, w);
         assert!(full.sse < 1e-8, "{}", full.sse);
         assert!(full.theta[0].abs() < 1e-4, "{:?}", full.theta);
+    }
+
+    /// A compliance the data would make negative is held at zero, the others fitted freely;
+    /// holding the canopy's compliance holds the contact term `psi` with it.
+    #[test]
+    fn compliances_are_held_at_their_bound() {
+        let g = Geometry::paper();
+        let sens = Sensitivity::new(&g).unwrap();
+        let mut rng = Rng::new(11);
+        let obs = design_rows(&g, &RowDesign::default(), 120, &mut rng).unwrap();
+        let (mut rows, bad) = prepare(&g, &sens, &obs);
+        assert!(bad.is_empty());
+        let w = Weights::uniform(0.3, 0.03);
+        let elastic = Effect::Elastic.bit();
+        // A negative shield compliance in the "truth": the fit must not follow it below zero.
+        let th = [0.0, 0.0, 2.0, -40.0, 3.0, 0.5, 0.0, 0.0];
+        for r in rows.iter_mut() {
+            r.resid = predict(g.columns(), r, &th);
+        }
+        let refs: Vec<&RowModel> = rows.iter().collect();
+        let f = fit(g.columns(), &refs, elastic, w);
+        assert_eq!(f.at_bound, vec![3], "{:?}", f.theta);
+        assert_eq!(f.theta[3], 0.0);
+        assert!(f.theta[2] >= 0.0 && f.theta[4] > 0.0, "{:?}", f.theta);
+        assert_eq!(f.active, vec![2, 4, 5]);
+        assert!(f.sigma(3).is_none() && f.sigma(4).is_some());
+        // All positive: nothing held, the exact parameters back.
+        let th = [0.0, 0.0, 2.0, 40.0, 3.0, 0.5, 0.0, 0.0];
+        for r in rows.iter_mut() {
+            r.resid = predict(g.columns(), r, &th);
+        }
+        let refs: Vec<&RowModel> = rows.iter().collect();
+        let f = fit(g.columns(), &refs, elastic, w);
+        assert!(f.at_bound.is_empty(), "{:?}", f.theta);
+        for (got, want) in f.theta.iter().zip(&th).skip(2).take(4) {
+            assert!((got - want).abs() < 1e-3 * want.abs().max(1.0), "{:?}", f.theta);
+        }
+        // A canopy that stiffens under load (negative phi) holds phi and psi at zero.
+        let th = [0.0, 0.0, 2.0, 40.0, -3.0, -0.5, 0.0, 0.0];
+        for r in rows.iter_mut() {
+            r.resid = predict(g.columns(), r, &th);
+        }
+        let refs: Vec<&RowModel> = rows.iter().collect();
+        let f = fit(g.columns(), &refs, elastic, w);
+        assert!(f.at_bound.contains(&4) && f.at_bound.contains(&5), "{:?} {:?}", f.at_bound, f.theta);
+        assert_eq!((f.theta[4], f.theta[5]), (0.0, 0.0));
     }
 }

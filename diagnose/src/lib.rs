@@ -77,8 +77,10 @@
 //! all the unmeasured spread of the roof load over the canopy, see [`select`]). A subset with fewer
 //! effects is preferred unless the best subset beats it on the withheld rows by more than noise:
 //! by more than twice the standard error of the paired per-row difference of withheld chi^2 and
-//! by more than a materiality margin ([`select::SelectionRule`]). Fits with unphysical signs
-//! (negative compliance, clearance) are not eligible. Where two effects are confounded
+//! by more than a materiality margin ([`select::SelectionRule`]). The elastic compliances are
+//! bounded at zero in the fit (no material has a negative one; a free fit would bend a weakly
+//! determined compliance negative to soak up another part's mismatch); fits with a negative
+//! compression compliance or clearance are not eligible. Where two effects are confounded
 //! (parameter correlation above 0.95 in the joint fit, or two different subsets equally good)
 //! the diagnosis says so and names the data that would separate them.
 //!

@@ -26,6 +26,10 @@ fn fmt_params(d: &Diagnosis, name: &str) -> String {
     let Some(e) = d.effects.iter().find(|e| e.name == name) else { return String::new() };
     let mut s = String::new();
     for (k, v) in &e.params {
+        if e.at_bound.contains(k) {
+            let _ = write!(s, "{k} = 0 (held at its physical bound; the fit would make it negative); ");
+            continue;
+        }
         if *k == "compliance_ratio" || *k == "canopy_compliance_per_gn_m2" {
             continue;
         }

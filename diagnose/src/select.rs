@@ -14,7 +14,8 @@
 //! effect is named only when leaving it out costs more than noise on rows the fit never saw.
 //!
 //! Eligible subsets have physical signs in their fit on all rows: compliance ratio (1/beta_e) and
-//! clearance positive, elastic compliances not negative beyond two standard deviations.
+//! clearance positive, at least one elastic compliance positive (the fit itself holds the elastic
+//! compliances at zero rather than let them go negative, [`crate::fit::fit`]).
 //!
 //! # Noise floor
 //!
@@ -156,6 +157,9 @@ pub struct EffectReport {
     pub identifiable: bool,
     /// Whether its fit has physical signs.
     pub physical: bool,
+    /// Names in `params` held at their physical bound of zero: left free, the fit would have
+    /// made them negative (see [`crate::fit::fit`]); they have no interval.
+    pub at_bound: Vec<&'static str>,
     /// Withheld height RMS with this effect alone (mm).
     pub heldout_rms_h_mm: f64,
     /// Withheld pitch RMS with this effect alone (deg).
@@ -508,6 +512,12 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
             ci95,
             identifiable: conf.is_empty() && alone.covariance.is_some() && alone.condition < 1e10,
             physical: physical_effect(e, src),
+            at_bound: src
+                .at_bound
+                .iter()
+                .filter(|i| e.theta_range().contains(i))
+                .filter_map(|&i| theta_name(i))
+                .collect(),
             heldout_rms_h_mm: rh,
             heldout_rms_pitch_deg: rp,
             confounded_with: conf,
@@ -619,17 +629,26 @@ fn heldout_rms(res: &[[f64; 2]]) -> (f64, f64) {
 /// Whether effect `e`'s parameters in fit `f` have physical signs.
 fn physical_effect(e: Effect, f: &FitResult) -> bool {
     let th = &f.theta;
-    let s = |i: usize| f.sigma(i).unwrap_or(0.0);
     match e {
         Effect::Compression => th[0] > 0.0,
         Effect::Clearance => th[1] > 0.0,
-        Effect::Elastic => (2..5).all(|i| th[i] > -2.0 * s(i)) && (th[2] > 0.0 || th[3] > 0.0 || th[4] > 0.0),
+        Effect::Elastic => (2..5).any(|i| th[i] > 0.0),
         Effect::SensorOffset => true,
     }
 }
 
 fn physical(f: &FitResult) -> bool {
     Effect::in_mask(f.mask).all(|e| physical_effect(e, f))
+}
+
+/// The name in [`EffectReport::params`] of a bounded parameter (`None`: not reported by itself).
+fn theta_name(i: usize) -> Option<&'static str> {
+    match i {
+        2 => Some("link_compliance_mm_per_mn"),
+        3 => Some("shield_compliance_mm_per_mn"),
+        4 => Some("canopy_compliance_per_gn_m2"),
+        _ => None,
+    }
 }
 
 type Params = (BTreeMap<&'static str, f64>, BTreeMap<&'static str, [Option<f64>; 2]>);
