@@ -80,6 +80,8 @@ pub const SCENARIOS: [&[Effect]; 10] = [
 pub struct BlindCase {
     /// Seed of the dataset.
     pub seed: u64,
+    /// Rows the diagnosis used.
+    pub rows: usize,
     /// Hidden truth.
     pub truth: Truth,
     /// Truth label (`rigid` for none).
@@ -205,7 +207,7 @@ pub fn blind_check_observed(
             diagnose(g, &d, opts)
         });
         match result {
-            Ok(d) => cases.push(score(&truth, &d, noise, ds_seed, g)),
+            Ok(d) => cases.push(score(&truth, &d, noise, ds_seed)),
             Err(e) => failures.push(format!("dataset {k} (seed {ds_seed}): {e}")),
         }
     }
@@ -216,7 +218,7 @@ fn label(effects: &[Effect]) -> String {
     Effect::mask_label(effects.iter().fold(0u8, |m, e| m | e.bit()))
 }
 
-fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64, g: &Geometry) -> BlindCase {
+fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
     let te = truth.effects();
     let truth_label = label(&te);
     let verdict: Vec<Effect> = d.verdict.iter().filter_map(|n| Effect::from_name(n)).collect();
@@ -228,7 +230,6 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64, g: &Geometry) ->
         let [lo, hi] = *selected(name)?.ci95.get(p)?;
         Some(lo.is_none_or(|lo| truth >= lo) && hi.is_none_or(|hi| truth <= hi))
     };
-    let _ = g;
     let beta_rel_error = truth.beta_e_mpa.and_then(|b| param("compression", "beta_e_mpa").map(|v| (v - b).abs() / b));
     let clearance_rel_error = truth.clearance_mm.and_then(|c| {
         let c = 0.5 * (c[0] + c[1]);
@@ -253,6 +254,7 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64, g: &Geometry) ->
         offsets_in_ci95,
         link_compliance_ratio,
         seed,
+        rows: d.rows_used,
         truth: truth.clone(),
         exact: truth_label == verdict_label,
         truth_label,
@@ -331,8 +333,13 @@ impl BlindReport {
         let mut s = String::new();
         let _ = writeln!(
             s,
-            "blind check: {} datasets from {}{}, noise {:.2} mm / {:.3} deg",
+            "blind check: {} datasets of {} rows from {}{}, noise {:.2} mm / {:.3} deg",
             self.cases.len(),
+            {
+                let lo = self.cases.iter().map(|c| c.rows).min().unwrap_or(0);
+                let hi = self.cases.iter().map(|c| c.rows).max().unwrap_or(0);
+                if lo == hi { lo.to_string() } else { format!("{lo}-{hi}") }
+            },
             self.source,
             if self.independent { "" } else { " [NOT an independent check]" },
             self.noise.sigma_h_mm,

@@ -91,8 +91,9 @@ pub fn active_indices(mask: u8) -> Vec<usize> {
 struct Problem<'a> {
     cols: &'a ColumnSpec,
     rows: &'a [&'a RowModel],
-    w: Weights,
     active: &'a [usize],
+    /// Each row's noise floor, [`Weights::sigma`].
+    sigmas: Vec<[f64; 2]>,
     /// Values of the parameters that are not fitted.
     base: Theta,
     p: DVector<f64>,
@@ -110,9 +111,8 @@ impl Problem<'_> {
     fn residuals_at(&self, p: &DVector<f64>) -> DVector<f64> {
         let th = self.theta(p);
         let mut r = DVector::zeros(2 * self.rows.len());
-        for (k, row) in self.rows.iter().enumerate() {
+        for (k, (row, sigma)) in self.rows.iter().zip(&self.sigmas).enumerate() {
             let d = predict(self.cols, row, &th);
-            let sigma = self.w.sigma(row);
             r[2 * k] = (row.resid[0] - d[0]) / sigma[0];
             r[2 * k + 1] = (row.resid[1] - d[1]) / sigma[1];
         }
@@ -215,7 +215,8 @@ fn fit_free(
     w: Weights,
 ) -> FitResult {
     let p0: Vec<f64> = active.iter().map(|&i| start[i]).collect();
-    let problem = Problem { cols, rows, w, active: &active, base: *start, p: DVector::from_vec(p0) };
+    let sigmas = rows.iter().map(|r| w.sigma(r)).collect();
+    let problem = Problem { cols, rows, active: &active, sigmas, base: *start, p: DVector::from_vec(p0) };
     if active.is_empty() {
         let r = problem.residuals_at(&problem.p);
         return FitResult {

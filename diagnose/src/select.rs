@@ -339,8 +339,10 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
     const FULL: u8 = 0b1111;
     for pass in 0..3 {
         let all: Vec<&RowModel> = rows.iter().collect();
-        let fits: Vec<FitResult> = (0..16u8).map(|m| fit(&cols, &all, m, w)).collect();
-        let full = &fits[FULL as usize];
+        // The last pass needs the full model only; the others pick the second order's base too.
+        let masks = if pass < 2 { 0..16u8 } else { FULL..FULL + 1 };
+        let fits: Vec<FitResult> = masks.map(|m| fit(&cols, &all, m, w)).collect();
+        let full = fits.iter().find(|f| f.mask == FULL).expect("the full model is fitted in every pass");
         let load2: Vec<f64> = rows.iter().map(|r| (r.roof_load_n.max(0.0) * 1e-6).powi(2)).collect();
         let mut e2 = [Vec::with_capacity(n), Vec::with_capacity(n)];
         for r in &rows {

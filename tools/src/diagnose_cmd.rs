@@ -11,6 +11,7 @@ use shieldpose_diagnose::blind::{BlindDataset, SyntheticSource, blind_check_obse
 use shieldpose_diagnose::synth::{Noise, RowDesign, to_csv};
 use shieldpose_diagnose::twin_source::{TwinDesign, TwinSource};
 use shieldpose_diagnose::{Options, diagnose, parse_csv, report};
+use std::io::IsTerminal as _;
 use std::path::PathBuf;
 
 /// Where blind-check datasets come from.
@@ -54,9 +55,17 @@ pub struct DiagnoseArgs {
     /// Reference noise of the blind datasets.
     #[arg(long, value_enum, default_value = "both", requires = "blind_check")]
     blind_noise: BlindNoise,
-    /// Rows per blind dataset.
-    #[arg(long, default_value_t = 400, requires = "blind_check")]
-    blind_rows: usize,
+    /// Rows per blind dataset [default: 400 with the precise reference, 1200 with the field one].
+    ///
+    /// Why more for the field reference: at 2 mm / 0.1 deg no fit determines the two sensor
+    /// offsets better than their Cramer-Rao bound, 0.215 mm (front) and 0.305 mm (rear) one
+    /// sigma from 400 rows (the attitude Jacobian, dh/dS1 = 3.05, dh/dS2 = -2.04 and
+    /// dpitch/dS = +-0.053 deg/mm, the same to 1 % over the whole stroke, weighted by the noise).
+    /// Then one offset dataset in eight misses 0.5 mm by chance alone; with 1200 rows (0.124 and
+    /// 0.176 mm) one in two hundred. 1200 rows is what a survey against the logged lengths over
+    /// a few shifts collects.
+    #[arg(long, requires = "blind_check")]
+    blind_rows: Option<usize>,
     /// Twin only: half-width (mm) of a per-row change of the roof's contact length on the canopy
     /// (the stress case of a roof that touches every row differently; 0: one contact per
     /// dataset). Its scatter is beyond what the inputs reveal.
@@ -72,6 +81,12 @@ pub struct DiagnoseArgs {
     #[command(flatten)]
     common: Common,
 }
+
+/// Rows per blind dataset with the precise reference ([`DiagnoseArgs::blind_rows`]).
+const PRECISE_ROWS: usize = 400;
+/// Rows per blind dataset with the field reference: its noise needs about three times the rows
+/// of [`PRECISE_ROWS`] to pin the sensor offsets to 0.5 mm ([`DiagnoseArgs::blind_rows`]).
+const FIELD_ROWS: usize = 1200;
 
 /// Runs the command.
 pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
@@ -103,9 +118,15 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
         for &noise in noises {
             let t0 = std::time::Instant::now();
             let tag = if noise == Noise::PRECISE { "precise" } else { "field" };
+            let rows = a.blind_rows.unwrap_or(if noise == Noise::PRECISE { PRECISE_ROWS } else { FIELD_ROWS });
             // The first write error is kept and reported after the run (the check itself goes on).
             let mut save_error: Option<anyhow::Error> = None;
+            // Progress on a terminal (a blind check of 1200-row datasets runs for minutes).
+            let progress = std::io::stderr().is_terminal();
             let mut observe = |b: BlindDataset<'_>| {
+                if progress {
+                    eprint!("\r{tag} reference: diagnosing dataset {} of {n} ...", b.index + 1);
+                }
                 let Some(dir) = &a.blind_save else { return };
                 if save_error.is_some() {
                     return;
@@ -124,15 +145,18 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
             };
             let r = match a.blind_check_source {
                 BlindSource::Twin => {
-                    let mut src = TwinSource::new(g, a.blind_rows);
+                    let mut src = TwinSource::new(g, rows);
                     src.design.contact_spread_mm = a.blind_contact_spread;
                     blind_check_observed(&mut src, &g, &opts, n, noise, a.seed, &mut observe)
                 }
                 BlindSource::Synthetic => {
-                    let mut src = SyntheticSource { geometry: g, design: RowDesign::default(), rows: a.blind_rows };
+                    let mut src = SyntheticSource { geometry: g, design: RowDesign::default(), rows };
                     blind_check_observed(&mut src, &g, &opts, n, noise, a.seed, &mut observe)
                 }
             };
+            if progress {
+                eprint!("\r\x1b[K");
+            }
             if let Some(e) = save_error {
                 return Err(e.into());
             }
