@@ -116,7 +116,7 @@ fn scatter(title: &str, x_label: &str, y_label: &str, series: Vec<Series>) -> Sc
 /// Picks a plot's x value from a row (`None`: not plotted).
 type XKey = fn(&crate::select::RowPoint) -> Option<f64>;
 
-/// The report files: `report.md` and its SVG plots, as (file name, contents).
+/// The report files: `report.md`, its SVG plots and `residuals.csv`, as (file name, contents).
 pub fn report_files(d: &Diagnosis) -> Vec<(String, String)> {
     let mut files = Vec::new();
     let xs: [(&str, &str, XKey); 3] = [
@@ -235,10 +235,51 @@ pub fn report_files(d: &Diagnosis) -> Vec<(String, String)> {
         }
         let _ = writeln!(md);
     }
+    let _ = writeln!(
+        md,
+        "Every row's residuals, before and after (withheld), with the row's input line: [residuals.csv](residuals.csv).\n"
+    );
     let _ = writeln!(md, "## Plots\n");
     for (name, caption) in &plots {
         let _ = writeln!(md, "![{caption}]({name})\n");
     }
     files.insert(0, ("report.md".into(), md));
+    files.push(("residuals.csv".into(), residuals_csv(d)));
     files
+}
+
+/// Every used row's residuals as CSV: its input line, rigid height, roof load and load position
+/// (empty where the load has none), the link forces and their expected signs, the rigid model's residual, the verdict's withheld residual
+/// and each effect's alone (height mm, pitch deg). For looking at the misses row by row.
+pub fn residuals_csv(d: &Diagnosis) -> String {
+    let mut s = String::from(
+        "line,height_mm,roof_load_kn,load_from_tip_mm,rear_link_kn,front_link_kn,rear_link_sign,front_link_sign,before_h_mm,before_pitch_deg,after_h_mm,after_pitch_deg",
+    );
+    for e in Effect::ALL {
+        let _ = write!(s, ",{0}_h_mm,{0}_pitch_deg", e.name());
+    }
+    s.push('\n');
+    for p in &d.points {
+        let pos = p.load_from_tip_mm.map_or(String::new(), |v| format!("{v:.1}"));
+        let _ = write!(
+            s,
+            "{},{:.3},{:.3},{pos},{:.3},{:.3},{:.3},{:.3},{:.4},{:.5},{:.4},{:.5}",
+            p.line,
+            p.height_mm,
+            p.roof_load_kn,
+            p.link_kn[0],
+            p.link_kn[1],
+            p.link_sign[0],
+            p.link_sign[1],
+            p.before[0],
+            p.before[1],
+            p.after[0],
+            p.after[1]
+        );
+        for r in &p.per_effect {
+            let _ = write!(s, ",{:.4},{:.5}", r[0], r[1]);
+        }
+        s.push('\n');
+    }
+    s
 }

@@ -261,6 +261,12 @@ pub struct RowPoint {
     pub roof_load_kn: f64,
     /// Load position from the tip (mm).
     pub load_from_tip_mm: Option<f64>,
+    /// Link axial forces (rear A-C, front B-D; kN, compression positive) at the pose the fits
+    /// use, and their expected signs ([`crate::model::expected_sign`]): which way the links' pins
+    /// sit in their clearance, unsure where a force is within its uncertainty of zero.
+    pub link_kn: [f64; 2],
+    /// See `link_kn`.
+    pub link_sign: [f64; 2],
     /// Rigid residual (mm, deg).
     pub before: [f64; 2],
     /// Withheld residual with the verdict (mm, deg).
@@ -557,6 +563,8 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
             height_mm: r.rigid[0],
             roof_load_kn: r.roof_load_n / 1e3,
             load_from_tip_mm: r.load_from_tip_mm,
+            link_kn: r.link_n.map(|n| n / 1e3),
+            link_sign: r.link_sign,
             before: r.resid_rigid,
             after: heldout[chosen as usize][i],
             per_effect: Effect::ALL.map(|e| heldout[e.bit() as usize][i]),
@@ -934,5 +942,33 @@ mod tests {
             assert!(e.get(k).is_some(), "effects[0].{k}");
         }
         assert_eq!(v["verdict"], serde_json::json!(["sensor_offset"]));
+    }
+
+    /// The report: the Markdown, its ten plots (residual of each channel against height, load
+    /// and load position; each effect alone) and the per-row residuals, one CSV line per used row
+    /// with the row's input line and the diagnosis's numbers.
+    #[test]
+    fn report_has_the_plots_and_the_residuals() {
+        let d =
+            run(&Truth { offsets_mm: Some([1.5, 1.0]), ..Truth::NONE }, &RowDesign::default(), Noise::PRECISE, 100, 9);
+        let files = crate::report::report_files(&d);
+        let names: Vec<&str> = files.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names[0], "report.md");
+        assert_eq!(names.iter().filter(|n| n.ends_with(".svg")).count(), 10, "{names:?}");
+        let (_, csv) = files.iter().find(|(n, _)| n == "residuals.csv").expect("residuals.csv");
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        assert_eq!(header.len(), 20, "{header:?}");
+        let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no {name}"));
+        let body: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+        assert_eq!(body.len(), d.rows_used);
+        for (row, p) in body.iter().zip(&d.points) {
+            assert_eq!(row.len(), header.len());
+            assert_eq!(row[col("line")].parse::<usize>().unwrap(), p.line);
+            let before: f64 = row[col("before_h_mm")].parse().unwrap();
+            let after: f64 = row[col("after_h_mm")].parse().unwrap();
+            assert!((before - p.before[0]).abs() < 1e-4 && (after - p.after[0]).abs() < 1e-4);
+            assert!(row[col("sensor_offset_pitch_deg")].parse::<f64>().is_ok());
+        }
     }
 }
