@@ -273,20 +273,24 @@ mod tests {
     use crate::synth::{Rng, RowDesign, design_rows};
     use shieldpose_kinematics::Geometry;
 
+    /// Noise-free rows whose residuals are exactly the effects of `th`, `n` of them.
+    fn exact_rows(g: &Geometry, n: usize, seed: u64, th: &Theta) -> Vec<RowModel> {
+        let sens = Sensitivity::new(g).unwrap();
+        let mut rng = Rng::new(seed);
+        let obs = design_rows(g, &RowDesign::default(), n, &mut rng).unwrap();
+        let (mut rows, bad) = prepare(g, &sens, &obs);
+        assert!(bad.is_empty());
+        for r in rows.iter_mut() {
+            r.resid = predict(g.columns(), r, th);
+        }
+        rows
+    }
+
     /// A purely linear model recovers exact offsets from noise-free synthetic residuals.
     #[test]
     fn recovers_offsets_without_noise() {
         let g = Geometry::paper();
-        let sens = Sensitivity::new(&g).unwrap();
-        let mut rng = Rng::new(7);
-        let obs = design_rows(&g, &RowDesign::default(), 60, &mut rng).unwrap();
-        let (mut rows, bad) = prepare(&g, &sens, &obs);
-        assert!(bad.is_empty());
-        let th = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.5, -2.0];
-        for r in rows.iter_mut() {
-            let d = predict(g.columns(), r, &th);
-            r.resid = d;
-        }
+        let rows = exact_rows(&g, 60, 7, &[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.5, -2.0]);
         let refs: Vec<&RowModel> = rows.iter().collect();
         let w = Weights::uniform(0.3, 0.03);
         let f = fit(g.columns(), &refs, Effect::SensorOffset.bit(), w);
@@ -303,20 +307,14 @@ mod tests {
     #[test]
     fn compliances_are_held_at_their_bound() {
         let g = Geometry::paper();
-        let sens = Sensitivity::new(&g).unwrap();
-        let mut rng = Rng::new(11);
-        let obs = design_rows(&g, &RowDesign::default(), 120, &mut rng).unwrap();
-        let (mut rows, bad) = prepare(&g, &sens, &obs);
-        assert!(bad.is_empty());
         let w = Weights::uniform(0.3, 0.03);
-        let elastic = Effect::Elastic.bit();
+        let fit_elastic = |th: &Theta| {
+            let rows = exact_rows(&g, 120, 11, th);
+            let refs: Vec<&RowModel> = rows.iter().collect();
+            fit(g.columns(), &refs, Effect::Elastic.bit(), w)
+        };
         // A negative shield compliance in the "truth": the fit must not follow it below zero.
-        let th = [0.0, 0.0, 2.0, -40.0, 3.0, 0.5, 0.0, 0.0];
-        for r in rows.iter_mut() {
-            r.resid = predict(g.columns(), r, &th);
-        }
-        let refs: Vec<&RowModel> = rows.iter().collect();
-        let f = fit(g.columns(), &refs, elastic, w);
+        let f = fit_elastic(&[0.0, 0.0, 2.0, -40.0, 3.0, 0.5, 0.0, 0.0]);
         assert_eq!(f.at_bound, vec![3], "{:?}", f.theta);
         assert_eq!(f.theta[3], 0.0);
         assert!(f.theta[2] >= 0.0 && f.theta[4] > 0.0, "{:?}", f.theta);
@@ -324,22 +322,13 @@ mod tests {
         assert!(f.sigma(3).is_none() && f.sigma(4).is_some());
         // All positive: nothing held, the exact parameters back.
         let th = [0.0, 0.0, 2.0, 40.0, 3.0, 0.5, 0.0, 0.0];
-        for r in rows.iter_mut() {
-            r.resid = predict(g.columns(), r, &th);
-        }
-        let refs: Vec<&RowModel> = rows.iter().collect();
-        let f = fit(g.columns(), &refs, elastic, w);
+        let f = fit_elastic(&th);
         assert!(f.at_bound.is_empty(), "{:?}", f.theta);
         for (got, want) in f.theta.iter().zip(&th).skip(2).take(4) {
             assert!((got - want).abs() < 1e-3 * want.abs().max(1.0), "{:?}", f.theta);
         }
         // A canopy that stiffens under load (negative phi) holds phi and psi at zero.
-        let th = [0.0, 0.0, 2.0, 40.0, -3.0, -0.5, 0.0, 0.0];
-        for r in rows.iter_mut() {
-            r.resid = predict(g.columns(), r, &th);
-        }
-        let refs: Vec<&RowModel> = rows.iter().collect();
-        let f = fit(g.columns(), &refs, elastic, w);
+        let f = fit_elastic(&[0.0, 0.0, 2.0, 40.0, -3.0, -0.5, 0.0, 0.0]);
         assert!(f.at_bound.contains(&4) && f.at_bound.contains(&5), "{:?} {:?}", f.at_bound, f.theta);
         assert_eq!((f.theta[4], f.theta[5]), (0.0, 0.0));
     }
