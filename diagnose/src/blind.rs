@@ -92,6 +92,9 @@ pub struct BlindCase {
     pub exact: bool,
     /// Withheld height RMS after correction over the true noise.
     pub heldout_h_over_noise: f64,
+    /// The same over the rows whose pins have exactly one side in equilibrium (all rows but
+    /// [`Diagnosis::indeterminate_pin_lines`]): what is left where the inputs determine the pose.
+    pub heldout_h_over_noise_determinate: f64,
     /// Relative error of beta_e when compression is true and named.
     pub beta_rel_error: Option<f64>,
     /// Relative error of the clearance (vs the mean of both classes) when true and named.
@@ -130,6 +133,8 @@ pub struct BlindReport {
     pub null_false_share: f64,
     /// Largest withheld height RMS after correction over the noise.
     pub max_heldout_h_over_noise: f64,
+    /// Largest of [`BlindCase::heldout_h_over_noise_determinate`] (information, not a target).
+    pub max_heldout_h_over_noise_determinate: f64,
     /// Largest relative beta_e error.
     pub max_beta_rel_error: Option<f64>,
     /// Largest relative clearance error.
@@ -260,6 +265,10 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
         truth_label,
         verdict_label,
         heldout_h_over_noise: d.shrink.heldout_rms_h_mm_after / noise.sigma_h_mm,
+        heldout_h_over_noise_determinate: {
+            let after: Vec<f64> = d.points.iter().filter(|p| p.pin_equilibria == 1).map(|p| p.after[0]).collect();
+            (after.iter().map(|v| v * v).sum::<f64>() / after.len().max(1) as f64).sqrt() / noise.sigma_h_mm
+        },
         beta_rel_error,
         clearance_rel_error,
         offset_abs_error_mm,
@@ -288,6 +297,10 @@ fn summarize(source: &dyn DatasetSource, noise: Noise, cases: Vec<BlindCase>, fa
             nulls.iter().filter(|c| c.verdict_label != "rigid").count() as f64 / nulls.len() as f64
         },
         max_heldout_h_over_noise: cases.iter().map(|c| c.heldout_h_over_noise).fold(0.0, f64::max),
+        max_heldout_h_over_noise_determinate: cases
+            .iter()
+            .map(|c| c.heldout_h_over_noise_determinate)
+            .fold(0.0, f64::max),
         max_beta_rel_error: max_opt(&|c| c.beta_rel_error),
         max_clearance_rel_error: max_opt(&|c| c.clearance_rel_error),
         max_offset_abs_error_mm: max_opt(&|c| c.offset_abs_error_mm),
@@ -370,6 +383,11 @@ impl BlindReport {
             self.null_datasets
         );
         let _ = writeln!(s, "withheld h RMS after / noise, worst  {:.2}", self.max_heldout_h_over_noise);
+        let _ = writeln!(
+            s,
+            "  same, rows with one pin equilibrium  {:.2} (rows whose pins have no one side to sit on left out)",
+            self.max_heldout_h_over_noise_determinate
+        );
         let pct = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{:.1} %", 100.0 * v));
         let _ = writeln!(s, "bulk modulus error, worst          {}", pct(self.max_beta_rel_error));
         let _ = writeln!(s, "clearance error, worst             {}", pct(self.max_clearance_rel_error));
@@ -393,7 +411,10 @@ impl BlindReport {
             let hi = ratios.iter().copied().fold(0.0, f64::max);
             let _ = writeln!(s, "link compliance fitted / true      {lo:.2} .. {hi:.2} (information, no 1:1 map)");
         }
-        let _ = writeln!(s, "\nper case (truth -> verdict, withheld h RMS / noise, parameter errors)");
+        let _ = writeln!(
+            s,
+            "\nper case (truth -> verdict, withheld h RMS / noise (rows with one pin equilibrium), parameter errors)"
+        );
         for c in &self.cases {
             let mut e = String::new();
             if let Some(v) = c.beta_rel_error {
@@ -410,11 +431,12 @@ impl BlindReport {
             }
             let _ = writeln!(
                 s,
-                "  {} {:<26} -> {:<26} {:5.2}{e}",
+                "  {} {:<26} -> {:<26} {:5.2} ({:.2}){e}",
                 if c.exact { " " } else { "x" },
                 c.truth_label,
                 c.verdict_label,
-                c.heldout_h_over_noise
+                c.heldout_h_over_noise,
+                c.heldout_h_over_noise_determinate
             );
         }
         let _ = writeln!(s, "\ntargets");

@@ -711,6 +711,32 @@ pub fn exact_delta(g: &Geometry, row: &RowModel, th: &Theta) -> Option<[f64; 2]>
     Some([pose.height_mm - row.rigid[0] + d[0], pose.pitch_deg() - row.rigid[1] + d[1]])
 }
 
+/// How many of the four sides of their holes the links' pins could sit on in equilibrium under
+/// the effects of `th`: each side (each link's pins pushed in or out by the clearance) moves the
+/// support to a pose of its own, and a side is an equilibrium when the statics at that pose push
+/// the pins to it. Far from zero link force that is one side, the statics' sign. Where a link
+/// carries little, the clearance's own pose change can flip its force, and two or three sides
+/// are equilibria: which one the support takes depends on how it was loaded, which no input
+/// records, so such a row's height is uncertain by up to the jump between those poses (about
+/// `2 c` times the link's leverage on the height). Zero where no side closes (a force that
+/// passes through zero within the pose change).
+pub fn pin_equilibria(g: &Geometry, r: &RowModel, th: &Theta) -> u8 {
+    let cols = g.columns();
+    let mut n = 0;
+    for side in [[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]] {
+        let mut q = *r;
+        q.link_sign = side;
+        let (ds, dg, _) = perturbations(cols, &q, th);
+        let Ok(gp) = Geometry::new(perturb(g.params(), dg)) else { continue };
+        let Some(pose) = gp.forward_cold(q.s_mm[0] + ds[0], q.s_mm[1] + ds[1]).pose else { continue };
+        let Some(st) = gp.statics(&pose, q.column_n[0], q.column_n[1]) else { continue };
+        if st.rear_link_n.signum() == side[0] && st.front_link_n.signum() == side[1] {
+            n += 1;
+        }
+    }
+    n
+}
+
 /// Second-order correction and self-consistent forces. For every row, under the effects of `th`:
 /// the geometry is perturbed and the loop re-solved (the exact model), the statics are
 /// re-evaluated at that perturbed pose with the row's column forces (so the pin forces, and the
@@ -808,6 +834,52 @@ mod tests {
         let x = p.masses.canopy_cg_mm[0];
         let point = w * x * x * (3.0 * a - x) / (6.0 * CANOPY_EI_REF_NMM2);
         assert!(-b.tip_dh_mm > 5.0 * point, "{b:?} vs {point}");
+    }
+
+    /// A row whose links carry little (roof load about 2.7 MN, 3 010 mm from the tip, the canopy
+    /// nearly level; a blind dataset's row): with 1.6 mm of clearance "rear link in compression,
+    /// front in tension" (the rigid statics' sign) and the other way round are both equilibria
+    /// (so is a third side), more than 3 mm of height apart. Far from zero force only the
+    /// statics' side is.
+    #[test]
+    fn pins_near_zero_force_have_two_equilibria() {
+        let g = Geometry::paper();
+        let sens = Sensitivity::new(&g).unwrap();
+        let obs = |s1: f64, s2: f64, p1: f64, p2: f64| Observation {
+            line: 2,
+            s_front_mm: s1,
+            s_rear_mm: s2,
+            p_front_mpa: p1,
+            p_rear_mpa: p2,
+            h_meas_mm: 0.0,
+            pitch_meas_deg: 0.0,
+            support: None,
+            t_s: None,
+        };
+        let (rows, bad) = prepare(
+            &g,
+            &sens,
+            &[
+                obs(1889.060105676357, 1892.6022576686125, 9.125982640692174, 24.715282891954665),
+                obs(1900.0, 1880.0, 25.0, 20.0),
+            ],
+        );
+        assert!(bad.is_empty(), "{bad:?}");
+        let th = [0.86, 1.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let r = &rows[0];
+        assert!(r.link_n[0] > 0.0 && r.link_n[1] < 0.0, "{:?}", r.link_n);
+        assert!(pin_equilibria(&g, r, &th) >= 2);
+        let height = |side: [f64; 2]| {
+            let mut q = *r;
+            q.link_sign = side;
+            exact_delta(&g, &q, &th).unwrap()[0]
+        };
+        assert!((height([1.0, -1.0]) - height([-1.0, 1.0])).abs() > 3.0);
+        let far = &rows[1];
+        assert!(far.link_n.iter().all(|n| n.abs() > 2.0e5), "{:?}", far.link_n);
+        assert_eq!(pin_equilibria(&g, far, &th), 1);
+        // Without clearance every side is the same pose: one equilibrium.
+        assert_eq!(pin_equilibria(&g, r, &[0.86, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), 1);
     }
 
     /// The contact model: at a tabulated contact, `canopy_under` is that contact's bending

@@ -267,6 +267,9 @@ pub struct RowPoint {
     pub link_kn: [f64; 2],
     /// See `link_kn`.
     pub link_sign: [f64; 2],
+    /// How many sides of their holes the links' pins have in equilibrium under the verdict's
+    /// clearance ([`crate::model::pin_equilibria`]; 1 without clearance).
+    pub pin_equilibria: u8,
     /// Rigid residual (mm, deg).
     pub before: [f64; 2],
     /// Withheld residual with the verdict (mm, deg).
@@ -303,6 +306,11 @@ pub struct Diagnosis {
     pub folds: usize,
     /// Thresholds used.
     pub rule: SelectionRule,
+    /// Input lines of the rows whose links carry so little that their pins have more than one
+    /// side in equilibrium under the verdict's clearance, or none ([`crate::model::pin_equilibria`]):
+    /// their heights are uncertain by the jump between those poses, whatever the model. Empty
+    /// without clearance.
+    pub indeterminate_pin_lines: Vec<usize>,
     /// Per-row data for the plots (not in the JSON).
     #[serde(skip)]
     pub points: Vec<RowPoint>,
@@ -554,6 +562,14 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
         steps,
     };
 
+    // Rows whose pins' side the clearance leaves open.
+    let pin_sides: Vec<u8> = if chosen & Effect::Clearance.bit() != 0 {
+        let th = &full_fits[chosen as usize].theta;
+        rows.iter().map(|r| crate::model::pin_equilibria(g, r, th)).collect()
+    } else {
+        vec![1; n]
+    };
+
     // Where, and the plot points.
     let points: Vec<RowPoint> = rows
         .iter()
@@ -565,6 +581,7 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
             load_from_tip_mm: r.load_from_tip_mm,
             link_kn: r.link_n.map(|n| n / 1e3),
             link_sign: r.link_sign,
+            pin_equilibria: pin_sides[i],
             before: r.resid_rigid,
             after: heldout[chosen as usize][i],
             per_effect: Effect::ALL.map(|e| heldout[e.bit() as usize][i]),
@@ -585,6 +602,7 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
         where_,
         folds: k,
         rule: opts.rule,
+        indeterminate_pin_lines: points.iter().filter(|p| p.pin_equilibria != 1).map(|p| p.line).collect(),
         points,
     })
 }
@@ -958,7 +976,7 @@ mod tests {
         let (_, csv) = files.iter().find(|(n, _)| n == "residuals.csv").expect("residuals.csv");
         let mut lines = csv.lines();
         let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-        assert_eq!(header.len(), 20, "{header:?}");
+        assert_eq!(header.len(), 21, "{header:?}");
         let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no {name}"));
         let body: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
         assert_eq!(body.len(), d.rows_used);
