@@ -836,16 +836,10 @@ mod tests {
         assert!(-b.tip_dh_mm > 5.0 * point, "{b:?} vs {point}");
     }
 
-    /// A row whose links carry little (roof load about 2.7 MN, 3 010 mm from the tip, the canopy
-    /// nearly level; a blind dataset's row): with 1.6 mm of clearance "rear link in compression,
-    /// front in tension" (the rigid statics' sign) and the other way round are both equilibria
-    /// (so is a third side), more than 3 mm of height apart. Far from zero force only the
-    /// statics' side is.
-    #[test]
-    fn pins_near_zero_force_have_two_equilibria() {
-        let g = Geometry::paper();
-        let sens = Sensitivity::new(&g).unwrap();
-        let obs = |s1: f64, s2: f64, p1: f64, p2: f64| Observation {
+    /// An input row at column lengths `s1`, `s2` (mm) and pressures `p1`, `p2` (MPa), the
+    /// reference's readings zero (these tests look at the row model, not at residuals).
+    fn observation(s1: f64, s2: f64, p1: f64, p2: f64) -> Observation {
+        Observation {
             line: 2,
             s_front_mm: s1,
             s_rear_mm: s2,
@@ -855,13 +849,24 @@ mod tests {
             pitch_meas_deg: 0.0,
             support: None,
             t_s: None,
-        };
+        }
+    }
+
+    /// A row whose links carry little (roof load about 2.7 MN, 3 010 mm from the tip, the canopy
+    /// nearly level; a blind dataset's row): with 1.6 mm of clearance "rear link in compression,
+    /// front in tension" (the rigid statics' sign) and the other way round are both equilibria
+    /// (so is a third side), more than 3 mm of height apart. Far from zero force only the
+    /// statics' side is.
+    #[test]
+    fn pins_near_zero_force_have_two_equilibria() {
+        let g = Geometry::paper();
+        let sens = Sensitivity::new(&g).unwrap();
         let (rows, bad) = prepare(
             &g,
             &sens,
             &[
-                obs(1889.060105676357, 1892.6022576686125, 9.125982640692174, 24.715282891954665),
-                obs(1900.0, 1880.0, 25.0, 20.0),
+                observation(1889.060105676357, 1892.6022576686125, 9.125982640692174, 24.715282891954665),
+                observation(1900.0, 1880.0, 25.0, 20.0),
             ],
         );
         assert!(bad.is_empty(), "{bad:?}");
@@ -889,18 +894,7 @@ mod tests {
         let g = Geometry::paper();
         let sens = Sensitivity::new(&g).unwrap();
         let (s1, s2, p1, p2) = (1900.0, 1880.0, 25.0, 20.0);
-        let obs = Observation {
-            line: 2,
-            s_front_mm: s1,
-            s_rear_mm: s2,
-            p_front_mpa: p1,
-            p_rear_mpa: p2,
-            h_meas_mm: 0.0,
-            pitch_meas_deg: 0.0,
-            support: None,
-            t_s: None,
-        };
-        let (rows, bad) = prepare(&g, &sens, &[obs]);
+        let (rows, bad) = prepare(&g, &sens, &[observation(s1, s2, p1, p2)]);
         assert!(bad.is_empty(), "{bad:?}");
         let row = &rows[0];
         let pose = g.forward_cold(s1, s2).pose.unwrap();
