@@ -11,7 +11,10 @@ fn stroke() -> std::ops::RangeInclusive<f64> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(4000))]
+    // About a fifth of the (S1, S2) square does not close or leaves the pitch limit, so the
+    // Jacobian test rejects about 1000 draws for its 4000 cases, right at proptest's default
+    // limit of 1024 rejects (it failed CI once on a draw of more): allow far more.
+    #![proptest_config(ProptestConfig { cases: 4000, max_global_rejects: 20_000, ..ProptestConfig::default() })]
 
     /// inverse(forward(S)) == S within 1e-8 mm wherever the forward solve closes.
     #[test]
