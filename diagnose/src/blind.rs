@@ -9,7 +9,7 @@
 use crate::DiagnoseError;
 use crate::input::Dataset;
 use crate::model::Effect;
-use crate::select::{Diagnosis, Options, diagnose};
+use crate::select::{Diagnosis, LINK_COMPLIANCE, Options, diagnose};
 use crate::synth::{Noise, Rng, RowDesign, Truth, generate};
 use serde::Serialize;
 use shieldpose_kinematics::Geometry;
@@ -245,9 +245,8 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
         let r = param("sensor_offset", "rear_offset_mm")?;
         Some((f - o[0]).abs().max((r - o[1]).abs()))
     });
-    let link_compliance_ratio = truth
-        .elastic_mm_per_mn
-        .and_then(|l| param("elastic", "link_compliance_mm_per_mn").map(|v| v / (0.5 * (l[0] + l[1]))));
+    let link_compliance_ratio =
+        truth.elastic_mm_per_mn.and_then(|l| param("elastic", LINK_COMPLIANCE).map(|v| v / (0.5 * (l[0] + l[1]))));
     let beta_in_ci95 = truth.beta_e_mpa.and_then(|b| inside("compression", "beta_e_mpa", b));
     let clearance_in_ci95 = truth.clearance_mm.and_then(|c| inside("clearance", "clearance_mm", 0.5 * (c[0] + c[1])));
     let offsets_in_ci95 = truth.offsets_mm.and_then(|o| {

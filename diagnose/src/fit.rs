@@ -93,7 +93,7 @@ struct Problem<'a> {
     rows: &'a [&'a RowModel],
     active: &'a [usize],
     /// Each row's noise floor, [`Weights::sigma`].
-    sigmas: Vec<[f64; 2]>,
+    sigmas: &'a [[f64; 2]],
     /// Values of the parameters that are not fitted.
     base: Theta,
     p: DVector<f64>,
@@ -111,7 +111,7 @@ impl Problem<'_> {
     fn residuals_at(&self, p: &DVector<f64>) -> DVector<f64> {
         let th = self.theta(p);
         let mut r = DVector::zeros(2 * self.rows.len());
-        for (k, (row, sigma)) in self.rows.iter().zip(&self.sigmas).enumerate() {
+        for (k, (row, sigma)) in self.rows.iter().zip(self.sigmas).enumerate() {
             let d = predict(self.cols, row, &th);
             r[2 * k] = (row.resid[0] - d[0]) / sigma[0];
             r[2 * k + 1] = (row.resid[1] - d[1]) / sigma[1];
@@ -181,8 +181,9 @@ pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights) -> FitRe
             theta[i] = *v;
         }
     }
+    let sigmas: Vec<[f64; 2]> = rows.iter().map(|r| w.sigma(r)).collect();
     loop {
-        let mut f = fit_free(cols, rows, mask, active.clone(), &theta, w);
+        let mut f = fit_free(cols, rows, &sigmas, mask, &active, &theta);
         let worst = NON_NEGATIVE
             .iter()
             .filter(|(i, _)| active.contains(i) && f.theta[*i] < 0.0)
@@ -205,24 +206,24 @@ pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights) -> FitRe
     }
 }
 
-/// The unbounded fit of the parameters `active` of `mask`, the others held at `start`'s values.
+/// The unbounded fit of the parameters `active` of `mask`, the others held at `start`'s values;
+/// `sigmas` are the rows' noise floors ([`Weights::sigma`]).
 fn fit_free(
     cols: &ColumnSpec,
     rows: &[&RowModel],
+    sigmas: &[[f64; 2]],
     mask: u8,
-    active: Vec<usize>,
+    active: &[usize],
     start: &Theta,
-    w: Weights,
 ) -> FitResult {
     let p0: Vec<f64> = active.iter().map(|&i| start[i]).collect();
-    let sigmas = rows.iter().map(|r| w.sigma(r)).collect();
-    let problem = Problem { cols, rows, active: &active, sigmas, base: *start, p: DVector::from_vec(p0) };
+    let problem = Problem { cols, rows, active, sigmas, base: *start, p: DVector::from_vec(p0) };
     if active.is_empty() {
         let r = problem.residuals_at(&problem.p);
         return FitResult {
             mask,
             theta: *start,
-            active,
+            active: Vec::new(),
             at_bound: Vec::new(),
             covariance: None,
             condition: 1.0,
@@ -248,11 +249,10 @@ fn fit_free(
         .try_inverse()
         .map(|inv| DMatrix::from_fn(n, n, |a, b| inv[(a, b)] / (d[a] * d[b]) * s2))
         .filter(|c| c.iter().all(|v| v.is_finite()));
-    let theta = problem.theta(&p);
     FitResult {
         mask,
-        theta,
-        active: problem.active.to_vec(),
+        theta: problem.theta(&p),
+        active: active.to_vec(),
         at_bound: Vec::new(),
         covariance,
         condition,

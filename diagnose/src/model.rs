@@ -705,10 +705,19 @@ pub fn predict(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> [f64; 2] {
 /// by this row's `dg`, the loop re-solved at the perturbed column lengths. `None` if the
 /// perturbed mechanism does not assemble.
 pub fn exact_delta(g: &Geometry, row: &RowModel, th: &Theta) -> Option<[f64; 2]> {
+    perturbed_pose(g, row, th).map(|(_, _, delta)| delta)
+}
+
+/// The row's support under the effects of `th`: the geometry perturbed by the row's `dg` (`g`
+/// itself where there is none), the pose re-solved at the perturbed column lengths, and the
+/// exact change of (h mm, pitch deg) that makes ([`exact_delta`]). `None` if the perturbed
+/// mechanism does not assemble.
+fn perturbed_pose(g: &Geometry, row: &RowModel, th: &Theta) -> Option<(Geometry, Pose, [f64; 2])> {
     let (ds, dg, d) = perturbations(g.columns(), row, th);
     let gp = if dg.iter().all(|v| *v == 0.0) { *g } else { Geometry::new(perturb(g.params(), dg)).ok()? };
     let pose = gp.forward_cold(row.s_mm[0] + ds[0], row.s_mm[1] + ds[1]).pose?;
-    Some([pose.height_mm - row.rigid[0] + d[0], pose.pitch_deg() - row.rigid[1] + d[1]])
+    let delta = [pose.height_mm - row.rigid[0] + d[0], pose.pitch_deg() - row.rigid[1] + d[1]];
+    Some((gp, pose, delta))
 }
 
 /// How many of the four sides of their holes the links' pins could sit on in equilibrium under
@@ -721,14 +730,11 @@ pub fn exact_delta(g: &Geometry, row: &RowModel, th: &Theta) -> Option<[f64; 2]>
 /// `2 c` times the link's leverage on the height). Zero where no side closes (a force that
 /// passes through zero within the pose change).
 pub fn pin_equilibria(g: &Geometry, r: &RowModel, th: &Theta) -> u8 {
-    let cols = g.columns();
     let mut n = 0;
     for side in [[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]] {
         let mut q = *r;
         q.link_sign = side;
-        let (ds, dg, _) = perturbations(cols, &q, th);
-        let Ok(gp) = Geometry::new(perturb(g.params(), dg)) else { continue };
-        let Some(pose) = gp.forward_cold(q.s_mm[0] + ds[0], q.s_mm[1] + ds[1]).pose else { continue };
+        let Some((gp, pose, _)) = perturbed_pose(g, &q, th) else { continue };
         let Some(st) = gp.statics(&pose, q.column_n[0], q.column_n[1]) else { continue };
         if st.rear_link_n.signum() == side[0] && st.front_link_n.signum() == side[1] {
             n += 1;
@@ -748,11 +754,7 @@ pub fn pin_equilibria(g: &Geometry, r: &RowModel, th: &Theta) -> u8 {
 pub fn second_order(g: &Geometry, rows: &mut [RowModel], th: &Theta) {
     let cols = g.columns();
     for r in rows.iter_mut() {
-        let (ds, dg, d) = perturbations(cols, r, th);
-        let gp = if dg.iter().all(|v| *v == 0.0) { Some(*g) } else { Geometry::new(perturb(g.params(), dg)).ok() };
-        let Some(gp) = gp else { continue };
-        let Some(pose) = gp.forward_cold(r.s_mm[0] + ds[0], r.s_mm[1] + ds[1]).pose else { continue };
-        let exact = [pose.height_mm - r.rigid[0] + d[0], pose.pitch_deg() - r.rigid[1] + d[1]];
+        let Some((gp, pose, exact)) = perturbed_pose(g, r, th) else { continue };
         if let (Some(st), Some(sigma)) = (
             gp.statics(&pose, r.column_n[0], r.column_n[1]),
             link_force_sigma_n(&gp, &pose, r.column_n[0], r.column_n[1]),

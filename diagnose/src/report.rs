@@ -2,7 +2,7 @@
 //! report with its SVG plots. The library renders text; the binary writes the files.
 
 use crate::model::Effect;
-use crate::select::{Band, Diagnosis};
+use crate::select::{Band, CANOPY_COMPLIANCE, Diagnosis};
 use crate::svg::{Scatter, Series};
 use core::fmt::Write;
 
@@ -30,7 +30,7 @@ fn fmt_params(d: &Diagnosis, name: &str) -> String {
             let _ = write!(s, "{k} = 0 (held at its physical bound; the fit would make it negative); ");
             continue;
         }
-        if *k == "compliance_ratio" || *k == "canopy_compliance_per_gn_m2" {
+        if *k == "compliance_ratio" || *k == CANOPY_COMPLIANCE {
             continue;
         }
         let ci = e.ci95.get(k).copied().unwrap_or([None, None]);

@@ -669,12 +669,20 @@ fn physical(f: &FitResult) -> bool {
     Effect::in_mask(f.mask).all(|e| physical_effect(e, f))
 }
 
+/// Name in [`EffectReport::params`] of the link compliance `lambda` (theta 2, mm/MN).
+pub(crate) const LINK_COMPLIANCE: &str = "link_compliance_mm_per_mn";
+/// Name in [`EffectReport::params`] of the shield end compliance `kappa` (theta 3, mm/MN).
+pub(crate) const SHIELD_COMPLIANCE: &str = "shield_compliance_mm_per_mn";
+/// Name in [`EffectReport::params`] of the canopy's flexural compliance `phi` (theta 4,
+/// 1 / (GN m^2)).
+pub(crate) const CANOPY_COMPLIANCE: &str = "canopy_compliance_per_gn_m2";
+
 /// The name in [`EffectReport::params`] of a bounded parameter (`None`: not reported by itself).
 fn theta_name(i: usize) -> Option<&'static str> {
     match i {
-        2 => Some("link_compliance_mm_per_mn"),
-        3 => Some("shield_compliance_mm_per_mn"),
-        4 => Some("canopy_compliance_per_gn_m2"),
+        2 => Some(LINK_COMPLIANCE),
+        3 => Some(SHIELD_COMPLIANCE),
+        4 => Some(CANOPY_COMPLIANCE),
         _ => None,
     }
 }
@@ -711,10 +719,10 @@ fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
         }
         Effect::Clearance => lin("clearance_mm", 1, &mut p, &mut ci),
         Effect::Elastic => {
-            lin("link_compliance_mm_per_mn", 2, &mut p, &mut ci);
-            lin("shield_compliance_mm_per_mn", 3, &mut p, &mut ci);
+            lin(LINK_COMPLIANCE, 2, &mut p, &mut ci);
+            lin(SHIELD_COMPLIANCE, 3, &mut p, &mut ci);
             // Canopy flexural compliance phi = EI_ref / EI; EI in GN m^2 (1 GN m^2 = 1e15 N mm^2).
-            lin("canopy_compliance_per_gn_m2", 4, &mut p, &mut ci);
+            lin(CANOPY_COMPLIANCE, 4, &mut p, &mut ci);
             let phi = th[4];
             p.insert("canopy_ei_gn_m2", if phi > 0.0 { 1.0 / phi } else { f64::INFINITY });
             let s = f.sigma(4);
