@@ -152,8 +152,9 @@ pub struct EffectReport {
     pub params: BTreeMap<&'static str, f64>,
     /// 95 % confidence intervals of `params` (`null` bounds where unbounded).
     pub ci95: BTreeMap<&'static str, [Option<f64>; 2]>,
-    /// Whether this data determines the effect apart from the others (no parameter correlation
-    /// above the limit with another effect's, a well-conditioned fit).
+    /// Whether this data determines the effect apart from the others (no free parameter
+    /// correlating above the limit with another effect's, and a well-conditioned fit, or every
+    /// parameter held at its physical bound: the data rule the effect out).
     pub identifiable: bool,
     /// Whether its fit has physical signs.
     pub physical: bool,
@@ -486,9 +487,12 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
     for (ia, a) in Effect::ALL.into_iter().enumerate() {
         for b in Effect::ALL.into_iter().skip(ia + 1) {
             let f = &full_fits[(a.bit() | b.bit()) as usize];
+            // Only the free parameters can trade off: one held at its physical bound is where the
+            // data push it, not a direction along which the two effects swap.
+            let free = |e: Effect| e.theta_range().filter(|i| f.active.contains(i)).collect::<Vec<_>>();
             let mut worst = 0.0f64;
-            for i in a.theta_range() {
-                for j in b.theta_range() {
+            for &i in &free(a) {
+                for &j in &free(b) {
                     worst = worst.max(f.correlation(i, j).map_or(1.0, f64::abs));
                 }
             }
@@ -526,7 +530,11 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
             selected,
             params,
             ci95,
-            identifiable: conf.is_empty() && alone.covariance.is_some() && alone.condition < 1e10,
+            // An effect the data hold wholly at its physical bound (compliances that would have to
+            // be negative) is determined: ruled out, not unidentifiable.
+            identifiable: conf.is_empty()
+                && ((alone.active.is_empty() && !alone.at_bound.is_empty())
+                    || (alone.covariance.is_some() && alone.condition < 1e10)),
             physical: physical_effect(e, src),
             at_bound: src
                 .at_bound
@@ -902,6 +910,20 @@ mod tests {
         let c = param(&d, "clearance", "clearance_mm");
         assert!((c / 1.0 - 1.0).abs() < 0.35, "clearance {c}");
         assert!(d.shrink.heldout_rms_h_mm_after < 1.5 * 0.3, "{:?}", d.shrink);
+    }
+
+    /// Clearance alone: the elastic compliances, pushed negative by the fit, sit at their bound
+    /// in every fit with elastic, and a parameter held at its bound cannot trade off against
+    /// another effect's: nothing is called confounded or unidentifiable on account of it.
+    #[test]
+    fn a_compliance_at_its_bound_confounds_nothing() {
+        let truth = Truth { clearance_mm: Some([1.2, 1.2]), ..Truth::NONE };
+        let d = run(&truth, &RowDesign::default(), Noise::PRECISE, 300, 8);
+        assert_eq!(d.verdict, vec!["clearance"], "{}", crate::report::summary_text(&d));
+        let elastic = d.effects.iter().find(|e| e.name == "elastic").expect("every candidate is reported");
+        assert!(!elastic.at_bound.is_empty(), "{}", crate::report::summary_text(&d));
+        assert!(d.ambiguities.is_empty(), "{:?}", d.ambiguities);
+        assert!(d.effects.iter().all(|e| e.identifiable && e.confounded_with.is_empty()), "{:?}", d.effects);
     }
 
     /// Rows sorted by height: each withheld block is a height band the fit never saw.
