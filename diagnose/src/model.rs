@@ -723,25 +723,39 @@ fn perturbed_pose(g: &Geometry, row: &RowModel, th: &Theta) -> Option<(Geometry,
 /// How many of the four sides of their holes the links' pins could sit on in equilibrium under
 /// the effects of `th`: each side (each link's pins pushed in or out by the clearance) moves the
 /// support to a pose of its own, and a side is an equilibrium when the statics at that pose push
-/// the pins to it. Far from zero link force that is one side, the statics' sign. Where a link
-/// carries little, the clearance's own pose change can flip its force, and two or three sides
-/// are equilibria: which one the support takes depends on how it was loaded, which no input
-/// records, so such a row's height is uncertain by up to the jump between those poses (about
-/// `2 c` times the link's leverage on the height). Zero where no side closes (a force that
-/// passes through zero within the pose change).
+/// the pins to it, or leave the link within [`PIN_SLACK_SIGMAS`] of its force uncertainty
+/// ([`link_force_sigma_n`]) of zero (a slack link, whose pins may sit anywhere in their play).
+/// Far from zero link force that is one side, the statics' sign. Where a link carries little,
+/// the clearance's own pose change can flip its force, and two or three sides are equilibria:
+/// which one the support takes depends on how it was loaded, which no input records, so such a
+/// row's height is uncertain by up to the jump between those poses (about `2 c` times the link's
+/// leverage on the height). Zero where no side closes (a force that passes through zero within
+/// the pose change); one without clearance (every side is the same pose).
 pub fn pin_equilibria(g: &Geometry, r: &RowModel, th: &Theta) -> u8 {
+    if th[1] == 0.0 {
+        return 1;
+    }
     let mut n = 0;
     for side in [[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]] {
         let mut q = *r;
         q.link_sign = side;
         let Some((gp, pose, _)) = perturbed_pose(g, &q, th) else { continue };
-        let Some(st) = gp.statics(&pose, q.column_n[0], q.column_n[1]) else { continue };
-        if st.rear_link_n.signum() == side[0] && st.front_link_n.signum() == side[1] {
+        let (f1, f2) = (q.column_n[0], q.column_n[1]);
+        let (Some(st), Some(sigma)) = (gp.statics(&pose, f1, f2), link_force_sigma_n(&gp, &pose, f1, f2)) else {
+            continue;
+        };
+        let holds = |k: usize, n: f64| n.signum() == side[k] || n.abs() <= PIN_SLACK_SIGMAS * sigma[k];
+        if holds(0, st.rear_link_n) && holds(1, st.front_link_n) {
             n += 1;
         }
     }
     n
 }
+
+/// How many standard deviations of its computed force ([`link_force_sigma_n`]) a link may carry
+/// against a pin side and still sit there in [`pin_equilibria`]: within that, the force's sign is
+/// not known, and the link may as well be slack.
+pub const PIN_SLACK_SIGMAS: f64 = 2.0;
 
 /// Second-order correction and self-consistent forces. For every row, under the effects of `th`:
 /// the geometry is perturbed and the loop re-solved (the exact model), the statics are
@@ -887,6 +901,41 @@ mod tests {
         assert_eq!(pin_equilibria(&g, far, &th), 1);
         // Without clearance every side is the same pose: one equilibrium.
         assert_eq!(pin_equilibria(&g, r, &[0.86, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), 1);
+    }
+
+    /// A row of a blind dataset (roof load 1.8 MN, rear link 2.5 kN against an uncertainty of
+    /// 5.3 kN) with 1.9 mm of clearance: only one side pushes both pins strictly to it, but on
+    /// another the rear link carries less than twice its force uncertainty, slack, so its pins may
+    /// sit there too: more equilibria than one.
+    #[test]
+    fn a_slack_link_is_an_equilibrium() {
+        let g = Geometry::paper();
+        let sens = Sensitivity::new(&g).unwrap();
+        let (rows, bad) = prepare(
+            &g,
+            &sens,
+            &[observation(1444.8869630366528, 1465.8306892296775, 8.280975361123247, 14.435132784676071)],
+        );
+        assert!(bad.is_empty(), "{bad:?}");
+        let r = &rows[0];
+        let th = [0.0, 1.9, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let (mut strict, mut slack) = (0, 0);
+        for side in [[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]] {
+            let mut q = *r;
+            q.link_sign = side;
+            let (gp, pose, _) = perturbed_pose(&g, &q, &th).unwrap();
+            let st = gp.statics(&pose, r.column_n[0], r.column_n[1]).unwrap();
+            let sigma = link_force_sigma_n(&gp, &pose, r.column_n[0], r.column_n[1]).unwrap();
+            let n = [st.rear_link_n, st.front_link_n];
+            if n[0].signum() == side[0] && n[1].signum() == side[1] {
+                strict += 1;
+            } else if (0..2).all(|k| n[k].signum() == side[k] || n[k].abs() <= PIN_SLACK_SIGMAS * sigma[k]) {
+                slack += 1;
+            }
+        }
+        assert_eq!(strict, 1);
+        assert!(slack >= 1);
+        assert_eq!(pin_equilibria(&g, r, &th), strict + slack);
     }
 
     /// The contact model: at a tabulated contact, `canopy_under` is that contact's bending
