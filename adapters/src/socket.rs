@@ -265,7 +265,7 @@ impl<C: Clock> SocketCanSource<C> {
 }
 
 impl<C: Clock> Source for SocketCanSource<C> {
-    /// Reads with `recvmmsg(2)`, up to [`BATCH`] frames per system call, each with its kernel
+    /// Reads with `recvmmsg(2)`, up to `BATCH` frames per system call, each with its kernel
     /// receive time from the same call (`SO_TIMESTAMPNS` control data), non-blocking.
     fn poll(&mut self, out: &mut [ReceivedFrame]) -> Result<usize, Error> {
         let fd = self.socket.as_raw_fd();

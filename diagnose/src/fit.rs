@@ -164,7 +164,7 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
 /// whose product `psi = phi dL` goes to zero with it ([`crate::model::Theta`]).
 const NON_NEGATIVE: [(usize, &[usize]); 3] = [(2, &[]), (3, &[]), (4, &[5])];
 
-/// Fits the effects of `mask` to `rows` with weights `w`, the compliances of [`NON_NEGATIVE`]
+/// Fits the effects of `mask` to `rows` with weights `w`, the compliances of `NON_NEGATIVE`
 /// bounded below by zero.
 ///
 /// The bound is an active set: fit the free parameters; if a bounded one came out negative, hold

@@ -81,8 +81,8 @@
 //! bounded at zero in the fit (no material has a negative one; a free fit would bend a weakly
 //! determined compliance negative to soak up another part's mismatch); fits with a negative
 //! compression compliance or clearance are not eligible. Where two effects are confounded
-//! (correlation above 0.95 of their free parameters in the joint fit, a parameter held at its
-//! bound trading off against nothing, or two different subsets equally good)
+//! (their free parameters correlate above 0.95 in the joint fit, a parameter held at its bound
+//! not counted, or two different subsets are equally good)
 //! the diagnosis says so and names the data that would separate them.
 //!
 //! # Layout

@@ -456,7 +456,7 @@ pub struct CanopyBending {
 /// `M(s) = sum f_j (s - s_j)_+ + int_0^s q(t) (s - t) dt`, and the deflection toward the floor
 /// `v` obeys `v'' = M / EI` (same form in `s` as in the distance from the supports, the sign
 /// of a cantilever's tip sinking under a down load). `W = int int M` from the tip is evaluated
-/// by the trapezoidal rule on [`CANOPY_STEPS`] steps; `v = W / EI` up to a rigid motion.
+/// by the trapezoidal rule on `CANOPY_STEPS` steps; `v = W / EI` up to a rigid motion.
 ///
 /// The rigid model's canopy frame is the chord F-G (u6 runs from F to G, the tip hangs off G in
 /// that frame), so the reference is the line through the deflected F and G:

@@ -6,7 +6,7 @@
 //! 1. The base-link-shield four-bar A-B-D-C has one degree of freedom, the rear-link angle
 //!    theta1; for each theta1 it closes in closed form (a circle intersection on the assembly
 //!    branch of the geometry), which fixes the shield and so the shield-canopy pin E
-//!    ([`Geometry::shield`]).
+//!    (`Geometry::shield`).
 //! 2. The canopy is one more rigid body hinged at E, placed by its angle theta6. Its two column
 //!    sockets must sit at the column lengths from their base sockets:
 //!    `r(theta1, theta6) = (|G - I| - S1, |F - H| - S2) = 0`, with
@@ -14,7 +14,7 @@
 //!    That is a 2-unknown problem solved by Newton's method with its analytic Jacobian
 //!    `dr/d(theta1, theta6)` (from `dE/dtheta1` of the four-bar), warm-started from the previous
 //!    solution. The step is taken on the squared closure `(|G - I|^2 - S1^2) / 2 = 0` (same roots),
-//!    whose Jacobian needs no square root or division ([`Geometry::loop_jacobian_scaled`]); the
+//!    whose Jacobian needs no square root or division (`Geometry::loop_jacobian_scaled`); the
 //!    convergence test is on the lengths themselves. On the warm path one step from the
 //!    prediction is the usual course and is written out straight.
 //! 3. A cold start needs no guess: for fixed S1 the canopy closes in closed form too (G where the

@@ -13,7 +13,7 @@
 //! - [`inverse`]: height, pitch -> S1, S2 and the pose.
 //! - [`jacobian`]: d(height, pitch)/d(S1, S2) and sensor-uncertainty propagation.
 //! - [`statics`]: roof-load resultant, link and pin forces from the column forces, and back.
-//! - [`column`]: cylinder areas, group force F = n p A1, stiffness k(L0) of Eq. (17)-(18).
+//! - [`column`](mod@column): cylinder areas, group force F = n p A1, stiffness k(L0) of Eq. (17)-(18).
 //!
 //! The crate is pure: no I/O, no clock, no logging and no allocation anywhere; without its
 //! default `std` feature it is `no_std`.

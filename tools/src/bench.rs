@@ -5,8 +5,9 @@
 //! Each solve is timed alone with the monotonic clock; the clock's own cost (the median of
 //! back-to-back reads, measured first) is subtracted, so the figures are the solver's.
 //!
-//! `warm_batch_forward_ns` is the per-support time of [`Geometry::forward_batch`], the daemon's
-//! way of solving a face: `FORWARD_BATCH` supports each warm along the same trajectory, started
+//! `warm_batch_forward_ns` is the per-support time of
+//! [`Geometry::forward_batch`](shieldpose_kinematics::Geometry::forward_batch), the daemon's way
+//! of solving a face: `FORWARD_BATCH` supports each warm along the same trajectory, started
 //! at evenly spread rows (so the lanes hold different poses), one call timed at a time and
 //! divided by the number of supports in it.
 
