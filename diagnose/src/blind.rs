@@ -264,10 +264,11 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
         truth_label,
         verdict_label,
         heldout_h_over_noise: d.shrink.heldout_rms_h_mm_after / noise.sigma_h_mm,
-        heldout_h_over_noise_determinate: {
-            let after: Vec<f64> = d.points.iter().filter(|p| p.pin_equilibria == 1).map(|p| p.after[0]).collect();
-            (after.iter().map(|v| v * v).sum::<f64>() / after.len().max(1) as f64).sqrt() / noise.sigma_h_mm
-        },
+        heldout_h_over_noise_determinate: d
+            .shrink
+            .heldout_rms_after_one_pin_equilibrium
+            .map_or(d.shrink.heldout_rms_h_mm_after, |[h, _]| h)
+            / noise.sigma_h_mm,
         beta_rel_error,
         clearance_rel_error,
         offset_abs_error_mm,

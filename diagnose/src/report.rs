@@ -104,6 +104,10 @@ pub fn summary_text(d: &Diagnosis) -> String {
             st.model, st.heldout_rms_h_mm, st.heldout_rms_pitch_deg
         );
     }
+    if let Some([h, p]) = sh.heldout_rms_after_one_pin_equilibrium {
+        let label = format!("{} rows with one pin equilibrium", d.rows_used - d.indeterminate_pin_lines.len());
+        let _ = writeln!(s, "  {label:<40} height {h:>7.2} mm   pitch {p:>7.3} deg");
+    }
     let _ = writeln!(s, "\ncandidates alone (withheld height / pitch RMS):");
     for e in &d.effects {
         let _ = writeln!(

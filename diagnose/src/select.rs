@@ -138,6 +138,10 @@ pub struct Shrink {
     pub heldout_rms_pitch_deg_after: f64,
     /// Adding the selected effects one at a time, best first.
     pub steps: Vec<ShrinkStep>,
+    /// With the verdict's effects, over the withheld rows whose pins have exactly one side in
+    /// equilibrium (height mm, pitch deg; [`crate::model::pin_equilibria`]): what is left where the
+    /// inputs determine the pose. `None` when that is every row.
+    pub heldout_rms_after_one_pin_equilibrium: Option<[f64; 2]>,
 }
 
 /// One candidate effect in the result.
@@ -562,20 +566,25 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
         let (h, p) = heldout_rms(&heldout[cur as usize]);
         steps.push(ShrinkStep { model: Effect::mask_label(cur), heldout_rms_h_mm: h, heldout_rms_pitch_deg: p });
     }
-    let shrink = Shrink {
-        heldout_rms_h_mm_before: bh,
-        heldout_rms_h_mm_after: ah,
-        heldout_rms_pitch_deg_before: bp,
-        heldout_rms_pitch_deg_after: ap,
-        steps,
-    };
-
     // Rows whose pins' side the clearance leaves open.
     let pin_sides: Vec<u8> = if chosen & Effect::Clearance.bit() != 0 {
         let th = &full_fits[chosen as usize].theta;
         rows.iter().map(|r| crate::model::pin_equilibria(g, r, th)).collect()
     } else {
         vec![1; n]
+    };
+    let determinate: Vec<[f64; 2]> =
+        (0..n).filter(|&i| pin_sides[i] == 1).map(|i| heldout[chosen as usize][i]).collect();
+    let shrink = Shrink {
+        heldout_rms_h_mm_before: bh,
+        heldout_rms_h_mm_after: ah,
+        heldout_rms_pitch_deg_before: bp,
+        heldout_rms_pitch_deg_after: ap,
+        steps,
+        heldout_rms_after_one_pin_equilibrium: (determinate.len() < n && !determinate.is_empty()).then(|| {
+            let (h, p) = heldout_rms(&determinate);
+            [h, p]
+        }),
     };
 
     // Where, and the plot points.
@@ -926,6 +935,26 @@ mod tests {
         assert!(d.effects.iter().all(|e| e.identifiable && e.confounded_with.is_empty()), "{:?}", d.effects);
     }
 
+    /// Clearance of 2 mm leaves some rows with more than one pin side in equilibrium: they are
+    /// named, and the withheld error over the others is reported beside the one over all rows.
+    #[test]
+    fn rows_with_one_pin_equilibrium_are_scored_apart() {
+        let truth = Truth { clearance_mm: Some([2.0, 2.0]), ..Truth::NONE };
+        let d = run(&truth, &RowDesign::default(), Noise::PRECISE, 400, 10);
+        assert_eq!(d.verdict, vec!["clearance"], "{}", crate::report::summary_text(&d));
+        assert!(!d.indeterminate_pin_lines.is_empty());
+        let one: Vec<[f64; 2]> = d.points.iter().filter(|p| p.pin_equilibria == 1).map(|p| p.after).collect();
+        assert_eq!(one.len(), d.rows_used - d.indeterminate_pin_lines.len());
+        let (h, p) = heldout_rms(&one);
+        assert_eq!(d.shrink.heldout_rms_after_one_pin_equilibrium, Some([h, p]));
+        let text = crate::report::summary_text(&d);
+        assert!(text.contains(&format!("{} rows with one pin equilibrium", one.len())), "{text}");
+        // Without clearance there is nothing to score apart.
+        let d = run(&Truth { beta_e_mpa: Some(1500.0), ..Truth::NONE }, &RowDesign::default(), Noise::PRECISE, 200, 10);
+        assert!(d.indeterminate_pin_lines.is_empty());
+        assert_eq!(d.shrink.heldout_rms_after_one_pin_equilibrium, None);
+    }
+
     /// Rows sorted by height: each withheld block is a height band the fit never saw.
     #[test]
     fn extrapolating_blocks_with_field_noise() {
@@ -985,6 +1014,7 @@ mod tests {
         ] {
             assert!(v["shrink"][k].is_number(), "{k}");
         }
+        assert!(v["shrink"].get("heldout_rms_after_one_pin_equilibrium").is_some());
         let e = &v["effects"][0];
         for k in ["name", "selected", "params", "identifiable", "heldout_rms_h_mm"] {
             assert!(e.get(k).is_some(), "effects[0].{k}");
