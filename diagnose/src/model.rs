@@ -723,7 +723,7 @@ fn perturbed_pose(g: &Geometry, row: &RowModel, th: &Theta) -> Option<(Geometry,
 /// How many of the four sides of their holes the links' pins could sit on in equilibrium under
 /// the effects of `th`: each side (each link's pins pushed in or out by the clearance) moves the
 /// support to a pose of its own, and a side is an equilibrium when the statics at that pose push
-/// the pins to it, or leave the link within [`PIN_SLACK_SIGMAS`] of its force uncertainty
+/// the pins to it, or leave the link within [`PIN_SLACK_SIGMAS`] times its force uncertainty
 /// ([`link_force_sigma_n`]) of zero (a slack link, whose pins may sit anywhere in their play).
 /// Far from zero link force that is one side, the statics' sign. Where a link carries little,
 /// the clearance's own pose change can flip its force, and two or three sides are equilibria:
@@ -732,7 +732,7 @@ fn perturbed_pose(g: &Geometry, row: &RowModel, th: &Theta) -> Option<(Geometry,
 /// leverage on the height). Zero where no side closes (a force that passes through zero within
 /// the pose change); one without clearance (every side is the same pose).
 pub fn pin_equilibria(g: &Geometry, r: &RowModel, th: &Theta) -> u8 {
-    if th[1] == 0.0 {
+    if th[Effect::Clearance.theta_range().start] == 0.0 {
         return 1;
     }
     let mut n = 0;
