@@ -736,20 +736,30 @@ pub fn pin_equilibria(g: &Geometry, r: &RowModel, th: &Theta) -> u8 {
         return 1;
     }
     let mut n = 0;
-    for side in [[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]] {
-        let mut q = *r;
-        q.link_sign = side;
-        let Some((gp, pose, _)) = perturbed_pose(g, &q, th) else { continue };
-        let (f1, f2) = (q.column_n[0], q.column_n[1]);
-        let (Some(st), Some(sigma)) = (gp.statics(&pose, f1, f2), link_force_sigma_n(&gp, &pose, f1, f2)) else {
-            continue;
-        };
-        let holds = |k: usize, n: f64| n.signum() == side[k] || n.abs() <= PIN_SLACK_SIGMAS * sigma[k];
-        if holds(0, st.rear_link_n) && holds(1, st.front_link_n) {
+    for side in PIN_SIDES {
+        let Some((force, sigma)) = side_link_forces(g, r, th, side) else { continue };
+        if (0..2).all(|k| force[k].signum() == side[k] || force[k].abs() <= PIN_SLACK_SIGMAS * sigma[k]) {
             n += 1;
         }
     }
     n
+}
+
+/// The four sides of their holes the two links' pins can sit on, as the links' signs (rear,
+/// front; +1 compression, the link shortened by the clearance).
+const PIN_SIDES: [[f64; 2]; 4] = [[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]];
+
+/// The link forces (rear, front; N, compression positive) and their uncertainties
+/// ([`link_force_sigma_n`]) with the pins on `side` under the effects of `th`: the statics at the
+/// pose that side gives the support, with the row's column forces. `None` where that pose does
+/// not assemble or its statics are singular.
+fn side_link_forces(g: &Geometry, r: &RowModel, th: &Theta, side: [f64; 2]) -> Option<([f64; 2], [f64; 2])> {
+    let mut q = *r;
+    q.link_sign = side;
+    let (gp, pose, _) = perturbed_pose(g, &q, th)?;
+    let (f1, f2) = (q.column_n[0], q.column_n[1]);
+    let st = gp.statics(&pose, f1, f2)?;
+    Some(([st.rear_link_n, st.front_link_n], link_force_sigma_n(&gp, &pose, f1, f2)?))
 }
 
 /// How many standard deviations of its computed force ([`link_force_sigma_n`]) a link may carry
@@ -920,13 +930,8 @@ mod tests {
         let r = &rows[0];
         let th = [0.0, 1.9, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
         let (mut strict, mut slack) = (0, 0);
-        for side in [[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]] {
-            let mut q = *r;
-            q.link_sign = side;
-            let (gp, pose, _) = perturbed_pose(&g, &q, &th).unwrap();
-            let st = gp.statics(&pose, r.column_n[0], r.column_n[1]).unwrap();
-            let sigma = link_force_sigma_n(&gp, &pose, r.column_n[0], r.column_n[1]).unwrap();
-            let n = [st.rear_link_n, st.front_link_n];
+        for side in PIN_SIDES {
+            let (n, sigma) = side_link_forces(&g, r, &th, side).unwrap();
             if n[0].signum() == side[0] && n[1].signum() == side[1] {
                 strict += 1;
             } else if (0..2).all(|k| n[k].signum() == side[k] || n[k].abs() <= PIN_SLACK_SIGMAS * sigma[k]) {

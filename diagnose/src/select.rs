@@ -736,10 +736,11 @@ fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
         }
         Effect::Clearance => lin("clearance_mm", 1, &mut p, &mut ci),
         Effect::Elastic => {
-            lin(LINK_COMPLIANCE, 2, &mut p, &mut ci);
-            lin(SHIELD_COMPLIANCE, 3, &mut p, &mut ci);
-            // Canopy flexural compliance phi = EI_ref / EI; EI in GN m^2 (1 GN m^2 = 1e15 N mm^2).
-            lin(CANOPY_COMPLIANCE, 4, &mut p, &mut ci);
+            // lambda, kappa and the canopy flexural compliance phi = EI_ref / EI; EI in GN m^2
+            // (1 GN m^2 = 1e15 N mm^2).
+            for i in 2..5 {
+                lin(theta_name(i).expect("the compliances are named"), i, &mut p, &mut ci);
+            }
             let phi = th[4];
             p.insert("canopy_ei_gn_m2", if phi > 0.0 { 1.0 / phi } else { f64::INFINITY });
             let s = f.sigma(4);
