@@ -38,6 +38,9 @@ pub struct SkippedRow {
     pub line: usize,
     /// What was wrong with it.
     pub reason: String,
+    /// Its support identifier, where the row has a readable `support` field.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub support: Option<String>,
 }
 
 /// The parsed input.
@@ -47,6 +50,38 @@ pub struct Dataset {
     pub rows: Vec<Observation>,
     /// Rows that did not.
     pub skipped: Vec<SkippedRow>,
+}
+
+impl Dataset {
+    /// The distinct `support` identifiers of the parsed rows, in order of first appearance
+    /// (empty without a `support` column). Why: a face log joined with a survey holds several
+    /// supports, each with its own length sensors (so its own offsets) and its own pins.
+    pub fn supports(&self) -> Vec<&str> {
+        let mut ids: Vec<&str> = Vec::new();
+        for id in self.rows.iter().filter_map(|r| r.support.as_deref()) {
+            if !ids.contains(&id) {
+                ids.push(id);
+            }
+        }
+        ids
+    }
+
+    /// The rows of support `id` alone; skipped rows are kept where they are of that support or
+    /// their support could not be read (they are still reported).
+    ///
+    /// # Errors
+    /// [`DiagnoseError::UnknownSupport`] when no parsed row is of support `id`.
+    pub fn only_support(&self, id: &str) -> Result<Dataset, DiagnoseError> {
+        let rows: Vec<Observation> = self.rows.iter().filter(|r| r.support.as_deref() == Some(id)).cloned().collect();
+        if rows.is_empty() {
+            return Err(DiagnoseError::UnknownSupport {
+                id: id.to_string(),
+                known: self.supports().into_iter().map(str::to_string).collect(),
+            });
+        }
+        let skipped = self.skipped.iter().filter(|k| k.support.as_deref().is_none_or(|s| s == id)).cloned().collect();
+        Ok(Dataset { rows, skipped })
+    }
 }
 
 const REQUIRED: [&str; 6] = ["s_front_mm", "s_rear_mm", "p_front_mpa", "p_rear_mpa", "h_meas_mm", "pitch_meas_deg"];
@@ -85,10 +120,12 @@ pub fn parse_csv(text: &str) -> Result<Dataset, DiagnoseError> {
         let line_no = k + 1;
         fields.clear();
         fields.extend(split(line));
+        let support = support_col.and_then(|c| fields.get(c)).filter(|s| !s.is_empty()).map(|s| s.to_string());
         if fields.len() < names.len() {
             out.skipped.push(SkippedRow {
                 line: line_no,
                 reason: format!("{} fields, the header has {}", fields.len(), names.len()),
+                support,
             });
             continue;
         }
@@ -107,7 +144,7 @@ pub fn parse_csv(text: &str) -> Result<Dataset, DiagnoseError> {
             bad = plausibility(&vals);
         }
         if let Some(reason) = bad {
-            out.skipped.push(SkippedRow { line: line_no, reason });
+            out.skipped.push(SkippedRow { line: line_no, reason, support });
             continue;
         }
         let t_s = match t_col.map(|c| fields[c]) {
@@ -115,7 +152,11 @@ pub fn parse_csv(text: &str) -> Result<Dataset, DiagnoseError> {
             Some(t) => match t.parse::<f64>() {
                 Ok(x) if x.is_finite() => Some(x),
                 _ => {
-                    out.skipped.push(SkippedRow { line: line_no, reason: format!("`t_s` = {t:?} is not a number") });
+                    out.skipped.push(SkippedRow {
+                        line: line_no,
+                        reason: format!("`t_s` = {t:?} is not a number"),
+                        support,
+                    });
                     continue;
                 }
             },
@@ -128,7 +169,7 @@ pub fn parse_csv(text: &str) -> Result<Dataset, DiagnoseError> {
             p_rear_mpa: vals[3],
             h_meas_mm: vals[4],
             pitch_meas_deg: vals[5],
-            support: support_col.map(|c| fields[c].to_string()).filter(|s| !s.is_empty()),
+            support,
             t_s,
         });
     }
@@ -183,6 +224,35 @@ mod tests {
         let lines: Vec<usize> = d.skipped.iter().map(|s| s.line).collect();
         assert_eq!(lines, vec![3, 5, 6, 7]);
         assert!(d.skipped[0].reason.contains("s_rear_mm"));
+    }
+
+    /// A face log holds several supports: they are listed in order of first appearance, one
+    /// is picked with its skipped rows (and those whose support is unreadable), and an unknown
+    /// one is a clear error that lists the known ones.
+    #[test]
+    fn rows_of_one_support_are_picked_out() {
+        let text = "support,s_front_mm,s_rear_mm,p_front_mpa,p_rear_mpa,h_meas_mm,pitch_meas_deg\n\
+                    7,2100,2100,20,20,2467,-0.3\n\
+                    3,2100,2100,20,20,2467,-0.3\n\
+                    7,2110,2100,20,20,2470,-0.3\n\
+                    3,2100,x,20,20,2467,-0.3\n\
+                    7,2100,x,20,20,2467,-0.3\n\
+                    \n";
+        let d = parse_csv(text).unwrap();
+        assert_eq!(d.supports(), vec!["7", "3"]);
+        let seven = d.only_support("7").unwrap();
+        assert_eq!(seven.rows.iter().map(|r| r.line).collect::<Vec<_>>(), vec![2, 4]);
+        assert_eq!(seven.skipped.iter().map(|k| k.line).collect::<Vec<_>>(), vec![6]);
+        assert_eq!(seven.supports(), vec!["7"]);
+        let e = d.only_support("12").unwrap_err();
+        assert_eq!(e, DiagnoseError::UnknownSupport { id: "12".into(), known: vec!["7".into(), "3".into()] });
+        assert!(e.to_string().contains("7, 3"), "{e}");
+        let none = parse_csv(
+            "s_front_mm,s_rear_mm,p_front_mpa,p_rear_mpa,h_meas_mm,pitch_meas_deg\n2100,2100,20,20,2467,-0.3\n",
+        );
+        let none = none.unwrap();
+        assert!(none.supports().is_empty());
+        assert!(none.only_support("1").unwrap_err().to_string().contains("no `support` column"));
     }
 
     #[test]

@@ -134,6 +134,14 @@ pub enum DiagnoseError {
         /// The repeated name.
         name: String,
     },
+    /// `--support ID` names a support that no parsed row is of.
+    #[error("no row of support `{id}` in the input ({})", known_supports(.known))]
+    UnknownSupport {
+        /// The support asked for.
+        id: String,
+        /// The supports the input has, in order of first appearance.
+        known: Vec<String>,
+    },
     /// Too few rows survive parsing and solving to diagnose anything.
     #[error(
         "only {usable} usable rows ({skipped} skipped): the diagnosis needs at least {needed} (more, at several heights and loads, for a trustworthy answer)"
@@ -159,4 +167,14 @@ pub enum DiagnoseError {
         /// What failed.
         what: String,
     },
+}
+
+/// The supports of an input for [`DiagnoseError::UnknownSupport`]'s message (the first 20 of a
+/// whole face's).
+fn known_supports(known: &[String]) -> String {
+    match known.len() {
+        0 => "it has no `support` column".into(),
+        n if n <= 20 => format!("its supports: {}", known.join(", ")),
+        n => format!("its supports: {}, and {} more", known[..20].join(", "), n - 20),
+    }
 }

@@ -40,11 +40,34 @@ fn fmt_params(d: &Diagnosis, name: &str) -> String {
     s.trim_end_matches("; ").to_string()
 }
 
+/// Up to eight identifiers, comma-separated, then how many more.
+fn list_ids(ids: &[String]) -> String {
+    let shown = ids.iter().take(8).map(String::as_str).collect::<Vec<_>>().join(", ");
+    if ids.len() > 8 { format!("{shown}, and {} more", ids.len() - 8) } else { shown }
+}
+
 /// The terminal summary.
 pub fn summary_text(d: &Diagnosis) -> String {
     let mut s = String::new();
     let b = &d.baseline;
-    let _ = writeln!(s, "shieldpose diagnose: {} rows used, {} skipped", d.rows_used, d.skipped.len());
+    let _ = writeln!(
+        s,
+        "shieldpose diagnose: {} rows used, {} skipped{}",
+        d.rows_used,
+        d.skipped.len(),
+        match &d.supports[..] {
+            [one] => format!(", support {one}"),
+            _ => String::new(),
+        }
+    );
+    if d.supports.len() > 1 {
+        let _ = writeln!(
+            s,
+            "  ! rows of {} supports ({}) diagnosed as one support: one pair of sensor offsets and one value of each\n    physical parameter for all of them; each support has its own sensors and pins, so where they may differ,\n    diagnose each alone (shieldpose diagnose --support ID)",
+            d.supports.len(),
+            list_ids(&d.supports)
+        );
+    }
     for k in d.skipped.iter().take(10) {
         let _ = writeln!(s, "  skipped line {}: {}", k.line, k.reason);
     }

@@ -290,6 +290,11 @@ pub struct Diagnosis {
     pub verdict: Vec<&'static str>,
     /// Rows used.
     pub rows_used: usize,
+    /// The `support` identifiers of the input's rows, in order of first appearance (empty
+    /// without a `support` column). More than one: the rows of several supports were diagnosed
+    /// as one support (one pair of sensor offsets, one value of each physical parameter), which
+    /// the summary warns of; [`crate::Dataset::only_support`] picks one.
+    pub supports: Vec<String>,
     /// Rows skipped, with line numbers and reasons.
     pub skipped: Vec<SkippedRow>,
     /// Rigid residuals.
@@ -331,7 +336,7 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
     let (mut rows, bad) = prepare(g, &sens, &data.rows);
     let mut skipped = data.skipped.clone();
     for (i, why) in bad {
-        skipped.push(SkippedRow { line: data.rows[i].line, reason: why });
+        skipped.push(SkippedRow { line: data.rows[i].line, reason: why, support: data.rows[i].support.clone() });
     }
     skipped.sort_by_key(|s| s.line);
     let needed = opts.min_rows.max(2 * opts.folds.max(2));
@@ -620,6 +625,7 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
         folds: k,
         rule: opts.rule,
         indeterminate_pin_lines: points.iter().filter(|p| p.pin_equilibria != 1).map(|p| p.line).collect(),
+        supports: data.supports().into_iter().map(str::to_string).collect(),
         points,
     })
 }
@@ -841,6 +847,7 @@ mod tests {
     //! (other masses and load positions, two clearance classes, unequal link compliances, rows
     //! sorted by height so the withheld blocks extrapolate).
     use super::*;
+    use crate::input::Observation;
     use crate::synth::{Noise, Rng, RowDesign, Truth, generate};
     use shieldpose_kinematics::MassParams;
 
@@ -994,6 +1001,39 @@ mod tests {
         let e = diagnose(&g, &Dataset { rows: obs, skipped: Vec::new() }, &Options::default()).unwrap_err();
         assert!(matches!(e, DiagnoseError::TooFewRows { usable: 12, .. }), "{e}");
         assert!(e.to_string().contains("at least"));
+    }
+
+    /// A face log of two supports whose length sensors are off by different amounts: diagnosed
+    /// together, the summary says that two supports were taken as one; each picked out alone
+    /// gets its own offsets.
+    #[test]
+    fn supports_are_named_and_diagnosed_one_at_a_time() {
+        let g = Geometry::paper();
+        let mut rng = Rng::new(21);
+        let mut rows = Vec::new();
+        for (id, o) in [("A", [2.0, -1.0]), ("B", [-1.5, 2.5])] {
+            let truth = Truth { offsets_mm: Some(o), ..Truth::NONE };
+            let obs = generate(&g, &RowDesign::default(), &truth, Noise::PRECISE, 150, &mut rng).unwrap();
+            rows.extend(obs.into_iter().map(|r| Observation { support: Some(id.into()), ..r }));
+        }
+        // Interleaved as in a log that writes every support each cycle.
+        let (a, b) = rows.split_at(150);
+        let rows: Vec<Observation> = a.iter().zip(b).flat_map(|(x, y)| [x.clone(), y.clone()]).collect();
+        let data = Dataset { rows, skipped: Vec::new() };
+        let both = diagnose(&g, &data, &Options::default()).unwrap();
+        assert_eq!(both.supports, vec!["A", "B"]);
+        let text = crate::report::summary_text(&both);
+        assert!(text.contains("rows of 2 supports (A, B) diagnosed as one support"), "{text}");
+        for (id, o) in [("A", [2.0, -1.0]), ("B", [-1.5, 2.5])] {
+            let d = diagnose(&g, &data.only_support(id).unwrap(), &Options::default()).unwrap();
+            assert_eq!(d.verdict, vec!["sensor_offset"], "{id}");
+            assert_eq!(d.supports, vec![id]);
+            assert!(crate::report::summary_text(&d).contains(&format!("skipped, support {id}\n")));
+            // The recovery target for offsets, 0.5 mm (the fit's 95 % intervals here are
+            // +-0.2 mm front and +-0.3 mm rear from 150 rows).
+            assert!((param(&d, "sensor_offset", "front_offset_mm") - o[0]).abs() < 0.5, "{id}");
+            assert!((param(&d, "sensor_offset", "rear_offset_mm") - o[1]).abs() < 0.5, "{id}");
+        }
     }
 
     #[test]

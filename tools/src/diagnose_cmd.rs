@@ -43,6 +43,11 @@ pub struct DiagnoseArgs {
     /// pitch_meas_deg; any order, extra columns ignored).
     #[arg(long, value_name = "FILE.csv", required_unless_present = "blind_check")]
     input: Option<PathBuf>,
+    /// Diagnose only the rows whose `support` column is ID (an input with the rows of several
+    /// supports, such as a face log joined with a survey, is otherwise diagnosed as one support,
+    /// with a warning: each support has its own length sensors and pins).
+    #[arg(long, value_name = "ID", conflicts_with = "blind_check")]
+    support: Option<String>,
     /// Write a Markdown report with SVG plots into this directory.
     #[arg(long, value_name = "DIR")]
     report: Option<PathBuf>,
@@ -174,7 +179,10 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
     }
     let path = a.input.as_deref().ok_or_else(|| anyhow!("--input FILE.csv is required"))?;
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let data = parse_csv(&text).with_context(|| format!("reading {}", path.display()))?;
+    let mut data = parse_csv(&text).with_context(|| format!("reading {}", path.display()))?;
+    if let Some(id) = &a.support {
+        data = data.only_support(id).with_context(|| format!("reading {}", path.display()))?;
+    }
     let d = diagnose(&g, &data, &opts).with_context(|| format!("diagnosing {}", path.display()))?;
     if let Some(dir) = &a.report {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
