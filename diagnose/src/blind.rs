@@ -110,6 +110,9 @@ pub struct BlindCase {
     pub clearance_in_ci95: Option<bool>,
     /// Whether both true sensor offsets lie in their fit's 95 % intervals.
     pub offsets_in_ci95: Option<bool>,
+    /// Rows the diagnosis left out as misreads of the reference ([`Diagnosis::misread_lines`]):
+    /// a blind source makes no blunders, so each is a good row lost.
+    pub misreads: usize,
 }
 
 /// Summary of a blind check.
@@ -272,6 +275,7 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
         beta_rel_error,
         clearance_rel_error,
         offset_abs_error_mm,
+        misreads: d.misread_lines.len(),
     }
 }
 
@@ -381,6 +385,13 @@ impl BlindReport {
             "null datasets with a false effect  {:.1} % of {}",
             100.0 * self.null_false_share,
             self.null_datasets
+        );
+        let _ = writeln!(
+            s,
+            "rows left out as misreads          {} in {} of {} datasets (the source makes no blunders)",
+            self.cases.iter().map(|c| c.misreads).sum::<usize>(),
+            self.cases.iter().filter(|c| c.misreads > 0).count(),
+            self.cases.len()
         );
         let _ = writeln!(s, "withheld h RMS after / noise, worst  {:.2}", self.max_heldout_h_over_noise);
         let _ = writeln!(

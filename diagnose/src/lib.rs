@@ -83,7 +83,9 @@
 //! compression compliance or clearance are not eligible. Where two effects are confounded
 //! (their free parameters correlate above 0.95 in the joint fit, a parameter held at its bound
 //! not counted, or two different subsets are equally good)
-//! the diagnosis says so and names the data that would separate them.
+//! the diagnosis says so and names the data that would separate them. Before the selection, a
+//! reference reading far off the full model fitted to all rows ([`select::MISREAD_SIGMAS`]) is
+//! left out as a misread and the diagnosis made again without it.
 //!
 //! # Layout
 //! - [`input`]: the CSV reader.

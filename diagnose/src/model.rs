@@ -735,19 +735,22 @@ pub fn pin_equilibria(g: &Geometry, r: &RowModel, th: &Theta) -> u8 {
     if th[Effect::Clearance.theta_range().start] == 0.0 {
         return 1;
     }
-    let mut n = 0;
-    for side in PIN_SIDES {
-        let Some((force, sigma)) = side_link_forces(g, r, th, side) else { continue };
-        if (0..2).all(|k| force[k].signum() == side[k] || force[k].abs() <= PIN_SLACK_SIGMAS * sigma[k]) {
-            n += 1;
-        }
-    }
-    n
+    sides_in_equilibrium(g, r, th).count() as u8
+}
+
+/// The links' signs (as [`RowModel::link_sign`]) of the pin sides that [`pin_equilibria`]
+/// counts, for a row with clearance in `th`.
+pub fn sides_in_equilibrium(g: &Geometry, r: &RowModel, th: &Theta) -> impl Iterator<Item = [f64; 2]> {
+    PIN_SIDES.into_iter().filter(move |&side| {
+        side_link_forces(g, r, th, side).is_some_and(|(force, sigma)| {
+            (0..2).all(|k| force[k].signum() == side[k] || force[k].abs() <= PIN_SLACK_SIGMAS * sigma[k])
+        })
+    })
 }
 
 /// The four sides of their holes the two links' pins can sit on, as the links' signs (rear,
 /// front; +1 compression, the link shortened by the clearance).
-const PIN_SIDES: [[f64; 2]; 4] = [[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]];
+pub const PIN_SIDES: [[f64; 2]; 4] = [[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]];
 
 /// The link forces (rear, front; N, compression positive) and their uncertainties
 /// ([`link_force_sigma_n`]) with the pins on `side` under the effects of `th`: the statics at the

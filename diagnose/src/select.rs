@@ -36,7 +36,9 @@
 use crate::DiagnoseError;
 use crate::fit::{FitResult, Weights, fit};
 use crate::input::{Dataset, SkippedRow};
-use crate::model::{Effect, RowModel, Sensitivity, predict, prepare, second_order};
+use crate::model::{
+    Effect, PIN_SIDES, RowModel, Sensitivity, Theta, predict, prepare, second_order, sides_in_equilibrium,
+};
 use serde::Serialize;
 use shieldpose_kinematics::{ColumnSpec, Geometry};
 use std::collections::BTreeMap;
@@ -46,6 +48,19 @@ use std::collections::BTreeMap;
 pub const MIN_SIGMA_H_MM: f64 = 0.02;
 /// Smallest pitch noise floor (deg).
 pub const MIN_SIGMA_PITCH_DEG: f64 = 0.002;
+
+/// How far (in standard deviations of its row, the noise floor's scale re-estimated robustly
+/// from the median absolute residual) a reference reading may lie off the model of all four
+/// effects before it is left out as a misread ([`Diagnosis::misread_lines`]). Why so far: a
+/// Gaussian reading gets there about once in 10^23; the model's own misfit (the load's spread
+/// over the canopy, a link carrying nearly nothing) reached 6.3 at most on 132 of the twin's
+/// blind datasets (seeds 1 and 3 precise, seed 1 field, and a contact changing per row by up to
+/// 300 mm), while a survey's blunder (a wrong prism, a slipped digit) of 10-30 mm under a
+/// 0.3 mm reference is 16 to 90 of them.
+pub const MISREAD_SIGMAS: f64 = 10.0;
+/// Largest share of the rows the misread screen may leave out (5 %, at least one row): beyond
+/// that the far rows are not misreads but something the model lacks, and they are kept.
+pub const MISREAD_MAX_SHARE: f64 = 0.05;
 
 /// Thresholds of the selection.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -321,17 +336,111 @@ pub struct Diagnosis {
     /// their heights are uncertain by the jump between those poses, whatever the model. Empty
     /// without clearance.
     pub indeterminate_pin_lines: Vec<usize>,
+    /// Input lines left out as misreads of the reference: more than [`MISREAD_SIGMAS`] off the
+    /// model of all four effects fitted to all rows (their reasons are in `skipped`); a row of
+    /// `indeterminate_pin_lines`' kind from the nearest of the poses its pins allow. None when
+    /// more than [`MISREAD_MAX_SHARE`] of the rows are that far off.
+    pub misread_lines: Vec<usize>,
     /// Per-row data for the plots (not in the JSON).
     #[serde(skip)]
     pub points: Vec<RowPoint>,
 }
 
-/// Runs the diagnosis of `data` against the rigid model of `g`.
+/// Runs the diagnosis of `data` against the rigid model of `g`. Rows whose reference reading
+/// lies far off every model (see [`MISREAD_SIGMAS`]) are left out as misreads, and the diagnosis
+/// is made again without them.
 ///
 /// # Errors
 /// [`DiagnoseError::TooFewRows`] when fewer than `opts.min_rows` rows parse and solve;
 /// [`DiagnoseError::Sensitivity`] when the geometry cannot be perturbed.
 pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosis, DiagnoseError> {
+    match diagnose_once(g, data, opts, true)? {
+        Pass::Done(d) => Ok(*d),
+        Pass::Misreads(misreads) => {
+            let lines: Vec<usize> = misreads.iter().map(|m| m.line).collect();
+            let mut rest = Dataset {
+                rows: data.rows.iter().filter(|r| !lines.contains(&r.line)).cloned().collect(),
+                skipped: data.skipped.clone(),
+            };
+            rest.skipped.extend(misreads);
+            let Pass::Done(mut d) = diagnose_once(g, &rest, opts, false)? else {
+                unreachable!("the second pass does not screen")
+            };
+            d.misread_lines = lines;
+            Ok(*d)
+        }
+    }
+}
+
+/// The outcome of [`diagnose_once`]: the diagnosis, or the rows to leave out as misreads first.
+enum Pass {
+    Done(Box<Diagnosis>),
+    Misreads(Vec<SkippedRow>),
+}
+
+/// Rows of `rows` more than [`MISREAD_SIGMAS`] off the full model `th` (weights `w`), as skipped
+/// rows with their reasons: empty when there are more than [`MISREAD_MAX_SHARE`] of them. A row
+/// whose pins have more than one side in equilibrium ([`crate::model::pin_equilibria`]; all four
+/// where none closes) is measured from the nearest of the poses those sides give: the jump
+/// between them is the clearance's, not a misread. Without clearance in `th` every side is the
+/// same pose.
+fn misreads(g: &Geometry, data: &Dataset, rows: &[RowModel], th: &Theta, w: Weights) -> Vec<SkippedRow> {
+    let cols = g.columns();
+    // Each row's residuals (height, pitch) from each pose the model allows it.
+    let off: Vec<Vec<[f64; 2]>> = rows
+        .iter()
+        .map(|r| {
+            let at = |q: &RowModel| {
+                let d = predict(cols, q, th);
+                [r.resid[0] - d[0], r.resid[1] - d[1]]
+            };
+            let mut sides: Vec<[f64; 2]> = if th[Effect::Clearance.theta_range().start] == 0.0 {
+                Vec::new()
+            } else {
+                sides_in_equilibrium(g, r, th).collect()
+            };
+            match sides.len() {
+                0 if th[Effect::Clearance.theta_range().start] != 0.0 => sides = PIN_SIDES.to_vec(),
+                1 => sides.clear(),
+                _ => sides.retain(|s| *s != r.link_sign),
+            }
+            std::iter::once(at(r)).chain(sides.into_iter().map(|s| at(&RowModel { link_sign: s, ..*r }))).collect()
+        })
+        .collect();
+    let sigma: Vec<[f64; 2]> = rows.iter().map(|r| w.sigma(r)).collect();
+    // The noise floor's scale, robustly: the median |z| of a normal sample is 0.6745 (from the
+    // model's own pose of each row).
+    let scale = |k: usize| {
+        let mut a: Vec<f64> = off.iter().zip(&sigma).map(|(e, s)| (e[0][k] / s[k]).abs()).collect();
+        a.sort_by(f64::total_cmp);
+        (a[a.len() / 2] / 0.674_49).max(f64::MIN_POSITIVE)
+    };
+    let sc = [scale(0), scale(1)];
+    let z = |e: &[f64; 2], s: &[f64; 2]| (e[0] / (s[0] * sc[0])).abs().max((e[1] / (s[1] * sc[1])).abs());
+    let mut out = Vec::new();
+    for ((r, e), s) in rows.iter().zip(&off).zip(&sigma) {
+        let Some(near) = e.iter().min_by(|a, b| z(a, s).total_cmp(&z(b, s))) else { continue };
+        let zn = z(near, s);
+        if zn > MISREAD_SIGMAS {
+            let o = &data.rows[r.index];
+            out.push(SkippedRow {
+                line: o.line,
+                reason: format!(
+                    "the reference reads {:+.2} mm, {:+.3} deg off the model of all four effects ({zn:.0} sigma): left out as a misread",
+                    near[0], near[1]
+                ),
+                support: o.support.clone(),
+            });
+        }
+    }
+    let cap = ((MISREAD_MAX_SHARE * rows.len() as f64).floor() as usize).max(1);
+    if out.len() > cap {
+        out.clear();
+    }
+    out
+}
+
+fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> Result<Pass, DiagnoseError> {
     let sens = Sensitivity::new(g)?;
     let (mut rows, bad) = prepare(g, &sens, &data.rows);
     let mut skipped = data.skipped.clone();
@@ -404,6 +513,12 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
     let all: Vec<&RowModel> = rows.iter().collect();
     // Fits of every subset on all rows (eligibility, parameters, correlations).
     let full_fits: Vec<FitResult> = (0..16u8).map(|m| fit(&cols, &all, m, w)).collect();
+    if screen {
+        let m = misreads(g, data, &rows, &full_fits[FULL as usize].theta, w);
+        if !m.is_empty() {
+            return Ok(Pass::Misreads(m));
+        }
+    }
 
     // Withheld blocks.
     let k = opts.folds.max(2);
@@ -611,7 +726,7 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
         .collect();
     let where_ = breakdown(&points, &w);
 
-    Ok(Diagnosis {
+    Ok(Pass::Done(Box::new(Diagnosis {
         verdict: Effect::in_mask(chosen).map(Effect::name).collect(),
         rows_used: n,
         skipped,
@@ -626,8 +741,9 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
         rule: opts.rule,
         indeterminate_pin_lines: points.iter().filter(|p| p.pin_equilibria != 1).map(|p| p.line).collect(),
         supports: data.supports().into_iter().map(str::to_string).collect(),
+        misread_lines: Vec::new(),
         points,
-    })
+    })))
 }
 
 /// Fits the variance function `E[e^2] = a + b x` (`x` the squared roof load, MN^2) to squared
@@ -1034,6 +1150,47 @@ mod tests {
             assert!((param(&d, "sensor_offset", "front_offset_mm") - o[0]).abs() < 0.5, "{id}");
             assert!((param(&d, "sensor_offset", "rear_offset_mm") - o[1]).abs() < 0.5, "{id}");
         }
+    }
+
+    /// Three blunders of the reference (+-25 mm) in a compression dataset are left out as
+    /// misreads, with their lines and reasons, and the diagnosis is that of the rows without
+    /// them; a clean dataset loses none; and where a tenth of the rows are that far off (more
+    /// than [`MISREAD_MAX_SHARE`]), none is left out, as that is no misread.
+    #[test]
+    fn misreads_of_the_reference_are_left_out() {
+        let g = Geometry::paper();
+        let truth = Truth { beta_e_mpa: Some(1600.0), ..Truth::NONE };
+        let mut rng = Rng::new(31);
+        let clean = generate(&g, &RowDesign::default(), &truth, Noise::PRECISE, 200, &mut rng).unwrap();
+        let lines: Vec<usize> = clean.iter().map(|r| r.line).collect();
+        let with_blunders = |every: usize| {
+            let rows: Vec<Observation> = clean
+                .iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    let bad = i % every == every / 2;
+                    let dh = if bad { if i % 2 == 0 { 25.0 } else { -25.0 } } else { 0.0 };
+                    Observation { h_meas_mm: r.h_meas_mm + dh, ..r.clone() }
+                })
+                .collect();
+            Dataset { rows, skipped: Vec::new() }
+        };
+        let base = diagnose(&g, &Dataset { rows: clean.clone(), skipped: Vec::new() }, &Options::default()).unwrap();
+        assert!(base.misread_lines.is_empty(), "{:?}", base.misread_lines);
+        assert_eq!(base.verdict, vec!["compression"]);
+
+        let d = diagnose(&g, &with_blunders(70), &Options::default()).unwrap();
+        let expected: Vec<usize> = (0..200).filter(|i| i % 70 == 35).map(|i| lines[i]).collect();
+        assert_eq!(d.misread_lines, expected);
+        assert_eq!(d.rows_used, 197);
+        assert!(d.skipped.iter().filter(|k| k.reason.contains("misread")).count() == 3, "{:?}", d.skipped);
+        assert_eq!(d.verdict, base.verdict);
+        let beta = param(&d, "compression", "beta_e_mpa");
+        assert!((beta / 1600.0 - 1.0).abs() < 0.03, "beta {beta}");
+        assert!(d.shrink.heldout_rms_h_mm_after < 1.3 * 0.3, "{:?}", d.shrink);
+
+        let many = diagnose(&g, &with_blunders(10), &Options::default()).unwrap();
+        assert!(many.misread_lines.is_empty() && many.rows_used == 200, "{:?}", many.misread_lines);
     }
 
     #[test]
