@@ -399,6 +399,17 @@ impl BlindReport {
             "  same, rows with one pin equilibrium  {:.2} (rows whose pins have no one side to sit on left out)",
             self.max_heldout_h_over_noise_determinate
         );
+        let within =
+            |f: fn(&BlindCase) -> f64| self.cases.iter().filter(|c| f(c) <= targets::HELDOUT_H_OVER_NOISE).count();
+        let _ = writeln!(
+            s,
+            "  datasets within {} x noise          {} of {} (rows with one pin equilibrium: {} of {})",
+            targets::HELDOUT_H_OVER_NOISE,
+            within(|c| c.heldout_h_over_noise),
+            self.cases.len(),
+            within(|c| c.heldout_h_over_noise_determinate),
+            self.cases.len()
+        );
         let pct = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{:.1} %", 100.0 * v));
         let _ = writeln!(s, "bulk modulus error, worst          {}", pct(self.max_beta_rel_error));
         let _ = writeln!(s, "clearance error, worst             {}", pct(self.max_clearance_rel_error));
