@@ -2,7 +2,7 @@
 //! report with its SVG plots. The library renders text; the binary writes the files.
 
 use crate::model::Effect;
-use crate::select::{Band, CANOPY_COMPLIANCE, Diagnosis};
+use crate::select::{Band, CANOPY_COMPLIANCE, Diagnosis, GroupStats};
 use crate::svg::{Scatter, Series};
 use core::fmt::Write;
 
@@ -88,13 +88,20 @@ pub fn summary_text(d: &Diagnosis) -> String {
     let band_line = |s: &mut String, what: &str, unit: &str, bands: &[Band]| {
         let _ = write!(s, "  {what:<14}");
         for x in bands {
-            let _ = write!(s, " [{:.0}-{:.0} {unit}] {:.2}->{:.2}", x.lo, x.hi, x.rms_h_mm, x.after_rms_h_mm);
+            let _ = write!(s, " [{:.0}-{:.0} {unit}] {:.2}->{:.2}", x.lo, x.hi, x.rows.rms_h_mm, x.rows.after_rms_h_mm);
         }
         let _ = writeln!(s);
     };
     band_line(&mut s, "height", "mm", &d.where_.height_mm);
     band_line(&mut s, "roof load", "kN", &d.where_.roof_load_kn);
     band_line(&mut s, "load from tip", "mm", &d.where_.load_from_tip_mm);
+    if !d.where_.by_support.is_empty() {
+        let _ = write!(s, "  {:<14}", "support");
+        for x in &d.where_.by_support {
+            let _ = write!(s, " [{}] {:.2}->{:.2}", x.support, x.rows.rms_h_mm, x.rows.after_rms_h_mm);
+        }
+        let _ = writeln!(s);
+    }
 
     let _ = writeln!(s, "\nWHY:");
     if d.verdict.is_empty() {
@@ -247,20 +254,27 @@ pub fn report_files(d: &Diagnosis) -> Vec<(String, String)> {
         );
     }
     let _ = writeln!(md, "\n## Where\n");
-    for (what, bands) in [
-        ("height (mm)", &d.where_.height_mm),
-        ("roof load (kN)", &d.where_.roof_load_kn),
-        ("load from tip (mm)", &d.where_.load_from_tip_mm),
+    let groups = |bands: &[Band]| -> Vec<(String, GroupStats)> {
+        bands.iter().map(|b| (format!("{:.0}-{:.0}", b.lo, b.hi), b.rows.clone())).collect()
+    };
+    let by_support: Vec<(String, GroupStats)> =
+        d.where_.by_support.iter().map(|x| (x.support.clone(), x.rows.clone())).collect();
+    for (what, rows) in [
+        ("height (mm)", groups(&d.where_.height_mm)),
+        ("roof load (kN)", groups(&d.where_.roof_load_kn)),
+        ("load from tip (mm)", groups(&d.where_.load_from_tip_mm)),
+        ("support", by_support),
     ] {
+        if rows.is_empty() {
+            continue;
+        }
         let _ =
             writeln!(md, "| {what} | n | mean h | RMS h | mean pitch | RMS pitch | after RMS h | after RMS pitch |");
         let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
-        for b in bands {
+        for (label, b) in rows {
             let _ = writeln!(
                 md,
-                "| {:.0}-{:.0} | {} | {:+.3} | {:.3} | {:+.4} | {:.4} | {:.3} | {:.4} |",
-                b.lo,
-                b.hi,
+                "| {label} | {} | {:+.3} | {:.3} | {:+.4} | {:.4} | {:.3} | {:.4} |",
                 b.n,
                 b.mean_h_mm,
                 b.rms_h_mm,

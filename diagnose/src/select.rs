@@ -222,13 +222,9 @@ pub struct Ambiguity {
     pub separate_by: &'static str,
 }
 
-/// Residual statistics in one band of the workspace.
+/// Residual statistics of a group of rows.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Band {
-    /// Lower edge of the band.
-    pub lo: f64,
-    /// Upper edge.
-    pub hi: f64,
+pub struct GroupStats {
     /// Rows in it.
     pub n: usize,
     /// Mean rigid height residual (mm).
@@ -245,7 +241,47 @@ pub struct Band {
     pub after_rms_pitch_deg: f64,
 }
 
-/// Where the rigid model fails: by channel and by band of height, load and load position.
+impl GroupStats {
+    fn of<'a>(rows: impl Iterator<Item = &'a RowPoint> + Clone) -> Self {
+        let n = rows.clone().count();
+        let m = n.max(1) as f64;
+        let f = |g: &dyn Fn(&RowPoint) -> f64| rows.clone().map(g).sum::<f64>() / m;
+        GroupStats {
+            n,
+            mean_h_mm: f(&|p| p.before[0]),
+            rms_h_mm: f(&|p| p.before[0].powi(2)).sqrt(),
+            mean_pitch_deg: f(&|p| p.before[1]),
+            rms_pitch_deg: f(&|p| p.before[1].powi(2)).sqrt(),
+            after_rms_h_mm: f(&|p| p.after[0].powi(2)).sqrt(),
+            after_rms_pitch_deg: f(&|p| p.after[1].powi(2)).sqrt(),
+        }
+    }
+}
+
+/// Residual statistics in one band of the workspace.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Band {
+    /// Lower edge of the band.
+    pub lo: f64,
+    /// Upper edge.
+    pub hi: f64,
+    /// The band's rows.
+    #[serde(flatten)]
+    pub rows: GroupStats,
+}
+
+/// Residual statistics of one support's rows.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SupportStats {
+    /// The support's identifier (the input's `support` column).
+    pub support: String,
+    /// Its rows.
+    #[serde(flatten)]
+    pub rows: GroupStats,
+}
+
+/// Where the rigid model fails: by channel, by band of height, load and load position, and by
+/// support.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Where {
     /// Overall statistics by channel (height mm, pitch deg): mean, RMS, share of the
@@ -257,6 +293,10 @@ pub struct Where {
     pub roof_load_kn: Vec<Band>,
     /// Quartile bands of where the roof load acts, from the canopy tip (mm).
     pub load_from_tip_mm: Vec<Band>,
+    /// Each support's rows, where the input has more than one support (in order of first
+    /// appearance): one whose sensors or pins differ from the others' stands out after the
+    /// correction.
+    pub by_support: Vec<SupportStats>,
 }
 
 /// One channel's residual.
@@ -275,6 +315,8 @@ pub struct ChannelStats {
 pub struct RowPoint {
     /// Input line.
     pub line: usize,
+    /// The row's support identifier, when the input has one.
+    pub support: Option<String>,
     /// Rigid height (mm).
     pub height_mm: f64,
     /// Roof load (kN).
@@ -713,6 +755,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         .enumerate()
         .map(|(i, r)| RowPoint {
             line: data.rows[r.index].line,
+            support: data.rows[r.index].support.clone(),
             height_mm: r.rigid[0],
             roof_load_kn: r.roof_load_n / 1e3,
             load_from_tip_mm: r.load_from_tip_mm,
@@ -724,7 +767,8 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             per_effect: Effect::ALL.map(|e| heldout[e.bit() as usize][i]),
         })
         .collect();
-    let where_ = breakdown(&points, &w);
+    let supports: Vec<String> = data.supports().into_iter().map(str::to_string).collect();
+    let where_ = breakdown(&points, &supports, &w);
 
     Ok(Pass::Done(Box::new(Diagnosis {
         verdict: Effect::in_mask(chosen).map(Effect::name).collect(),
@@ -740,7 +784,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         folds: k,
         rule: opts.rule,
         indeterminate_pin_lines: points.iter().filter(|p| p.pin_equilibria != 1).map(|p| p.line).collect(),
-        supports: data.supports().into_iter().map(str::to_string).collect(),
+        supports,
         misread_lines: Vec::new(),
         points,
     })))
@@ -912,7 +956,7 @@ pub fn separate_by(a: Effect, b: Effect) -> &'static str {
     }
 }
 
-fn breakdown(points: &[RowPoint], w: &Weights) -> Where {
+fn breakdown(points: &[RowPoint], supports: &[String], w: &Weights) -> Where {
     let n = points.len().max(1) as f64;
     let mut channels = BTreeMap::new();
     for (k, (name, sigma)) in [("height_mm", w.sigma_h_mm), ("pitch_deg", w.sigma_pitch_deg)].into_iter().enumerate() {
@@ -925,6 +969,17 @@ fn breakdown(points: &[RowPoint], w: &Weights) -> Where {
         height_mm: bands(points, |p| Some(p.height_mm)),
         roof_load_kn: bands(points, |p| Some(p.roof_load_kn)),
         load_from_tip_mm: bands(points, |p| p.load_from_tip_mm),
+        by_support: if supports.len() > 1 {
+            supports
+                .iter()
+                .map(|id| SupportStats {
+                    support: id.clone(),
+                    rows: GroupStats::of(points.iter().filter(|p| p.support.as_deref() == Some(id.as_str()))),
+                })
+                .collect()
+        } else {
+            Vec::new()
+        },
     }
 }
 
@@ -939,18 +994,10 @@ fn bands(points: &[RowPoint], key: impl Fn(&RowPoint) -> Option<f64>) -> Vec<Ban
     (0..q)
         .map(|b| {
             let s = &v[b * v.len() / q..(b + 1) * v.len() / q];
-            let m = s.len().max(1) as f64;
-            let f = |g: &dyn Fn(&RowPoint) -> f64| s.iter().map(|(_, p)| g(p)).sum::<f64>() / m;
             Band {
                 lo: s.first().map_or(0.0, |x| x.0),
                 hi: s.last().map_or(0.0, |x| x.0),
-                n: s.len(),
-                mean_h_mm: f(&|p| p.before[0]),
-                rms_h_mm: f(&|p| p.before[0].powi(2)).sqrt(),
-                mean_pitch_deg: f(&|p| p.before[1]),
-                rms_pitch_deg: f(&|p| p.before[1].powi(2)).sqrt(),
-                after_rms_h_mm: f(&|p| p.after[0].powi(2)).sqrt(),
-                after_rms_pitch_deg: f(&|p| p.after[1].powi(2)).sqrt(),
+                rows: GroupStats::of(s.iter().map(|(_, p)| *p)),
             }
         })
         .collect()
@@ -1140,10 +1187,16 @@ mod tests {
         assert_eq!(both.supports, vec!["A", "B"]);
         let text = crate::report::summary_text(&both);
         assert!(text.contains("rows of 2 supports (A, B) diagnosed as one support"), "{text}");
+        // Where: each support's rows apart, 150 each, both off by their own offsets.
+        let by: Vec<(&str, usize)> = both.where_.by_support.iter().map(|x| (x.support.as_str(), x.rows.n)).collect();
+        assert_eq!(by, vec![("A", 150), ("B", 150)]);
+        assert!(both.where_.by_support.iter().all(|x| x.rows.rms_h_mm > 1.0), "{text}");
+        assert!(text.contains("  support        [A] "), "{text}");
         for (id, o) in [("A", [2.0, -1.0]), ("B", [-1.5, 2.5])] {
             let d = diagnose(&g, &data.only_support(id).unwrap(), &Options::default()).unwrap();
             assert_eq!(d.verdict, vec!["sensor_offset"], "{id}");
             assert_eq!(d.supports, vec![id]);
+            assert!(d.where_.by_support.is_empty());
             assert!(crate::report::summary_text(&d).contains(&format!("skipped, support {id}\n")));
             // The recovery target for offsets, 0.5 mm (the fit's 95 % intervals here are
             // +-0.2 mm front and +-0.3 mm rear from 150 rows).
