@@ -96,9 +96,18 @@ pub fn summary_text(d: &Diagnosis) -> String {
     band_line(&mut s, "roof load", "kN", &d.where_.roof_load_kn);
     band_line(&mut s, "load from tip", "mm", &d.where_.load_from_tip_mm);
     if !d.where_.by_support.is_empty() {
+        // A whole face's supports do not fit a line: then the ones the correction leaves worst.
+        let mut shown: Vec<_> = d.where_.by_support.iter().collect();
+        if shown.len() > 12 {
+            shown.sort_by(|a, b| b.rows.after_rms_h_mm.total_cmp(&a.rows.after_rms_h_mm));
+            shown.truncate(8);
+        }
         let _ = write!(s, "  {:<14}", "support");
-        for x in &d.where_.by_support {
+        for x in &shown {
             let _ = write!(s, " [{}] {:.2}->{:.2}", x.support, x.rows.rms_h_mm, x.rows.after_rms_h_mm);
+        }
+        if shown.len() < d.where_.by_support.len() {
+            let _ = write!(s, " (the {} worst after, of {})", shown.len(), d.where_.by_support.len());
         }
         let _ = writeln!(s);
     }
