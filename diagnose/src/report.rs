@@ -68,6 +68,15 @@ pub fn summary_text(d: &Diagnosis) -> String {
             list_ids(&d.supports)
         );
     }
+    if !d.misread_lines.is_empty() {
+        let lines: Vec<String> = d.misread_lines.iter().map(usize::to_string).collect();
+        let _ = writeln!(
+            s,
+            "  ! {} of them left out as misreads of the reference (lines {}): check those readings",
+            d.misread_lines.len(),
+            list_ids(&lines)
+        );
+    }
     for k in d.skipped.iter().take(10) {
         let _ = writeln!(s, "  skipped line {}: {}", k.line, k.reason);
     }

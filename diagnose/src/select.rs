@@ -1237,6 +1237,12 @@ mod tests {
         assert_eq!(d.misread_lines, expected);
         assert_eq!(d.rows_used, 197);
         assert!(d.skipped.iter().filter(|k| k.reason.contains("misread")).count() == 3, "{:?}", d.skipped);
+        let text = crate::report::summary_text(&d);
+        let named = format!(
+            "3 of them left out as misreads of the reference (lines {}, {}, {})",
+            expected[0], expected[1], expected[2]
+        );
+        assert!(text.contains(&named), "{text}");
         assert_eq!(d.verdict, base.verdict);
         let beta = param(&d, "compression", "beta_e_mpa");
         assert!((beta / 1600.0 - 1.0).abs() < 0.03, "beta {beta}");
