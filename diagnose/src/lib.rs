@@ -174,9 +174,16 @@ pub enum DiagnoseError {
 /// The supports of an input for [`DiagnoseError::UnknownSupport`]'s message (the first 20 of a
 /// whole face's).
 fn known_supports(known: &[String]) -> String {
-    match known.len() {
-        0 => "it has no `support` column".into(),
-        n if n <= 20 => format!("its supports: {}", known.join(", ")),
-        n => format!("its supports: {}, and {} more", known[..20].join(", "), n - 20),
+    if known.is_empty() {
+        "it has no `support` column".into()
+    } else {
+        format!("its supports: {}", list_ids(known, 20))
     }
+}
+
+/// Up to `max` identifiers, comma-separated, then how many more: a whole face's supports, or a
+/// long list of input lines, in one line of a message.
+pub(crate) fn list_ids(ids: &[impl AsRef<str>], max: usize) -> String {
+    let shown = ids.iter().take(max).map(AsRef::as_ref).collect::<Vec<&str>>().join(", ");
+    if ids.len() > max { format!("{shown}, and {} more", ids.len() - max) } else { shown }
 }

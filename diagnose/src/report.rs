@@ -1,6 +1,7 @@
 //! Human-readable output: the terminal summary for a maintenance engineer and the Markdown
 //! report with its SVG plots. The library renders text; the binary writes the files.
 
+use crate::list_ids;
 use crate::model::Effect;
 use crate::select::{Band, CANOPY_COMPLIANCE, Diagnosis, GroupStats};
 use crate::svg::{Scatter, Series};
@@ -40,12 +41,6 @@ fn fmt_params(d: &Diagnosis, name: &str) -> String {
     s.trim_end_matches("; ").to_string()
 }
 
-/// Up to eight identifiers, comma-separated, then how many more.
-fn list_ids(ids: &[String]) -> String {
-    let shown = ids.iter().take(8).map(String::as_str).collect::<Vec<_>>().join(", ");
-    if ids.len() > 8 { format!("{shown}, and {} more", ids.len() - 8) } else { shown }
-}
-
 /// The terminal summary.
 pub fn summary_text(d: &Diagnosis) -> String {
     let mut s = String::new();
@@ -65,7 +60,7 @@ pub fn summary_text(d: &Diagnosis) -> String {
             s,
             "  ! rows of {} supports ({}) diagnosed as one support: one pair of sensor offsets and one value of each\n    physical parameter for all of them; each support has its own sensors and pins, so where they may differ,\n    diagnose each alone (shieldpose diagnose --support ID)",
             d.supports.len(),
-            list_ids(&d.supports)
+            list_ids(&d.supports, 8)
         );
     }
     if !d.misread_lines.is_empty() {
@@ -74,7 +69,7 @@ pub fn summary_text(d: &Diagnosis) -> String {
             s,
             "  ! {} of them left out as misreads of the reference (lines {}): check those readings",
             d.misread_lines.len(),
-            list_ids(&lines)
+            list_ids(&lines, 8)
         );
     }
     for k in d.skipped.iter().take(10) {

@@ -436,16 +436,19 @@ fn misreads(g: &Geometry, data: &Dataset, rows: &[RowModel], th: &Theta, w: Weig
                 let d = predict(cols, q, th);
                 [r.resid[0] - d[0], r.resid[1] - d[1]]
             };
-            let mut sides: Vec<[f64; 2]> = if th[Effect::Clearance.theta_range().start] == 0.0 {
+            let sides: Vec<[f64; 2]> = if th[Effect::Clearance.theta_range().start] == 0.0 {
                 Vec::new()
             } else {
-                sides_in_equilibrium(g, r, th).collect()
+                let mut s: Vec<[f64; 2]> = sides_in_equilibrium(g, r, th).collect();
+                match s.len() {
+                    0 => PIN_SIDES.to_vec(),
+                    1 => Vec::new(),
+                    _ => {
+                        s.retain(|s| *s != r.link_sign);
+                        s
+                    }
+                }
             };
-            match sides.len() {
-                0 if th[Effect::Clearance.theta_range().start] != 0.0 => sides = PIN_SIDES.to_vec(),
-                1 => sides.clear(),
-                _ => sides.retain(|s| *s != r.link_sign),
-            }
             std::iter::once(at(r)).chain(sides.into_iter().map(|s| at(&RowModel { link_sign: s, ..*r }))).collect()
         })
         .collect();
