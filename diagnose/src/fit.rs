@@ -9,7 +9,7 @@
 //! `s^2 (J^T J)^-1` with `s^2 = SSE / (m - p)` (the weights are estimates, so the scatter is
 //! re-scaled by the fit's own residual variance).
 
-use crate::model::{Effect, N_THETA, RowModel, Theta, predict};
+use crate::model::{Effect, N_PHYSICAL, RowModel, Theta, predict};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::storage::Owned;
 use nalgebra::{DMatrix, DVector, Dyn};
@@ -73,6 +73,18 @@ impl FitResult {
         self.covariance.as_ref().map(|c| c[(k, k)].max(0.0).sqrt())
     }
 
+    /// Standard deviation of the combination `sum c theta[i]` of the `(i, c)` in `terms`, if
+    /// every `i` is active and the covariance exists.
+    pub fn sigma_of(&self, terms: &[(usize, f64)]) -> Option<f64> {
+        let cov = self.covariance.as_ref()?;
+        let at: Vec<(usize, f64)> = terms
+            .iter()
+            .map(|&(i, c)| self.active.iter().position(|&a| a == i).map(|k| (k, c)))
+            .collect::<Option<_>>()?;
+        let var: f64 = at.iter().flat_map(|&(a, ca)| at.iter().map(move |&(b, cb)| ca * cb * cov[(a, b)])).sum();
+        Some(var.max(0.0).sqrt())
+    }
+
     /// Correlation of active parameters `i` and `j` (theta indices).
     pub fn correlation(&self, i: usize, j: usize) -> Option<f64> {
         let a = self.active.iter().position(|&x| x == i)?;
@@ -83,9 +95,9 @@ impl FitResult {
     }
 }
 
-/// The theta indices a mask fits.
-pub fn active_indices(mask: u8) -> Vec<usize> {
-    Effect::in_mask(mask).flat_map(Effect::theta_range).collect()
+/// The theta indices a mask fits on a dataset of `groups` supports.
+pub fn active_indices(mask: u8, groups: usize) -> Vec<usize> {
+    Effect::in_mask(mask).flat_map(|e| e.theta_range(groups)).collect()
 }
 
 struct Problem<'a> {
@@ -101,7 +113,7 @@ struct Problem<'a> {
 
 impl Problem<'_> {
     fn theta(&self, p: &DVector<f64>) -> Theta {
-        let mut th = self.base;
+        let mut th = self.base.clone();
         for (k, &i) in self.active.iter().enumerate() {
             th[i] = p[k];
         }
@@ -109,27 +121,43 @@ impl Problem<'_> {
     }
 
     fn residuals_at(&self, p: &DVector<f64>) -> DVector<f64> {
-        let th = self.theta(p);
         let mut r = DVector::zeros(2 * self.rows.len());
-        for (k, (row, sigma)) in self.rows.iter().zip(self.sigmas).enumerate() {
-            let d = predict(self.cols, row, &th);
-            r[2 * k] = (row.resid[0] - d[0]) / sigma[0];
-            r[2 * k + 1] = (row.resid[1] - d[1]) / sigma[1];
-        }
+        self.residuals_into(&self.theta(p), None, &mut r);
         r
     }
 
+    /// Writes the residuals under `th` into `r`, of the rows of support group `only` alone where
+    /// it is given (the others left as they are).
+    fn residuals_into(&self, th: &Theta, only: Option<usize>, r: &mut DVector<f64>) {
+        for (k, (row, sigma)) in self.rows.iter().zip(self.sigmas).enumerate() {
+            if only.is_some_and(|g| g != row.group) {
+                continue;
+            }
+            let d = predict(self.cols, row, th);
+            r[2 * k] = (row.resid[0] - d[0]) / sigma[0];
+            r[2 * k + 1] = (row.resid[1] - d[1]) / sigma[1];
+        }
+    }
+
     fn jacobian_at(&self, p: &DVector<f64>) -> DMatrix<f64> {
-        let mut j = DMatrix::zeros(2 * self.rows.len(), p.len());
+        let m = 2 * self.rows.len();
+        let mut j = DMatrix::zeros(m, p.len());
+        let (mut rp, mut rm) = (DVector::zeros(m), DVector::zeros(m));
         for c in 0..p.len() {
             // Steps in fitting units: 1e-4 of the compliance ratio, 1e-3 mm or mm/MN otherwise.
-            let h = if self.active[c] == 0 { 1e-4 } else { 1e-3 };
-            let mut pp = p.clone();
-            pp[c] += h;
-            let rp = self.residuals_at(&pp);
-            pp[c] -= 2.0 * h;
-            let rm = self.residuals_at(&pp);
-            j.set_column(c, &((rp - rm) / (2.0 * h)));
+            let i = self.active[c];
+            let h = if i == 0 { 1e-4 } else { 1e-3 };
+            // A support's sensor offsets move that support's rows only: of a whole face, the
+            // others' residuals are not worked out again for each.
+            let only = (i >= N_PHYSICAL && self.base.groups() > 1).then(|| (i - N_PHYSICAL) / 2);
+            let mut th = self.theta(p);
+            th[i] = p[c] + h;
+            rp.fill(0.0);
+            self.residuals_into(&th, only, &mut rp);
+            th[i] -= 2.0 * h;
+            rm.fill(0.0);
+            self.residuals_into(&th, only, &mut rm);
+            j.set_column(c, &((&rp - &rm) / (2.0 * h)));
         }
         j
     }
@@ -165,20 +193,21 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
 const NON_NEGATIVE: [(usize, &[usize]); 3] = [(2, &[]), (3, &[]), (4, &[5])];
 
 /// Fits the effects of `mask` to `rows` with weights `w`, the compliances of `NON_NEGATIVE`
-/// bounded below by zero.
+/// bounded below by zero; `groups` is the number of supports of the dataset (the rows'
+/// [`RowModel::group`] are below it), each with its own sensor offsets ([`Theta`]).
 ///
 /// The bound is an active set: fit the free parameters; if a bounded one came out negative, hold
 /// the most negative at zero ([`FitResult::at_bound`]) and fit the rest again, from where they
 /// were. A negative compliance would be the fit bending a weakly determined parameter to soak up
 /// the mismatch of another part of the model; held at its bound, the effect keeps only what the
 /// physics allows and the withheld rows judge whether that is enough.
-pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights) -> FitResult {
-    let mut active = active_indices(mask);
+pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights, groups: usize) -> FitResult {
+    let mut active = active_indices(mask, groups);
     let mut at_bound = Vec::new();
-    let mut theta = [0.0; N_THETA];
+    let mut theta = Theta::zeros(groups);
     for e in Effect::in_mask(mask) {
-        for (i, v) in e.theta_range().zip(e.start()) {
-            theta[i] = *v;
+        for i in e.theta_range(groups) {
+            theta[i] = e.start();
         }
     }
     let sigmas: Vec<[f64; 2]> = rows.iter().map(|r| w.sigma(r)).collect();
@@ -190,7 +219,7 @@ pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights) -> FitRe
             .min_by(|a, b| f.theta[a.0].total_cmp(&f.theta[b.0]));
         match worst {
             Some(&(i, with)) => {
-                theta = f.theta;
+                theta = f.theta.clone();
                 for &k in std::iter::once(&i).chain(with) {
                     theta[k] = 0.0;
                     active.retain(|&a| a != k);
@@ -217,12 +246,12 @@ fn fit_free(
     start: &Theta,
 ) -> FitResult {
     let p0: Vec<f64> = active.iter().map(|&i| start[i]).collect();
-    let problem = Problem { cols, rows, active, sigmas, base: *start, p: DVector::from_vec(p0) };
+    let problem = Problem { cols, rows, active, sigmas, base: start.clone(), p: DVector::from_vec(p0) };
     if active.is_empty() {
         let r = problem.residuals_at(&problem.p);
         return FitResult {
             mask,
-            theta: *start,
+            theta: start.clone(),
             active: Vec::new(),
             at_bound: Vec::new(),
             covariance: None,
@@ -261,11 +290,6 @@ fn fit_free(
     }
 }
 
-/// Predicted (dh, dpitch) of a fit on a row.
-pub fn predict_fit(cols: &ColumnSpec, f: &FitResult, row: &RowModel) -> [f64; 2] {
-    predict(cols, row, &f.theta)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -290,16 +314,50 @@ mod tests {
     #[test]
     fn recovers_offsets_without_noise() {
         let g = Geometry::paper();
-        let rows = exact_rows(&g, 60, 7, &[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.5, -2.0]);
+        let rows = exact_rows(&g, 60, 7, &Theta::from([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.5, -2.0]));
         let refs: Vec<&RowModel> = rows.iter().collect();
         let w = Weights::uniform(0.3, 0.03);
-        let f = fit(g.columns(), &refs, Effect::SensorOffset.bit(), w);
+        let f = fit(g.columns(), &refs, Effect::SensorOffset.bit(), w, 1);
         assert!(f.converged);
         assert!((f.theta[6] - 1.5).abs() < 1e-6 && (f.theta[7] + 2.0).abs() < 1e-6, "{:?}", f.theta);
         assert!(f.sse < 1e-10);
-        let full = fit(g.columns(), &refs, 0b1111, w);
+        let full = fit(g.columns(), &refs, 0b1111, w, 1);
         assert!(full.sse < 1e-8, "{}", full.sse);
         assert!(full.theta[0].abs() < 1e-4, "{:?}", full.theta);
+    }
+
+    /// Three supports' rows, each with its own sensor offsets and a shared compression: one fit
+    /// gets every support's offsets and the shared bulk modulus back, where one pair of offsets
+    /// for all of them cannot fit.
+    #[test]
+    fn recovers_each_supports_offsets_with_shared_physics() {
+        let g = Geometry::paper();
+        let offsets = [[1.5, -2.0], [-0.5, 0.8], [2.5, 1.0]];
+        let mut th = Theta::zeros(3);
+        th[0] = 1.2;
+        for (k, o) in offsets.iter().enumerate() {
+            th[6 + 2 * k] = o[0];
+            th[7 + 2 * k] = o[1];
+        }
+        let mut rows = exact_rows(&g, 90, 5, &Theta::zeros(3));
+        for (i, r) in rows.iter_mut().enumerate() {
+            r.group = i % 3;
+            r.resid = predict(g.columns(), r, &th);
+        }
+        let refs: Vec<&RowModel> = rows.iter().collect();
+        let w = Weights::uniform(0.3, 0.03);
+        let mask = Effect::Compression.bit() | Effect::SensorOffset.bit();
+        let f = fit(g.columns(), &refs, mask, w, 3);
+        assert!(f.converged && f.sse < 1e-8, "{} {:?}", f.sse, f.theta);
+        assert_eq!(f.active, vec![0, 6, 7, 8, 9, 10, 11]);
+        assert!((f.theta[0] - 1.2).abs() < 1e-6, "{:?}", f.theta);
+        for (k, o) in offsets.iter().enumerate() {
+            let got = f.theta.offsets(k);
+            assert!((got[0] - o[0]).abs() < 1e-6 && (got[1] - o[1]).abs() < 1e-6, "support {k}: {got:?}");
+        }
+        let as_one: Vec<RowModel> = rows.iter().map(|r| RowModel { group: 0, ..*r }).collect();
+        let one_pair = fit(g.columns(), &as_one.iter().collect::<Vec<_>>(), mask, w, 1);
+        assert!(one_pair.sse > 100.0, "{}", one_pair.sse);
     }
 
     /// A compliance the data would make negative is held at zero, the others fitted freely;
@@ -308,13 +366,13 @@ mod tests {
     fn compliances_are_held_at_their_bound() {
         let g = Geometry::paper();
         let w = Weights::uniform(0.3, 0.03);
-        let fit_elastic = |th: &Theta| {
-            let rows = exact_rows(&g, 120, 11, th);
+        let fit_elastic = |th: [f64; 8]| {
+            let rows = exact_rows(&g, 120, 11, &Theta::from(th));
             let refs: Vec<&RowModel> = rows.iter().collect();
-            fit(g.columns(), &refs, Effect::Elastic.bit(), w)
+            fit(g.columns(), &refs, Effect::Elastic.bit(), w, 1)
         };
         // A negative shield compliance in the "truth": the fit must not follow it below zero.
-        let f = fit_elastic(&[0.0, 0.0, 2.0, -40.0, 3.0, 0.5, 0.0, 0.0]);
+        let f = fit_elastic([0.0, 0.0, 2.0, -40.0, 3.0, 0.5, 0.0, 0.0]);
         assert_eq!(f.at_bound, vec![3], "{:?}", f.theta);
         assert_eq!(f.theta[3], 0.0);
         assert!(f.theta[2] >= 0.0 && f.theta[4] > 0.0, "{:?}", f.theta);
@@ -322,13 +380,13 @@ mod tests {
         assert!(f.sigma(3).is_none() && f.sigma(4).is_some());
         // All positive: nothing held, the exact parameters back.
         let th = [0.0, 0.0, 2.0, 40.0, 3.0, 0.5, 0.0, 0.0];
-        let f = fit_elastic(&th);
+        let f = fit_elastic(th);
         assert!(f.at_bound.is_empty(), "{:?}", f.theta);
         for (got, want) in f.theta.iter().zip(&th).skip(2).take(4) {
             assert!((got - want).abs() < 1e-3 * want.abs().max(1.0), "{:?}", f.theta);
         }
         // A canopy that stiffens under load (negative phi) holds phi and psi at zero.
-        let f = fit_elastic(&[0.0, 0.0, 2.0, 40.0, -3.0, -0.5, 0.0, 0.0]);
+        let f = fit_elastic([0.0, 0.0, 2.0, 40.0, -3.0, -0.5, 0.0, 0.0]);
         assert!(f.at_bound.contains(&4) && f.at_bound.contains(&5), "{:?} {:?}", f.at_bound, f.theta);
         assert_eq!((f.theta[4], f.theta[5]), (0.0, 0.0));
     }

@@ -65,12 +65,16 @@
 //!   in `phi` and `psi`). One effect, four parameters; reported as `canopy_ei_gn_m2` with its
 //!   interval and `roof_contact_beyond_hinge_mm`.
 //! - `sensor_offset` (parameters: o1, o2 mm, sensor reading minus true length): `dS_i = -o_i`.
+//!   Rows of several supports (the `support` column) are diagnosed as one type of support: the
+//!   physical parameters above are shared, and each support has its own o1, o2, as each has its
+//!   own length sensors ([`model::Theta`]).
 //!
 //! # Selection
 //!
 //! Every subset of the four effects (16 models, the rigid one included) is fitted by nonlinear
 //! least squares ([`fit`], the `levenberg-marquardt` crate) on training rows and scored on
-//! withheld rows: K contiguous blocks in file order (K = 5), so each block is predicted by a fit
+//! withheld rows: K contiguous blocks in file order (K = 5; of each support's rows where there are
+//! several, so each block holds a stretch of every support), so each block is predicted by a fit
 //! that never saw its neighbours. Residuals are weighted by the noise floor of each channel,
 //! estimated from the residual scatter of the full model fitted on all rows: a constant (the
 //! reference's noise) plus a part growing with the roof load (the effects' own model error, above

@@ -34,8 +34,11 @@ pub enum Effect {
     SensorOffset,
 }
 
-/// Number of entries of the full parameter vector [`Theta`].
-pub const N_THETA: usize = 8;
+/// Number of shared (physical) entries of [`Theta`], before the sensor offsets.
+pub const N_PHYSICAL: usize = 6;
+
+/// Number of entries of the parameter vector [`Theta`] of a dataset of one support.
+pub const N_THETA: usize = N_PHYSICAL + 2;
 
 /// The full parameter vector, every effect's parameters in fitting units:
 /// `[x = beta_ref/beta_e, clearance c (mm), lambda (mm/MN), kappa (mm/MN), phi = EI_ref/EI,
@@ -46,7 +49,55 @@ pub const N_THETA: usize = 8;
 /// the span. The product keeps the model linear in both for a short `dL` and makes "no bending"
 /// `phi = psi = 0`.
 /// An effect that is absent has its entries at zero.
-pub type Theta = [f64; N_THETA];
+///
+/// A dataset of several supports ([`RowModel::group`]) shares the six physical parameters (one
+/// type of support: the same oil, pins, links and canopy) and gives each support its own pair of
+/// sensor offsets (each support has its own length sensors): `o1, o2` of support group `k` are
+/// entries `6 + 2k` and `7 + 2k`, [`Theta::offsets`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Theta(Vec<f64>);
+
+impl Theta {
+    /// No effect (all zero) for a dataset of `groups` supports (at least one).
+    pub fn zeros(groups: usize) -> Self {
+        Theta(vec![0.0; N_PHYSICAL + 2 * groups.max(1)])
+    }
+
+    /// The number of support groups whose offsets this vector carries.
+    pub fn groups(&self) -> usize {
+        (self.0.len() - N_PHYSICAL) / 2
+    }
+
+    /// The sensor offsets (front, rear; mm) of support group `group` (zero for a group this
+    /// vector does not carry).
+    pub fn offsets(&self, group: usize) -> [f64; 2] {
+        let i = N_PHYSICAL + 2 * group;
+        match self.0.get(i..i + 2) {
+            Some(o) => [o[0], o[1]],
+            None => [0.0; 2],
+        }
+    }
+}
+
+/// One support's parameters in the order of [`Theta`].
+impl From<[f64; N_THETA]> for Theta {
+    fn from(v: [f64; N_THETA]) -> Self {
+        Theta(v.to_vec())
+    }
+}
+
+impl core::ops::Deref for Theta {
+    type Target = [f64];
+    fn deref(&self) -> &[f64] {
+        &self.0
+    }
+}
+
+impl core::ops::DerefMut for Theta {
+    fn deref_mut(&mut self) -> &mut [f64] {
+        &mut self.0
+    }
+}
 
 impl Effect {
     /// All four, in their canonical order (bit k of a subset mask is `ALL[k]`).
@@ -72,24 +123,26 @@ impl Effect {
         1 << (self as u8)
     }
 
-    /// Indices of this effect's parameters in [`Theta`].
-    pub const fn theta_range(self) -> core::ops::Range<usize> {
+    /// Indices of this effect's parameters in the [`Theta`] of a dataset of `groups` supports
+    /// (the sensor offsets are per support, the others shared).
+    pub const fn theta_range(self, groups: usize) -> core::ops::Range<usize> {
         match self {
             Effect::Compression => 0..1,
             Effect::Clearance => 1..2,
-            Effect::Elastic => 2..6,
-            Effect::SensorOffset => 6..8,
+            Effect::Elastic => 2..N_PHYSICAL,
+            Effect::SensorOffset => N_PHYSICAL..N_PHYSICAL + 2 * if groups == 0 { 1 } else { groups },
         }
     }
 
-    /// Starting values of this effect's parameters for the fit (the paper's bulk modulus for
+    /// Index in [`Theta`] of the clearance.
+    pub const CLEARANCE: usize = 1;
+
+    /// Starting value of this effect's parameters for the fit (the paper's bulk modulus for
     /// compression, Table 4's 1 mm for clearance, zero otherwise).
-    pub const fn start(self) -> &'static [f64] {
+    pub const fn start(self) -> f64 {
         match self {
-            Effect::Compression => &[1.0],
-            Effect::Clearance => &[1.0],
-            Effect::Elastic => &[0.0, 0.0, 0.0, 0.0],
-            Effect::SensorOffset => &[0.0, 0.0],
+            Effect::Compression | Effect::Clearance => 1.0,
+            Effect::Elastic | Effect::SensorOffset => 0.0,
         }
     }
 
@@ -112,6 +165,9 @@ impl Effect {
 pub struct RowModel {
     /// Index of the row in the dataset's `rows`.
     pub index: usize,
+    /// Which support's sensor offsets apply ([`Theta::offsets`]): the row's support among the
+    /// dataset's, 0 where it has one support.
+    pub group: usize,
     /// Known column lengths (S1, S2), mm.
     pub s_mm: [f64; 2],
     /// Rigid height (mm) and pitch (deg).
@@ -379,6 +435,7 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
     });
     Ok(RowModel {
         index,
+        group: 0,
         s_mm: [r.s_front_mm, r.s_rear_mm],
         rigid: [pose.height_mm, pose.pitch_deg()],
         resid_rigid: [r.h_meas_mm - pose.height_mm, r.pitch_meas_deg - pose.pitch_deg()],
@@ -667,8 +724,8 @@ pub fn compression_mm(cols: &ColumnSpec, x: f64, force_n: f64, length_mm: f64) -
 /// out once for the hinge shift and the direct part.
 pub fn perturbations(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> ([f64; 2], [f64; 4], [f64; 2]) {
     let canopy = row.canopy_under(th);
-    let [x, c, lambda, kappa, _, _, o1, o2] = *th;
-    let o = [o1, o2];
+    let (x, c, lambda, kappa) = (th[0], th[1], th[2], th[3]);
+    let o = th.offsets(row.group);
     let mut ds = [0.0; 2];
     for i in 0..2 {
         ds[i] = -o[i] - compression_mm(cols, x, row.column_n[i], row.s_mm[i] - o[i]);
@@ -732,7 +789,7 @@ fn perturbed_pose(g: &Geometry, row: &RowModel, th: &Theta) -> Option<(Geometry,
 /// leverage on the height). Zero where no side closes (a force that passes through zero within
 /// the pose change); one without clearance (every side is the same pose).
 pub fn pin_equilibria(g: &Geometry, r: &RowModel, th: &Theta) -> u8 {
-    if th[Effect::Clearance.theta_range().start] == 0.0 {
+    if th[Effect::CLEARANCE] == 0.0 {
         return 1;
     }
     sides_in_equilibrium(g, r, th).count() as u8
@@ -899,7 +956,7 @@ mod tests {
             ],
         );
         assert!(bad.is_empty(), "{bad:?}");
-        let th = [0.86, 1.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let th = Theta::from([0.86, 1.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         let r = &rows[0];
         assert!(r.link_n[0] > 0.0 && r.link_n[1] < 0.0, "{:?}", r.link_n);
         assert!(pin_equilibria(&g, r, &th) >= 2);
@@ -913,7 +970,7 @@ mod tests {
         assert!(far.link_n.iter().all(|n| n.abs() > 2.0e5), "{:?}", far.link_n);
         assert_eq!(pin_equilibria(&g, far, &th), 1);
         // Without clearance every side is the same pose: one equilibrium.
-        assert_eq!(pin_equilibria(&g, r, &[0.86, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), 1);
+        assert_eq!(pin_equilibria(&g, r, &Theta::from([0.86, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])), 1);
     }
 
     /// A row of a blind dataset (roof load 1.8 MN, rear link 2.5 kN against an uncertainty of
@@ -931,7 +988,7 @@ mod tests {
         );
         assert!(bad.is_empty(), "{bad:?}");
         let r = &rows[0];
-        let th = [0.0, 1.9, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let th = Theta::from([0.0, 1.9, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         let (mut strict, mut slack) = (0, 0);
         for side in PIN_SIDES {
             let (n, sigma) = side_link_forces(&g, r, &th, side).unwrap();
@@ -960,7 +1017,7 @@ mod tests {
         let st = g.statics(&pose, g.group_force_n(p1), g.group_force_n(p2)).unwrap();
         let s_e = hinge_from_tip_mm(g.params());
         let phi = 2.0;
-        let theta = |phi: f64, psi: f64| [0.0, 0.0, 0.0, 0.0, phi, psi, 0.0, 0.0];
+        let theta = |phi: f64, psi: f64| Theta::from([0.0, 0.0, 0.0, 0.0, phi, psi, 0.0, 0.0]);
         // The load acts 2690 mm from the tip: contacts from 3162 mm (dL -0.625) on carry it.
         assert!((st.load_from_tip_mm.unwrap() - 2690.0).abs() < 1.0, "{:?}", st.load_from_tip_mm);
         for (dl_m, rel) in [(-0.5, 1e-12), (0.25, 1e-12), (0.375, 0.02), (-0.375, 0.02)] {

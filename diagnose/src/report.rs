@@ -3,7 +3,7 @@
 
 use crate::list_ids;
 use crate::model::Effect;
-use crate::select::{Band, CANOPY_COMPLIANCE, Diagnosis, GroupStats};
+use crate::select::{Band, CANOPY_COMPLIANCE, Diagnosis, GroupStats, SupportOffsets};
 use crate::svg::{Scatter, Series};
 use core::fmt::Write;
 
@@ -26,6 +26,9 @@ fn effect_sentence(name: &str) -> &'static str {
 fn fmt_params(d: &Diagnosis, name: &str) -> String {
     let Some(e) = d.effects.iter().find(|e| e.name == name) else { return String::new() };
     let mut s = String::new();
+    if !e.by_support.is_empty() {
+        let _ = write!(s, "mean of the {} supports: ", e.by_support.len());
+    }
     for (k, v) in &e.params {
         if e.at_bound.contains(k) {
             let _ = write!(s, "{k} = 0 (held at its physical bound; the fit would make it negative); ");
@@ -58,7 +61,7 @@ pub fn summary_text(d: &Diagnosis) -> String {
     if d.supports.len() > 1 {
         let _ = writeln!(
             s,
-            "  ! rows of {} supports ({}) diagnosed as one support: one pair of sensor offsets and one value of each\n    physical parameter for all of them; each support has its own sensors and pins, so where they may differ,\n    diagnose each alone (shieldpose diagnose --support ID)",
+            "  rows of {} supports ({}): each support's sensor offsets fitted apart, every physical parameter\n    shared (one type of support); where the supports may differ in more than their sensors (worn pins, other\n    columns), diagnose each alone (shieldpose diagnose --support ID)",
             d.supports.len(),
             list_ids(&d.supports, 8)
         );
@@ -123,6 +126,25 @@ pub fn summary_text(d: &Diagnosis) -> String {
     for v in &d.verdict {
         let _ = writeln!(s, "  * {v}: {}", effect_sentence(v));
         let _ = writeln!(s, "      {}", fmt_params(d, v));
+        if let Some(e) = d.effects.iter().find(|e| e.name == *v && !e.by_support.is_empty()) {
+            // A whole face's offsets do not fit a line: then the largest.
+            let mut shown: Vec<_> = e.by_support.iter().collect();
+            if shown.len() > 12 {
+                let size = |o: &&SupportOffsets| o.front_offset_mm.hypot(o.rear_offset_mm);
+                shown.sort_by(|a, b| size(b).total_cmp(&size(a)));
+                shown.truncate(8);
+            }
+            let each: Vec<String> = shown
+                .iter()
+                .map(|o| format!("[{}] {:+.2} / {:+.2}", o.support, o.front_offset_mm, o.rear_offset_mm))
+                .collect();
+            let more = if shown.len() < e.by_support.len() {
+                format!(" (the {} largest, of {})", shown.len(), e.by_support.len())
+            } else {
+                String::new()
+            };
+            let _ = writeln!(s, "      per support, front / rear offset (mm): {}{more}", each.join(", "));
+        }
     }
     for a in &d.ambiguities {
         let _ = writeln!(s, "  ! cannot tell {} from {} with this data: {}", a.effects[0], a.effects[1], a.reason);
@@ -265,6 +287,29 @@ pub fn report_files(d: &Diagnosis) -> Vec<(String, String)> {
             if e.identifiable { "identifiable" } else { "not identifiable apart from the others" },
             fmt_params(d, e.name)
         );
+    }
+    if let Some(e) = d.effects.iter().find(|e| !e.by_support.is_empty()) {
+        let _ = writeln!(
+            md,
+            "\n### Sensor offsets per support ({})\n",
+            if e.selected { "selected" } else { "not selected: what the fit would give" }
+        );
+        let _ = writeln!(md, "| support | front offset (mm) | 95 % CI | rear offset (mm) | 95 % CI |");
+        let _ = writeln!(md, "|---|---|---|---|---|");
+        let b = |x: Option<f64>| x.map_or("open".to_string(), |x| format!("{x:.3}"));
+        for o in &e.by_support {
+            let _ = writeln!(
+                md,
+                "| {} | {:+.3} | {} .. {} | {:+.3} | {} .. {} |",
+                o.support,
+                o.front_offset_mm,
+                b(o.front_ci95[0]),
+                b(o.front_ci95[1]),
+                o.rear_offset_mm,
+                b(o.rear_ci95[0]),
+                b(o.rear_ci95[1])
+            );
+        }
     }
     let _ = writeln!(md, "\n## Where\n");
     let groups = |bands: &[Band]| -> Vec<(String, GroupStats)> {

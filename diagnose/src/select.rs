@@ -37,7 +37,7 @@ use crate::DiagnoseError;
 use crate::fit::{FitResult, Weights, fit};
 use crate::input::{Dataset, SkippedRow};
 use crate::model::{
-    Effect, PIN_SIDES, RowModel, Sensitivity, Theta, predict, prepare, second_order, sides_in_equilibrium,
+    Effect, N_PHYSICAL, PIN_SIDES, RowModel, Sensitivity, Theta, predict, prepare, second_order, sides_in_equilibrium,
 };
 use serde::Serialize;
 use shieldpose_kinematics::{ColumnSpec, Geometry};
@@ -186,6 +186,25 @@ pub struct EffectReport {
     pub heldout_rms_pitch_deg: f64,
     /// Effects whose parameters correlate with this one's above the limit.
     pub confounded_with: Vec<&'static str>,
+    /// `sensor_offset` of an input with several supports: each support's own offsets (then
+    /// `params` holds their means). Empty otherwise, and left out of the JSON.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub by_support: Vec<SupportOffsets>,
+}
+
+/// One support's sensor offsets, fitted with the physical parameters that all supports share.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SupportOffsets {
+    /// The support's identifier (`-` for the rows without one).
+    pub support: String,
+    /// Front length sensor's offset (mm, reading minus true length).
+    pub front_offset_mm: f64,
+    /// Rear length sensor's offset (mm).
+    pub rear_offset_mm: f64,
+    /// 95 % interval of `front_offset_mm` (`null` bounds without a covariance).
+    pub front_ci95: [Option<f64>; 2],
+    /// 95 % interval of `rear_offset_mm`.
+    pub rear_ci95: [Option<f64>; 2],
 }
 
 /// Score of one subset on the withheld blocks.
@@ -349,8 +368,9 @@ pub struct Diagnosis {
     pub rows_used: usize,
     /// The `support` identifiers of the input's rows, in order of first appearance (empty
     /// without a `support` column). More than one: the rows of several supports were diagnosed
-    /// as one support (one pair of sensor offsets, one value of each physical parameter), which
-    /// the summary warns of; [`crate::Dataset::only_support`] picks one.
+    /// together as one type of support, with one value of each physical parameter and each
+    /// support's own sensor offsets ([`EffectReport::by_support`]), which the summary says;
+    /// [`crate::Dataset::only_support`] picks one.
     pub supports: Vec<String>,
     /// Rows skipped, with line numbers and reasons.
     pub skipped: Vec<SkippedRow>,
@@ -436,7 +456,7 @@ fn misreads(g: &Geometry, data: &Dataset, rows: &[RowModel], th: &Theta, w: Weig
                 let d = predict(cols, q, th);
                 [r.resid[0] - d[0], r.resid[1] - d[1]]
             };
-            let sides: Vec<[f64; 2]> = if th[Effect::Clearance.theta_range().start] == 0.0 {
+            let sides: Vec<[f64; 2]> = if th[Effect::CLEARANCE] == 0.0 {
                 Vec::new()
             } else {
                 let mut s: Vec<[f64; 2]> = sides_in_equilibrium(g, r, th).collect();
@@ -499,6 +519,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
     }
     let cols = *g.columns();
     let n = rows.len();
+    let groups = support_groups(data, &mut rows);
 
     // Baseline.
     let rms = |f: &dyn Fn(&RowModel) -> f64| (rows.iter().map(|r| f(r).powi(2)).sum::<f64>() / n as f64).sqrt();
@@ -519,7 +540,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         let all: Vec<&RowModel> = rows.iter().collect();
         // The last pass needs the full model only; the others pick the second order's base too.
         let masks = if pass < 2 { 0..16u8 } else { FULL..FULL + 1 };
-        let fits: Vec<FitResult> = masks.map(|m| fit(&cols, &all, m, w)).collect();
+        let fits: Vec<FitResult> = masks.map(|m| fit(&cols, &all, m, w, groups)).collect();
         let full = fits.iter().find(|f| f.mask == FULL).expect("the full model is fitted in every pass");
         let load2: Vec<f64> = rows.iter().map(|r| (r.roof_load_n.max(0.0) * 1e-6).powi(2)).collect();
         let mut e2 = [Vec::with_capacity(n), Vec::with_capacity(n)];
@@ -528,8 +549,8 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             e2[0].push((r.resid[0] - d[0]).powi(2));
             e2[1].push((r.resid[1] - d[1]).powi(2));
         }
-        // Degrees of freedom: 3 = half the full model's parameters per channel.
-        let dof_scale = n as f64 / (n as f64 - 3.0).max(1.0);
+        // Degrees of freedom: half the full model's parameters per channel.
+        let dof_scale = n as f64 / (n as f64 - 0.5 * full.theta.len() as f64).max(1.0);
         let (sh, gh) = variance_model(&e2[0], &load2, dof_scale, MIN_SIGMA_H_MM);
         let (sp, gp) = variance_model(&e2[1], &load2, dof_scale, MIN_SIGMA_PITCH_DEG);
         w = Weights { sigma_h_mm: sh, sigma_pitch_deg: sp, h_mm_per_mn: gh, pitch_deg_per_mn: gp };
@@ -543,7 +564,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
                 .iter()
                 .filter(|f| physical(f) && f.condition < 1e8)
                 .min_by(|a, b| bic(a).total_cmp(&bic(b)))
-                .map_or([0.0; crate::model::N_THETA], |f| f.theta);
+                .map_or_else(|| Theta::zeros(groups), |f| f.theta.clone());
             second_order(g, &mut rows, &base);
         }
     }
@@ -557,7 +578,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
 
     let all: Vec<&RowModel> = rows.iter().collect();
     // Fits of every subset on all rows (eligibility, parameters, correlations).
-    let full_fits: Vec<FitResult> = (0..16u8).map(|m| fit(&cols, &all, m, w)).collect();
+    let full_fits: Vec<FitResult> = (0..16u8).map(|m| fit(&cols, &all, m, w, groups)).collect();
     if screen {
         let m = misreads(g, data, &rows, &full_fits[FULL as usize].theta, w);
         if !m.is_empty() {
@@ -567,13 +588,13 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
 
     // Withheld blocks.
     let k = opts.folds.max(2);
-    let blocks: Vec<(usize, usize)> = (0..k).map(|f| (f * n / k, (f + 1) * n / k)).collect();
+    let fold = blocks(&rows, groups, k);
     let mut heldout = vec![vec![[0.0f64; 2]; n]; 16];
-    for (lo, hi) in &blocks {
-        let train: Vec<&RowModel> = rows[..*lo].iter().chain(rows[*hi..].iter()).collect();
+    for block in 0..k {
+        let train: Vec<&RowModel> = rows.iter().zip(&fold).filter(|(_, b)| **b != block).map(|(r, _)| r).collect();
         for (m, out) in heldout.iter_mut().enumerate() {
-            let f = fit(&cols, &train, m as u8, w);
-            for i in *lo..*hi {
+            let f = fit(&cols, &train, m as u8, w, groups);
+            for i in (0..n).filter(|&i| fold[i] == block) {
                 // The rigid model's residual is the raw one; the others carry the correction.
                 out[i] = if m == 0 {
                     rows[i].resid_rigid
@@ -606,7 +627,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         let (rh, rp) = heldout_rms(&heldout[m]);
         models.push(ModelScore {
             model: Effect::mask_label(m as u8),
-            n_params: crate::fit::active_indices(m as u8).len(),
+            n_params: crate::fit::active_indices(m as u8, groups).len(),
             heldout_chi2: total[m],
             heldout_rms_h_mm: rh,
             heldout_rms_pitch_deg: rp,
@@ -658,15 +679,16 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             let f = &full_fits[(a.bit() | b.bit()) as usize];
             // Only the free parameters can trade off: one held at its physical bound is where the
             // data push it, not a direction along which the two effects swap.
-            let free = |e: Effect| e.theta_range().filter(|i| f.active.contains(i)).collect::<Vec<_>>();
+            let free = |e: Effect| e.theta_range(groups).filter(|i| f.active.contains(i)).collect::<Vec<_>>();
             let mut worst = 0.0f64;
             for &i in &free(a) {
                 for &j in &free(b) {
                     worst = worst.max(f.correlation(i, j).map_or(1.0, f64::abs));
                 }
             }
-            let pinned =
-                |e: Effect| e.theta_range().any(|i| f.sigma(i).is_some_and(|s| f.theta[i].abs() > SIGNIFICANT * s));
+            let pinned = |e: Effect| {
+                e.theta_range(groups).any(|i| f.sigma(i).is_some_and(|s| f.theta[i].abs() > SIGNIFICANT * s))
+            };
             if worst > opts.rule.correlation_limit && !(pinned(a) && pinned(b)) {
                 confounded.entry(a).or_default().push(b.name());
                 confounded.entry(b).or_default().push(a.name());
@@ -686,6 +708,8 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
     }
 
     // Effect reports.
+    let mut group_labels: Vec<String> = data.supports().into_iter().map(str::to_string).collect();
+    group_labels.resize(groups, "-".into());
     let mut effects = Vec::with_capacity(4);
     for e in Effect::ALL {
         let selected = chosen & e.bit() != 0;
@@ -708,12 +732,13 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             at_bound: src
                 .at_bound
                 .iter()
-                .filter(|i| e.theta_range().contains(i))
+                .filter(|i| e.theta_range(groups).contains(i))
                 .filter_map(|&i| theta_name(i))
                 .collect(),
             heldout_rms_h_mm: rh,
             heldout_rms_pitch_deg: rp,
             confounded_with: conf,
+            by_support: if e == Effect::SensorOffset { support_offsets(src, &group_labels) } else { Vec::new() },
         });
     }
 
@@ -791,6 +816,43 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         misread_lines: Vec::new(),
         points,
     })))
+}
+
+/// Sets each row's [`RowModel::group`] to its support's place among the input's supports
+/// ([`crate::Dataset::supports`]; rows without a `support` value, beside rows with one, are a
+/// group of their own, after the others) and returns the number of groups: 1 for the rows of one
+/// support, whose sensor offsets are then one pair.
+fn support_groups(data: &Dataset, rows: &mut [RowModel]) -> usize {
+    let ids = data.supports();
+    if ids.len() < 2 && (ids.is_empty() || data.rows.iter().all(|r| r.support.is_some())) {
+        return 1;
+    }
+    for r in rows.iter_mut() {
+        r.group = match data.rows[r.index].support.as_deref() {
+            Some(id) => ids.iter().position(|k| *k == id).unwrap_or(ids.len()),
+            None => ids.len(),
+        };
+    }
+    ids.len() + usize::from(data.rows.iter().any(|r| r.support.is_none()))
+}
+
+/// The withheld block (0..k) of every row: each support's rows, in file order, cut into `k`
+/// contiguous blocks of (nearly) equal size, so every block holds a stretch of every support and
+/// the fit that predicts it has seen each support's sensors, but not that stretch's neighbours.
+/// With one support these are the file's `k` contiguous blocks.
+fn blocks(rows: &[RowModel], groups: usize, k: usize) -> Vec<usize> {
+    let mut size = vec![0usize; groups];
+    for r in rows {
+        size[r.group] += 1;
+    }
+    let mut seen = vec![0usize; groups];
+    rows.iter()
+        .map(|r| {
+            let (pos, len) = (seen[r.group], size[r.group]);
+            seen[r.group] += 1;
+            (0..k).find(|&b| pos < (b + 1) * len / k).unwrap_or(k - 1)
+        })
+        .collect()
 }
 
 /// Fits the variance function `E[e^2] = a + b x` (`x` the squared roof load, MN^2) to squared
@@ -926,13 +988,47 @@ fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
             }
         }
         Effect::SensorOffset => {
-            lin("front_offset_mm", 6, &mut p, &mut ci);
-            lin("rear_offset_mm", 7, &mut p, &mut ci);
+            // One support: its two offsets. Several: the mean of each over the supports (each
+            // support's own in `by_support`, [`support_offsets`]).
+            let g = th.groups();
+            for (k, name) in ["front_offset_mm", "rear_offset_mm"].into_iter().enumerate() {
+                let terms: Vec<(usize, f64)> = (0..g).map(|j| (N_PHYSICAL + 2 * j + k, 1.0 / g as f64)).collect();
+                let v: f64 = terms.iter().map(|&(i, c)| c * th[i]).sum();
+                let s = f.sigma_of(&terms);
+                p.insert(name, v);
+                ci.insert(name, [s.map(|s| v - z * s), s.map(|s| v + z * s)]);
+            }
         }
     }
     // JSON has no infinity: keep finite values only.
     p.retain(|_, v| v.is_finite());
     (p, ci)
+}
+
+/// Each support's sensor offsets in fit `f` with their 95 % intervals, labelled by `labels`
+/// (the supports in group order); empty for the fit of one support.
+fn support_offsets(f: &FitResult, labels: &[String]) -> Vec<SupportOffsets> {
+    if f.theta.groups() < 2 {
+        return Vec::new();
+    }
+    let ci = |i: usize| {
+        let (v, s) = (f.theta[i], f.sigma(i));
+        [s.map(|s| v - 1.96 * s), s.map(|s| v + 1.96 * s)]
+    };
+    labels
+        .iter()
+        .enumerate()
+        .map(|(k, id)| {
+            let (i, o) = (N_PHYSICAL + 2 * k, f.theta.offsets(k));
+            SupportOffsets {
+                support: id.clone(),
+                front_offset_mm: o[0],
+                rear_offset_mm: o[1],
+                front_ci95: ci(i),
+                rear_ci95: ci(i + 1),
+            }
+        })
+        .collect()
 }
 
 /// What data separates two effects.
@@ -1170,14 +1266,15 @@ mod tests {
     }
 
     /// A face log of two supports whose length sensors are off by different amounts: diagnosed
-    /// together, the summary says that two supports were taken as one; each picked out alone
-    /// gets its own offsets.
+    /// together, each support gets its own offsets (the physics shared) and the summary says so;
+    /// each picked out alone gets its own offsets too.
     #[test]
-    fn supports_are_named_and_diagnosed_one_at_a_time() {
+    fn supports_get_their_own_offsets_together_and_alone() {
         let g = Geometry::paper();
         let mut rng = Rng::new(21);
         let mut rows = Vec::new();
-        for (id, o) in [("A", [2.0, -1.0]), ("B", [-1.5, 2.5])] {
+        let truth = [("A", [2.0, -1.0]), ("B", [-1.5, 2.5])];
+        for (id, o) in truth {
             let truth = Truth { offsets_mm: Some(o), ..Truth::NONE };
             let obs = generate(&g, &RowDesign::default(), &truth, Noise::PRECISE, 150, &mut rng).unwrap();
             rows.extend(obs.into_iter().map(|r| Observation { support: Some(id.into()), ..r }));
@@ -1189,23 +1286,64 @@ mod tests {
         let both = diagnose(&g, &data, &Options::default()).unwrap();
         assert_eq!(both.supports, vec!["A", "B"]);
         let text = crate::report::summary_text(&both);
-        assert!(text.contains("rows of 2 supports (A, B) diagnosed as one support"), "{text}");
-        // Where: each support's rows apart, 150 each, both off by their own offsets.
+        assert!(text.contains("rows of 2 supports (A, B): each support's sensor offsets fitted apart"), "{text}");
+        assert_eq!(both.verdict, vec!["sensor_offset"], "{text}");
+        // The recovery target for offsets, 0.5 mm (the fit's 95 % intervals here are
+        // +-0.2 mm front and +-0.3 mm rear from 150 rows).
+        let e = both.effects.iter().find(|e| e.name == "sensor_offset").unwrap();
+        let got: Vec<(&str, [f64; 2])> =
+            e.by_support.iter().map(|o| (o.support.as_str(), [o.front_offset_mm, o.rear_offset_mm])).collect();
+        assert_eq!(got.iter().map(|g| g.0).collect::<Vec<_>>(), vec!["A", "B"]);
+        for ((_, got), (id, want)) in got.iter().zip(truth) {
+            assert!((got[0] - want[0]).abs() < 0.5 && (got[1] - want[1]).abs() < 0.5, "{id}: {got:?}\n{text}");
+        }
+        assert!(text.contains("per support, front / rear offset (mm): [A] +"), "{text}");
+        // Where: each support's rows apart, 150 each, both off by their own offsets before and
+        // within the noise after.
         let by: Vec<(&str, usize)> = both.where_.by_support.iter().map(|x| (x.support.as_str(), x.rows.n)).collect();
         assert_eq!(by, vec![("A", 150), ("B", 150)]);
-        assert!(both.where_.by_support.iter().all(|x| x.rows.rms_h_mm > 1.0), "{text}");
+        assert!(both.where_.by_support.iter().all(|x| x.rows.rms_h_mm > 1.0 && x.rows.after_rms_h_mm < 0.5), "{text}");
         assert!(text.contains("  support        [A] "), "{text}");
-        for (id, o) in [("A", [2.0, -1.0]), ("B", [-1.5, 2.5])] {
+        for (id, o) in truth {
             let d = diagnose(&g, &data.only_support(id).unwrap(), &Options::default()).unwrap();
             assert_eq!(d.verdict, vec!["sensor_offset"], "{id}");
             assert_eq!(d.supports, vec![id]);
             assert!(d.where_.by_support.is_empty());
+            assert!(d.effects.iter().all(|e| e.by_support.is_empty()));
             assert!(crate::report::summary_text(&d).contains(&format!("skipped, support {id}\n")));
-            // The recovery target for offsets, 0.5 mm (the fit's 95 % intervals here are
-            // +-0.2 mm front and +-0.3 mm rear from 150 rows).
             assert!((param(&d, "sensor_offset", "front_offset_mm") - o[0]).abs() < 0.5, "{id}");
             assert!((param(&d, "sensor_offset", "rear_offset_mm") - o[1]).abs() < 0.5, "{id}");
         }
+    }
+
+    /// A support's rows written one support after the other (two logs put end to end): the
+    /// withheld blocks cut each support's rows, so every block is predicted by a fit that has
+    /// seen that support's sensors; and a shared compression is found beside the offsets.
+    #[test]
+    fn supports_one_after_the_other_share_the_physics() {
+        let g = Geometry::paper();
+        let mut rng = Rng::new(23);
+        let mut rows = Vec::new();
+        let offsets = [("7", [1.5, 0.0]), ("8", [-1.0, 1.0]), ("9", [0.0, -2.0])];
+        for (id, o) in offsets {
+            let truth = Truth { offsets_mm: Some(o), beta_e_mpa: Some(1500.0), ..Truth::NONE };
+            let obs = generate(&g, &RowDesign::default(), &truth, Noise::PRECISE, 140, &mut rng).unwrap();
+            rows.extend(obs.into_iter().map(|r| Observation { support: Some(id.into()), ..r }));
+        }
+        for (i, r) in rows.iter_mut().enumerate() {
+            r.line = i + 2;
+        }
+        let d = diagnose(&g, &Dataset { rows, skipped: Vec::new() }, &Options::default()).unwrap();
+        let text = crate::report::summary_text(&d);
+        assert_eq!(d.verdict, vec!["compression", "sensor_offset"], "{text}");
+        assert!((param(&d, "compression", "beta_e_mpa") / 1500.0 - 1.0).abs() < 0.1, "{text}");
+        let e = d.effects.iter().find(|e| e.name == "sensor_offset").unwrap();
+        assert_eq!(e.by_support.len(), 3, "{text}");
+        for (o, (id, want)) in e.by_support.iter().zip(offsets) {
+            assert_eq!(o.support, id);
+            assert!((o.front_offset_mm - want[0]).abs() < 0.5 && (o.rear_offset_mm - want[1]).abs() < 0.5, "{text}");
+        }
+        assert!(d.shrink.heldout_rms_h_mm_after < 1.3 * 0.3, "{text}");
     }
 
     /// Three blunders of the reference (+-25 mm) in a compression dataset are left out as
