@@ -1316,6 +1316,42 @@ mod tests {
         }
     }
 
+    /// Rows without a `support` value beside rows with one are a group of their own, after the
+    /// named supports; rows all of one support, or none named, are one group; and the withheld
+    /// blocks of each group are its own contiguous fifths.
+    #[test]
+    fn support_groups_and_their_blocks() {
+        let g = Geometry::paper();
+        let mut rng = Rng::new(5);
+        let obs = generate(&g, &RowDesign::default(), &Truth::NONE, Noise::PRECISE, 30, &mut rng).unwrap();
+        let sens = Sensitivity::new(&g).unwrap();
+        let label = |ids: &[Option<&str>]| {
+            let rows: Vec<Observation> = obs
+                .iter()
+                .zip(ids.iter().cycle())
+                .map(|(r, id)| Observation { support: id.map(str::to_string), ..r.clone() })
+                .collect();
+            let data = Dataset { rows, skipped: Vec::new() };
+            let (mut rows, bad) = prepare(&g, &sens, &data.rows);
+            assert!(bad.is_empty());
+            let n = support_groups(&data, &mut rows);
+            (n, rows.iter().map(|r| r.group).collect::<Vec<_>>(), blocks(&rows, n, 5))
+        };
+        let (n, groups, _) = label(&[Some("B"), None, Some("A")]);
+        assert_eq!(n, 3);
+        assert_eq!(&groups[..6], &[0, 2, 1, 0, 2, 1]);
+        for ids in [&[None][..], &[Some("7")]] {
+            let (n, groups, fold) = label(ids);
+            assert_eq!(n, 1);
+            assert!(groups.iter().all(|&k| k == 0));
+            assert_eq!(fold, (0..30).map(|i| i / 6).collect::<Vec<_>>());
+        }
+        // Two supports interleaved: each one's 15 rows cut in blocks of 3.
+        let (n, _, fold) = label(&[Some("A"), Some("B")]);
+        assert_eq!(n, 2);
+        assert_eq!(fold, (0..30).map(|i| (i / 2) / 3).collect::<Vec<_>>());
+    }
+
     /// A support's rows written one support after the other (two logs put end to end): the
     /// withheld blocks cut each support's rows, so every block is predicted by a fit that has
     /// seen that support's sensors; and a shared compression is found beside the offsets.
