@@ -7,7 +7,7 @@
 //! project's digital twin (independent, the default of `shieldpose diagnose --blind-check`).
 
 use crate::DiagnoseError;
-use crate::input::Dataset;
+use crate::input::{Dataset, Observation};
 use crate::model::Effect;
 use crate::select::{Diagnosis, LINK_COMPLIANCE, Options, diagnose};
 use crate::synth::{Noise, Rng, RowDesign, Truth, generate};
@@ -57,6 +57,78 @@ impl DatasetSource for SyntheticSource {
     fn dataset(&mut self, truth: &Truth, noise: Noise, seed: u64) -> Result<Dataset, DiagnoseError> {
         let mut rng = Rng::new(seed);
         let rows = generate(&self.geometry, &self.design, truth, noise, self.rows, &mut rng)?;
+        Ok(Dataset { rows, skipped: Vec::new() })
+    }
+}
+
+/// Several supports of one type in each blind dataset, as in a face log: `supports` datasets of
+/// `inner`'s for the same hidden physics (with whatever scatter `inner` draws per dataset, such
+/// as the twin's masses), interleaved row by row, the supports labelled `1, 2, ...` in the
+/// `support` column. Where the truth has sensor offsets, each support's are drawn apart
+/// ([`Truth::support_offsets_mm`]): each support has its own sensors. Why: the diagnosis fits
+/// each support's offsets with the physics shared, and this checks that on data it did not make.
+pub struct MultiSupport<'a> {
+    /// Source of each support's rows (its row count is per support).
+    pub inner: &'a mut dyn DatasetSource,
+    /// Supports per dataset (at least 2).
+    pub supports: usize,
+    name: String,
+}
+
+impl<'a> MultiSupport<'a> {
+    /// `supports` supports of `inner`'s per dataset.
+    pub fn new(inner: &'a mut dyn DatasetSource, supports: usize) -> Self {
+        let name = format!("{}, {supports} supports per dataset", inner.name());
+        MultiSupport { inner, supports, name }
+    }
+}
+
+impl DatasetSource for MultiSupport<'_> {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn independent(&self) -> bool {
+        self.inner.independent()
+    }
+
+    fn draw_truth(&mut self, effects: &[Effect], rng: &mut Rng) -> Truth {
+        let mut t = self.inner.draw_truth(effects, rng);
+        if t.offsets_mm.is_some() {
+            t.support_offsets_mm = (0..self.supports)
+                .filter_map(|_| self.inner.draw_truth(&[Effect::SensorOffset], rng).offsets_mm)
+                .collect();
+            let n = t.support_offsets_mm.len().max(1) as f64;
+            let mean = |k: usize| t.support_offsets_mm.iter().map(|o| o[k]).sum::<f64>() / n;
+            t.offsets_mm = Some([mean(0), mean(1)]);
+        }
+        t
+    }
+
+    fn dataset(&mut self, truth: &Truth, noise: Noise, seed: u64) -> Result<Dataset, DiagnoseError> {
+        let mut rng = Rng::new(seed);
+        let mut each = Vec::with_capacity(self.supports);
+        for k in 0..self.supports {
+            let mut tk = truth.clone();
+            tk.support_offsets_mm = Vec::new();
+            if let Some(o) = truth.support_offsets_mm.get(k) {
+                tk.offsets_mm = Some(*o);
+            }
+            let d = self.inner.dataset(&tk, noise, rng.next_u64())?;
+            each.push(d.rows.into_iter().map(move |r| Observation { support: Some((k + 1).to_string()), ..r }));
+        }
+        let mut rows = Vec::new();
+        loop {
+            let before = rows.len();
+            rows.extend(each.iter_mut().filter_map(Iterator::next));
+            if rows.len() == before {
+                break;
+            }
+        }
+        // Lines as the CSV of these rows would number them (the header is line 1).
+        for (i, r) in rows.iter_mut().enumerate() {
+            r.line = i + 2;
+        }
         Ok(Dataset { rows, skipped: Vec::new() })
     }
 }
@@ -233,28 +305,45 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
     let verdict_label = label(&verdict);
     let selected = |name: &str| d.effects.iter().find(|e| e.name == name && e.selected);
     let param = |name: &str, p: &str| selected(name).and_then(|e| e.params.get(p).copied());
-    // Whether `truth` lies in the 95 % interval of `p` (an open bound is unbounded).
-    let inside = |name: &str, p: &str, truth: f64| {
-        let [lo, hi] = *selected(name)?.ci95.get(p)?;
-        Some(lo.is_none_or(|lo| truth >= lo) && hi.is_none_or(|hi| truth <= hi))
-    };
+    // Whether `v` lies in a 95 % interval (an open bound is unbounded), and in that of `p`.
+    let in_ci = |[lo, hi]: [Option<f64>; 2], v: f64| lo.is_none_or(|lo| v >= lo) && hi.is_none_or(|hi| v <= hi);
+    let inside = |name: &str, p: &str, truth: f64| Some(in_ci(*selected(name)?.ci95.get(p)?, truth));
     let beta_rel_error = truth.beta_e_mpa.and_then(|b| param("compression", "beta_e_mpa").map(|v| (v - b).abs() / b));
     let clearance_rel_error = truth.clearance_mm.and_then(|c| {
         let c = 0.5 * (c[0] + c[1]);
         param("clearance", "clearance_mm").map(|v| (v - c).abs() / c)
     });
-    let offset_abs_error_mm = truth.offsets_mm.and_then(|o| {
-        let f = param("sensor_offset", "front_offset_mm")?;
-        let r = param("sensor_offset", "rear_offset_mm")?;
-        Some((f - o[0]).abs().max((r - o[1]).abs()))
-    });
+    // Of several supports, each one's fitted offsets against its own (the supports are `1, 2, ...`).
+    let each_support = |o: &[f64; 2], k: usize| {
+        let id = (k + 1).to_string();
+        selected("sensor_offset")?.by_support.iter().find(|x| x.support == id).map(|x| (x, *o))
+    };
+    let offset_abs_error_mm = if truth.support_offsets_mm.is_empty() {
+        truth.offsets_mm.and_then(|o| {
+            let f = param("sensor_offset", "front_offset_mm")?;
+            let r = param("sensor_offset", "rear_offset_mm")?;
+            Some((f - o[0]).abs().max((r - o[1]).abs()))
+        })
+    } else {
+        truth.support_offsets_mm.iter().enumerate().try_fold(0.0f64, |worst, (k, o)| {
+            let (x, o) = each_support(o, k)?;
+            Some(worst.max((x.front_offset_mm - o[0]).abs()).max((x.rear_offset_mm - o[1]).abs()))
+        })
+    };
     let link_compliance_ratio =
         truth.elastic_mm_per_mn.and_then(|l| param("elastic", LINK_COMPLIANCE).map(|v| v / (0.5 * (l[0] + l[1]))));
     let beta_in_ci95 = truth.beta_e_mpa.and_then(|b| inside("compression", "beta_e_mpa", b));
     let clearance_in_ci95 = truth.clearance_mm.and_then(|c| inside("clearance", "clearance_mm", 0.5 * (c[0] + c[1])));
-    let offsets_in_ci95 = truth.offsets_mm.and_then(|o| {
-        Some(inside("sensor_offset", "front_offset_mm", o[0])? && inside("sensor_offset", "rear_offset_mm", o[1])?)
-    });
+    let offsets_in_ci95 = if truth.support_offsets_mm.is_empty() {
+        truth.offsets_mm.and_then(|o| {
+            Some(inside("sensor_offset", "front_offset_mm", o[0])? && inside("sensor_offset", "rear_offset_mm", o[1])?)
+        })
+    } else {
+        truth.support_offsets_mm.iter().enumerate().try_fold(true, |all, (k, o)| {
+            let (x, o) = each_support(o, k)?;
+            Some(all && in_ci(x.front_ci95, o[0]) && in_ci(x.rear_ci95, o[1]))
+        })
+    };
     BlindCase {
         beta_in_ci95,
         clearance_in_ci95,
@@ -484,4 +573,39 @@ fn abbreviate(label: &str) -> String {
         })
         .collect::<Vec<_>>()
         .join("+")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Several supports of one type: the rows of each are interleaved as in a face log, numbered
+    /// as their CSV would be, and read back from that CSV the same; each support has its own
+    /// offsets, and the diagnosis gets every one back with the physics shared and scores them.
+    #[test]
+    fn several_supports_per_dataset() {
+        let g = Geometry::paper();
+        let mut inner = SyntheticSource { geometry: g, design: RowDesign::default(), rows: 150 };
+        let mut multi = MultiSupport::new(&mut inner, 3);
+        assert!(multi.name().ends_with(", 3 supports per dataset") && !multi.independent());
+        let mut rng = Rng::new(4);
+        let truth = multi.draw_truth(&[Effect::Compression, Effect::SensorOffset], &mut rng);
+        assert_eq!(truth.support_offsets_mm.len(), 3);
+        let mean = truth.support_offsets_mm.iter().map(|o| o[0]).sum::<f64>() / 3.0;
+        assert!((truth.offsets_mm.unwrap()[0] - mean).abs() < 1e-12);
+        assert!(multi.draw_truth(&[Effect::Clearance], &mut rng).support_offsets_mm.is_empty());
+
+        let data = multi.dataset(&truth, Noise::PRECISE, 9).unwrap();
+        assert_eq!(data.rows.len(), 450);
+        let ids: Vec<&str> = data.rows.iter().take(4).filter_map(|r| r.support.as_deref()).collect();
+        assert_eq!(ids, vec!["1", "2", "3", "1"]);
+        assert!(data.rows.iter().enumerate().all(|(i, r)| r.line == i + 2));
+        assert_eq!(crate::parse_csv(&crate::synth::to_csv(&data.rows)).unwrap(), data);
+
+        let d = diagnose(&g, &data, &Options::default()).unwrap();
+        let case = score(&truth, &d, Noise::PRECISE, 9);
+        assert!(case.exact, "{}", crate::report::summary_text(&d));
+        assert!(case.offset_abs_error_mm.is_some_and(|e| e < 0.5), "{case:?}");
+        assert!(case.offsets_in_ci95.is_some() && case.beta_rel_error.is_some_and(|e| e < 0.1), "{case:?}");
+    }
 }

@@ -129,13 +129,24 @@ pub struct Truth {
     /// Compliances (mm/MN) of the rear link, the front link, and the shield's end compliance
     /// (E across the shield line per MN of transverse end load, `L_CE^3 / (3 EI)`).
     pub elastic_mm_per_mn: Option<[f64; 3]>,
-    /// Sensor offsets, reading minus true length (mm), front and rear.
+    /// Sensor offsets, reading minus true length (mm), front and rear (of a dataset of several
+    /// supports: their mean).
     pub offsets_mm: Option<[f64; 2]>,
+    /// Of a dataset of several supports ([`crate::blind::MultiSupport`]) with sensor offsets:
+    /// each support's, in the order of the supports `1, 2, ...`. Empty otherwise.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub support_offsets_mm: Vec<[f64; 2]>,
 }
 
 impl Truth {
     /// No effect: the rigid model plus noise.
-    pub const NONE: Truth = Truth { beta_e_mpa: None, clearance_mm: None, elastic_mm_per_mn: None, offsets_mm: None };
+    pub const NONE: Truth = Truth {
+        beta_e_mpa: None,
+        clearance_mm: None,
+        elastic_mm_per_mn: None,
+        offsets_mm: None,
+        support_offsets_mm: Vec::new(),
+    };
 
     /// The effects present, in canonical order.
     pub fn effects(&self) -> Vec<Effect> {
@@ -346,8 +357,16 @@ pub fn generate(
 /// the one in memory did.
 pub fn to_csv(rows: &[Observation]) -> String {
     use core::fmt::Write;
-    let mut s = String::from("t_s,s_front_mm,s_rear_mm,p_front_mpa,p_rear_mpa,h_meas_mm,pitch_meas_deg\n");
+    // The `support` column where any row has one (a field holds no comma: ids are written as
+    // they are, the reader takes them back).
+    let supports = rows.iter().any(|r| r.support.is_some());
+    let mut s = String::from(if supports { "support," } else { "" });
+    s.push_str("t_s,s_front_mm,s_rear_mm,p_front_mpa,p_rear_mpa,h_meas_mm,pitch_meas_deg\n");
     for r in rows {
+        if supports {
+            s.push_str(r.support.as_deref().unwrap_or(""));
+            s.push(',');
+        }
         // Writing into a String cannot fail.
         let _ = writeln!(
             s,

@@ -7,7 +7,7 @@
 use crate::{Common, Failure};
 use anyhow::{Context, anyhow};
 use shieldpose_config::SupportConfig;
-use shieldpose_diagnose::blind::{BlindDataset, SyntheticSource, blind_check_observed};
+use shieldpose_diagnose::blind::{BlindDataset, DatasetSource, MultiSupport, SyntheticSource, blind_check_observed};
 use shieldpose_diagnose::synth::{Noise, RowDesign, to_csv};
 use shieldpose_diagnose::twin_source::{TwinDesign, TwinSource};
 use shieldpose_diagnose::{Options, diagnose, parse_csv, report};
@@ -76,6 +76,12 @@ pub struct DiagnoseArgs {
     /// dataset). Its scatter is beyond what the inputs reveal.
     #[arg(long, default_value_t = 0.0, requires = "blind_check")]
     blind_contact_spread: f64,
+    /// Supports per blind dataset: K datasets of the same hidden physics, each support with its
+    /// own sensor offsets where the truth has them, interleaved as in a face log (the
+    /// `support` column 1..K), the rows split among them. Checks that each support's offsets are
+    /// recovered with the physics shared, and that the extra offsets name no false effect.
+    #[arg(long, default_value_t = 1, requires = "blind_check")]
+    blind_supports: usize,
     /// Seed of the blind check.
     #[arg(long, default_value_t = 1, requires = "blind_check")]
     seed: u64,
@@ -93,6 +99,13 @@ const PRECISE_ROWS: usize = 400;
 /// of [`PRECISE_ROWS`] to pin the sensor offsets to 0.5 mm ([`DiagnoseArgs::blind_rows`]).
 const FIELD_ROWS: usize = 1200;
 
+/// Fewest rows per support that `--blind-supports` allows: at the precise reference's noise, 100
+/// rows pin a support's two offsets no better than 0.065 mm (front) and 0.092 mm (rear), one
+/// sigma (the Cramer-Rao bounds of [`DiagnoseArgs::blind_rows`] scaled to 0.3 mm and 100 rows),
+/// and other effects fitted alongside widen that: below 100 rows the 0.5 mm target becomes a
+/// matter of chance. The field reference needs several times more.
+const MIN_ROWS_PER_SUPPORT: usize = 100;
+
 /// Runs the command.
 pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
     let cfg = SupportConfig::load_or_default(a.common.geometry.as_deref())?;
@@ -101,6 +114,9 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
     if let Some(n) = a.blind_check {
         if n == 0 {
             return Err(anyhow!("--blind-check needs at least one dataset").into());
+        }
+        if a.blind_supports == 0 {
+            return Err(anyhow!("--blind-supports needs at least one support").into());
         }
         if !(0.0..=1500.0).contains(&a.blind_contact_spread) {
             return Err(anyhow!(
@@ -124,6 +140,14 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
             let t0 = std::time::Instant::now();
             let tag = if noise == Noise::PRECISE { "precise" } else { "field" };
             let rows = a.blind_rows.unwrap_or(if noise == Noise::PRECISE { PRECISE_ROWS } else { FIELD_ROWS });
+            let per_support = rows / a.blind_supports;
+            if per_support < MIN_ROWS_PER_SUPPORT {
+                return Err(anyhow!(
+                    "--blind-supports {} leaves {per_support} rows per support of the {rows} of a {tag} dataset: each support's offsets need at least {MIN_ROWS_PER_SUPPORT} rows of their own (raise --blind-rows)",
+                    a.blind_supports
+                )
+                .into());
+            }
             // The first write error is kept and reported after the run (the check itself goes on).
             let mut save_error: Option<anyhow::Error> = None;
             // Progress on a terminal (a blind check of 1200-row datasets runs for minutes).
@@ -148,17 +172,25 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                     }
                 }
             };
-            let r = match a.blind_check_source {
+            let mut twin;
+            let mut synthetic;
+            let mut src: &mut dyn DatasetSource = match a.blind_check_source {
                 BlindSource::Twin => {
-                    let mut src = TwinSource::new(g, rows);
-                    src.design.contact_spread_mm = a.blind_contact_spread;
-                    blind_check_observed(&mut src, &g, &opts, n, noise, a.seed, &mut observe)
+                    twin = TwinSource::new(g, per_support);
+                    twin.design.contact_spread_mm = a.blind_contact_spread;
+                    &mut twin
                 }
                 BlindSource::Synthetic => {
-                    let mut src = SyntheticSource { geometry: g, design: RowDesign::default(), rows };
-                    blind_check_observed(&mut src, &g, &opts, n, noise, a.seed, &mut observe)
+                    synthetic = SyntheticSource { geometry: g, design: RowDesign::default(), rows: per_support };
+                    &mut synthetic
                 }
             };
+            let mut multi;
+            if a.blind_supports > 1 {
+                multi = MultiSupport::new(src, a.blind_supports);
+                src = &mut multi;
+            }
+            let r = blind_check_observed(src, &g, &opts, n, noise, a.seed, &mut observe);
             if progress {
                 eprint!("\r\x1b[K");
             }
