@@ -9,7 +9,7 @@
 //! `s^2 (J^T J)^-1` with `s^2 = SSE / (m - p)` (the weights are estimates, so the scatter is
 //! re-scaled by the fit's own residual variance).
 
-use crate::model::{Effect, N_PHYSICAL, RowModel, Theta, predict};
+use crate::model::{Effect, RowModel, Theta, predict};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::storage::Owned;
 use nalgebra::{DMatrix, DVector, Dyn};
@@ -97,7 +97,7 @@ impl FitResult {
 
 /// The theta indices a mask fits on a dataset of `groups` supports.
 pub fn active_indices(mask: u8, groups: usize) -> Vec<usize> {
-    Effect::in_mask(mask).flat_map(|e| e.theta_range(groups)).collect()
+    Effect::in_mask(mask).flat_map(|e| e.indices(groups)).collect()
 }
 
 struct Problem<'a> {
@@ -147,9 +147,9 @@ impl Problem<'_> {
             // Steps in fitting units: 1e-4 of the compliance ratio, 1e-3 mm or mm/MN otherwise.
             let i = self.active[c];
             let h = if i == 0 { 1e-4 } else { 1e-3 };
-            // A support's sensor offsets move that support's rows only: of a whole face, the
+            // A support's own parameters move that support's rows only: of a whole face, the
             // others' residuals are not worked out again for each.
-            let only = (i >= N_PHYSICAL && self.base.groups() > 1).then(|| (i - N_PHYSICAL) / 2);
+            let only = Theta::group_of(i).filter(|_| self.base.groups() > 1);
             let mut th = self.theta(p);
             th[i] = p[c] + h;
             rp.fill(0.0);
@@ -187,14 +187,20 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
     }
 }
 
-/// Parameters that no material can make negative, with what pinning each at zero pins too: the
-/// link and shield compliances (`lambda`, `kappa`) and the canopy's flexural compliance `phi`,
-/// whose product `psi = phi dL` goes to zero with it ([`crate::model::Theta`]).
-const NON_NEGATIVE: [(usize, &[usize]); 3] = [(2, &[]), (3, &[]), (4, &[5])];
+/// Parameters that no material can make negative: the link and shield compliances (`lambda`,
+/// `kappa`) and the canopy's flexural compliance `phi` ([`held_with`]).
+const NON_NEGATIVE: [usize; 3] = [2, 3, 4];
+
+/// What holding `NON_NEGATIVE` parameter `i` at zero holds too, of a dataset of `groups`
+/// supports: with `phi`, every support's `psi = phi dL` ([`crate::model::Theta`]).
+fn held_with(i: usize, groups: usize) -> Vec<usize> {
+    if i == 4 { (0..groups).map(|g| Theta::own(g, 0)).collect() } else { Vec::new() }
+}
 
 /// Fits the effects of `mask` to `rows` with weights `w`, the compliances of `NON_NEGATIVE`
 /// bounded below by zero; `groups` is the number of supports of the dataset (the rows'
-/// [`RowModel::group`] are below it), each with its own sensor offsets ([`Theta`]).
+/// [`RowModel::group`] are below it), each with its own roof contact and sensor offsets
+/// ([`Theta`]).
 ///
 /// The bound is an active set: fit the free parameters; if a bounded one came out negative, hold
 /// the most negative at zero ([`FitResult::at_bound`]) and fit the rest again, from where they
@@ -206,7 +212,7 @@ pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights, groups: 
     let mut at_bound = Vec::new();
     let mut theta = Theta::zeros(groups);
     for e in Effect::in_mask(mask) {
-        for i in e.theta_range(groups) {
+        for i in e.indices(groups) {
             theta[i] = e.start();
         }
     }
@@ -214,13 +220,13 @@ pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights, groups: 
     loop {
         let mut f = fit_free(cols, rows, &sigmas, mask, &active, &theta);
         let worst = NON_NEGATIVE
-            .iter()
-            .filter(|(i, _)| active.contains(i) && f.theta[*i] < 0.0)
-            .min_by(|a, b| f.theta[a.0].total_cmp(&f.theta[b.0]));
+            .into_iter()
+            .filter(|i| active.contains(i) && f.theta[*i] < 0.0)
+            .min_by(|a, b| f.theta[*a].total_cmp(&f.theta[*b]));
         match worst {
-            Some(&(i, with)) => {
+            Some(i) => {
                 theta = f.theta.clone();
-                for &k in std::iter::once(&i).chain(with) {
+                for k in std::iter::once(i).chain(held_with(i, groups)) {
                     theta[k] = 0.0;
                     active.retain(|&a| a != k);
                     at_bound.push(k);
@@ -336,8 +342,8 @@ mod tests {
         let mut th = Theta::zeros(3);
         th[0] = 1.2;
         for (k, o) in offsets.iter().enumerate() {
-            th[6 + 2 * k] = o[0];
-            th[7 + 2 * k] = o[1];
+            th[Theta::own(k, 1)] = o[0];
+            th[Theta::own(k, 2)] = o[1];
         }
         let mut rows = exact_rows(&g, 90, 5, &Theta::zeros(3));
         for (i, r) in rows.iter_mut().enumerate() {
@@ -349,7 +355,7 @@ mod tests {
         let mask = Effect::Compression.bit() | Effect::SensorOffset.bit();
         let f = fit(g.columns(), &refs, mask, w, 3);
         assert!(f.converged && f.sse < 1e-8, "{} {:?}", f.sse, f.theta);
-        assert_eq!(f.active, vec![0, 6, 7, 8, 9, 10, 11]);
+        assert_eq!(f.active, vec![0, 6, 7, 9, 10, 12, 13]);
         assert!((f.theta[0] - 1.2).abs() < 1e-6, "{:?}", f.theta);
         for (k, o) in offsets.iter().enumerate() {
             let got = f.theta.offsets(k);

@@ -66,8 +66,8 @@
 //!   interval and `roof_contact_beyond_hinge_mm`.
 //! - `sensor_offset` (parameters: o1, o2 mm, sensor reading minus true length): `dS_i = -o_i`.
 //!   Rows of several supports (the `support` column) are diagnosed as one type of support: the
-//!   physical parameters above are shared, and each support has its own o1, o2, as each has its
-//!   own length sensors ([`model::Theta`]).
+//!   physical parameters above are shared, and each support has its own o1, o2 (its own length
+//!   sensors) and its own roof contact `psi` (its own roof) ([`model::Theta`]).
 //!
 //! # Selection
 //!

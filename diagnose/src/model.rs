@@ -34,11 +34,15 @@ pub enum Effect {
     SensorOffset,
 }
 
-/// Number of shared (physical) entries of [`Theta`], before the sensor offsets.
-pub const N_PHYSICAL: usize = 6;
+/// Number of entries of [`Theta`] that all supports of a dataset share, before the first
+/// support's own.
+pub const N_SHARED: usize = 5;
+
+/// Number of entries of [`Theta`] that each support has of its own: `psi`, `o1`, `o2`.
+pub const PER_SUPPORT: usize = 3;
 
 /// Number of entries of the parameter vector [`Theta`] of a dataset of one support.
-pub const N_THETA: usize = N_PHYSICAL + 2;
+pub const N_THETA: usize = N_SHARED + PER_SUPPORT;
 
 /// The full parameter vector, every effect's parameters in fitting units:
 /// `[x = beta_ref/beta_e, clearance c (mm), lambda (mm/MN), kappa (mm/MN), phi = EI_ref/EI,
@@ -50,29 +54,44 @@ pub const N_THETA: usize = N_PHYSICAL + 2;
 /// `phi = psi = 0`.
 /// An effect that is absent has its entries at zero.
 ///
-/// A dataset of several supports ([`RowModel::group`]) shares the six physical parameters (one
-/// type of support: the same oil, pins, links and canopy) and gives each support its own pair of
-/// sensor offsets (each support has its own length sensors): `o1, o2` of support group `k` are
-/// entries `6 + 2k` and `7 + 2k`, [`Theta::offsets`].
+/// A dataset of several supports ([`RowModel::group`]) shares the first five (one type of
+/// support: the same oil, pins, links and canopy) and gives each support its own `psi, o1, o2`
+/// (each support has its own length sensors, and its own roof touching its canopy): those of
+/// support group `k` are entries `5 + 3k .. 8 + 3k`, [`Theta::psi`] and [`Theta::offsets`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Theta(Vec<f64>);
 
 impl Theta {
     /// No effect (all zero) for a dataset of `groups` supports (at least one).
     pub fn zeros(groups: usize) -> Self {
-        Theta(vec![0.0; N_PHYSICAL + 2 * groups.max(1)])
+        Theta(vec![0.0; N_SHARED + PER_SUPPORT * groups.max(1)])
     }
 
-    /// The number of support groups whose offsets this vector carries.
+    /// The number of support groups whose own entries this vector carries.
     pub fn groups(&self) -> usize {
-        (self.0.len() - N_PHYSICAL) / 2
+        (self.0.len() - N_SHARED) / PER_SUPPORT
+    }
+
+    /// Index of entry `k` (0 `psi`, 1 `o1`, 2 `o2`) of support group `group`.
+    pub const fn own(group: usize, k: usize) -> usize {
+        N_SHARED + PER_SUPPORT * group + k
+    }
+
+    /// The support group whose own entry index `i` is (`None` for a shared one).
+    pub const fn group_of(i: usize) -> Option<usize> {
+        if i < N_SHARED { None } else { Some((i - N_SHARED) / PER_SUPPORT) }
+    }
+
+    /// The roof contact term `psi` of support group `group` (zero for a group this vector does
+    /// not carry).
+    pub fn psi(&self, group: usize) -> f64 {
+        self.0.get(Self::own(group, 0)).copied().unwrap_or(0.0)
     }
 
     /// The sensor offsets (front, rear; mm) of support group `group` (zero for a group this
     /// vector does not carry).
     pub fn offsets(&self, group: usize) -> [f64; 2] {
-        let i = N_PHYSICAL + 2 * group;
-        match self.0.get(i..i + 2) {
+        match self.0.get(Self::own(group, 1)..Self::own(group, 3)) {
             Some(o) => [o[0], o[1]],
             None => [0.0; 2],
         }
@@ -124,13 +143,14 @@ impl Effect {
     }
 
     /// Indices of this effect's parameters in the [`Theta`] of a dataset of `groups` supports
-    /// (the sensor offsets are per support, the others shared).
-    pub const fn theta_range(self, groups: usize) -> core::ops::Range<usize> {
+    /// (the roof contact term and the sensor offsets are each support's own, the others shared).
+    pub fn indices(self, groups: usize) -> Vec<usize> {
+        let each = |k: usize| (0..groups.max(1)).map(move |g| Theta::own(g, k));
         match self {
-            Effect::Compression => 0..1,
-            Effect::Clearance => 1..2,
-            Effect::Elastic => 2..N_PHYSICAL,
-            Effect::SensorOffset => N_PHYSICAL..N_PHYSICAL + 2 * if groups == 0 { 1 } else { groups },
+            Effect::Compression => vec![0],
+            Effect::Clearance => vec![1],
+            Effect::Elastic => (2..N_SHARED).chain(each(0)).collect(),
+            Effect::SensorOffset => each(1).zip(each(2)).flat_map(|(a, b)| [a, b]).collect(),
         }
     }
 
@@ -248,14 +268,14 @@ impl RowModel {
     }
 
     /// The canopy bending under the parameters `th`: with `phi = th[4]` the flexural compliance
-    /// and `psi = th[5]` ([`Theta`]), the bending of a roof contact `dL = psi / phi` beyond E,
+    /// and `psi` this row's support's ([`Theta::psi`]), the bending of a roof contact `dL = psi / phi` beyond E,
     /// `phi B(dL)`, where `phi > 0` and `dL` lies in the table (beyond it, continued along the
     /// slope at E: `phi B(dL_end) + B'(0) (psi - phi dL_end)`). Where `phi <= 0` (no bending, or
     /// the unphysical sign a fit may pass through) `dL` means nothing, and the model is its
     /// first order about the contact ending at E, `phi B(0) + psi B'(0)`, linear in both; the
     /// two agree at `phi = 0`, so the fit sees a continuous model.
     pub fn canopy_under(&self, th: &Theta) -> CanopyBending {
-        let (phi, psi) = (th[4], th[5]);
+        let (phi, psi) = (th[4], th.psi(self.group));
         let per_m = 1000.0 / CONTACT_GRID_STEP_MM;
         let b0 = &self.canopy_by_contact[CONTACT_NODE_AT_HINGE];
         let d0 = &self.canopy_tangent_by_contact[CONTACT_NODE_AT_HINGE];

@@ -61,7 +61,7 @@ pub fn summary_text(d: &Diagnosis) -> String {
     if d.supports.len() > 1 {
         let _ = writeln!(
             s,
-            "  rows of {} supports ({}): each support's sensor offsets fitted apart, every physical parameter\n    shared (one type of support); where the supports may differ in more than their sensors (worn pins, other\n    columns), diagnose each alone (shieldpose diagnose --support ID)",
+            "  rows of {} supports ({}): each support's sensor offsets and roof contact fitted apart, every\n    physical parameter shared (one type of support); where the supports may differ in more than that (worn\n    pins, other columns), diagnose each alone (shieldpose diagnose --support ID)",
             d.supports.len(),
             list_ids(&d.supports, 8)
         );

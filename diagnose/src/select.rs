@@ -37,7 +37,7 @@ use crate::DiagnoseError;
 use crate::fit::{FitResult, Weights, fit};
 use crate::input::{Dataset, SkippedRow};
 use crate::model::{
-    Effect, N_PHYSICAL, PIN_SIDES, RowModel, Sensitivity, Theta, predict, prepare, second_order, sides_in_equilibrium,
+    Effect, PIN_SIDES, RowModel, Sensitivity, Theta, predict, prepare, second_order, sides_in_equilibrium,
 };
 use serde::Serialize;
 use shieldpose_kinematics::{ColumnSpec, Geometry};
@@ -679,7 +679,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             let f = &full_fits[(a.bit() | b.bit()) as usize];
             // Only the free parameters can trade off: one held at its physical bound is where the
             // data push it, not a direction along which the two effects swap.
-            let free = |e: Effect| e.theta_range(groups).filter(|i| f.active.contains(i)).collect::<Vec<_>>();
+            let free = |e: Effect| e.indices(groups).into_iter().filter(|i| f.active.contains(i)).collect::<Vec<_>>();
             let mut worst = 0.0f64;
             for &i in &free(a) {
                 for &j in &free(b) {
@@ -687,7 +687,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
                 }
             }
             let pinned = |e: Effect| {
-                e.theta_range(groups).any(|i| f.sigma(i).is_some_and(|s| f.theta[i].abs() > SIGNIFICANT * s))
+                e.indices(groups).into_iter().any(|i| f.sigma(i).is_some_and(|s| f.theta[i].abs() > SIGNIFICANT * s))
             };
             if worst > opts.rule.correlation_limit && !(pinned(a) && pinned(b)) {
                 confounded.entry(a).or_default().push(b.name());
@@ -732,7 +732,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             at_bound: src
                 .at_bound
                 .iter()
-                .filter(|i| e.theta_range(groups).contains(i))
+                .filter(|i| e.indices(groups).contains(i))
                 .filter_map(|&i| theta_name(i))
                 .collect(),
             heldout_rms_h_mm: rh,
@@ -984,7 +984,10 @@ fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
             );
             // The roof contact beyond E that psi = phi dL stands for (metres -> mm); information.
             if phi > 0.0 {
-                p.insert("roof_contact_beyond_hinge_mm", 1000.0 * th[5] / phi);
+                // Of several supports, the mean of their contacts.
+                let g = th.groups();
+                let psi = (0..g).map(|k| th.psi(k)).sum::<f64>() / g as f64;
+                p.insert("roof_contact_beyond_hinge_mm", 1000.0 * psi / phi);
             }
         }
         Effect::SensorOffset => {
@@ -992,7 +995,7 @@ fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
             // support's own in `by_support`, [`support_offsets`]).
             let g = th.groups();
             for (k, name) in ["front_offset_mm", "rear_offset_mm"].into_iter().enumerate() {
-                let terms: Vec<(usize, f64)> = (0..g).map(|j| (N_PHYSICAL + 2 * j + k, 1.0 / g as f64)).collect();
+                let terms: Vec<(usize, f64)> = (0..g).map(|j| (Theta::own(j, 1 + k), 1.0 / g as f64)).collect();
                 let v: f64 = terms.iter().map(|&(i, c)| c * th[i]).sum();
                 let s = f.sigma_of(&terms);
                 p.insert(name, v);
@@ -1019,7 +1022,7 @@ fn support_offsets(f: &FitResult, labels: &[String]) -> Vec<SupportOffsets> {
         .iter()
         .enumerate()
         .map(|(k, id)| {
-            let (i, o) = (N_PHYSICAL + 2 * k, f.theta.offsets(k));
+            let (i, o) = (Theta::own(k, 1), f.theta.offsets(k));
             SupportOffsets {
                 support: id.clone(),
                 front_offset_mm: o[0],
@@ -1286,7 +1289,10 @@ mod tests {
         let both = diagnose(&g, &data, &Options::default()).unwrap();
         assert_eq!(both.supports, vec!["A", "B"]);
         let text = crate::report::summary_text(&both);
-        assert!(text.contains("rows of 2 supports (A, B): each support's sensor offsets fitted apart"), "{text}");
+        assert!(
+            text.contains("rows of 2 supports (A, B): each support's sensor offsets and roof contact fitted"),
+            "{text}"
+        );
         assert_eq!(both.verdict, vec!["sensor_offset"], "{text}");
         // The recovery target for offsets, 0.5 mm (the fit's 95 % intervals here are
         // +-0.2 mm front and +-0.3 mm rear from 150 rows).

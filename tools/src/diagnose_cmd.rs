@@ -45,7 +45,8 @@ pub struct DiagnoseArgs {
     input: Option<PathBuf>,
     /// Diagnose only the rows whose `support` column is ID (an input with the rows of several
     /// supports, such as a face log joined with a survey, is otherwise diagnosed as one type of
-    /// support: the physical parameters shared, each support's sensor offsets its own).
+    /// support: the physical parameters shared, each support's sensor offsets and roof contact
+    /// its own).
     #[arg(long, value_name = "ID", conflicts_with = "blind_check")]
     support: Option<String>,
     /// Write a Markdown report with SVG plots into this directory.
