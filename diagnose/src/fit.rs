@@ -206,31 +206,50 @@ fn held_with(i: usize, groups: usize) -> Vec<usize> {
 /// the most negative at zero ([`FitResult::at_bound`]) and fit the rest again, from where they
 /// were. A negative compliance would be the fit bending a weakly determined parameter to soak up
 /// the mismatch of another part of the model; held at its bound, the effect keeps only what the
-/// physics allows and the withheld rows judge whether that is enough.
+/// physics allows and the withheld rows judge whether that is enough. Once none is negative, each
+/// held one is let go again in turn (from zero, the others from where they are): where the data
+/// then take it positive and the fit improves, it was held only because an earlier fit, with
+/// other parameters still off, passed through a negative value, and it stays free.
 pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights, groups: usize) -> FitResult {
-    let mut active = active_indices(mask, groups);
-    let mut at_bound = Vec::new();
+    let all = active_indices(mask, groups);
+    let mut at_bound: Vec<usize> = Vec::new();
     let mut theta = Theta::zeros(groups);
-    for e in Effect::in_mask(mask) {
-        for i in e.indices(groups) {
-            theta[i] = e.start();
-        }
+    for i in active_indices(mask, groups) {
+        theta[i] = Effect::start(i);
     }
     let sigmas: Vec<[f64; 2]> = rows.iter().map(|r| w.sigma(r)).collect();
-    loop {
-        let mut f = fit_free(cols, rows, &sigmas, mask, &active, &theta);
-        let worst = NON_NEGATIVE
+    let free_of = |held: &[usize]| all.iter().copied().filter(|i| !held.contains(i)).collect::<Vec<_>>();
+    let hold = |i: usize| std::iter::once(i).chain(held_with(i, groups)).collect::<Vec<_>>();
+    let negative = |f: &FitResult, active: &[usize]| {
+        NON_NEGATIVE
             .into_iter()
             .filter(|i| active.contains(i) && f.theta[*i] < 0.0)
-            .min_by(|a, b| f.theta[*a].total_cmp(&f.theta[*b]));
-        match worst {
-            Some(i) => {
-                theta = f.theta.clone();
-                for k in std::iter::once(i).chain(held_with(i, groups)) {
-                    theta[k] = 0.0;
-                    active.retain(|&a| a != k);
-                    at_bound.push(k);
-                }
+            .min_by(|a, b| f.theta[*a].total_cmp(&f.theta[*b]))
+    };
+    // A bounded parameter is let go at most once, so held at most twice: this ends.
+    let mut released: Vec<usize> = Vec::new();
+    loop {
+        let active = free_of(&at_bound);
+        let mut f = fit_free(cols, rows, &sigmas, mask, &active, &theta);
+        if let Some(i) = negative(&f, &active) {
+            theta = f.theta.clone();
+            for k in hold(i) {
+                theta[k] = 0.0;
+                at_bound.push(k);
+            }
+            continue;
+        }
+        let retry = NON_NEGATIVE.into_iter().filter(|i| at_bound.contains(i) && !released.contains(i)).find_map(|i| {
+            let held: Vec<usize> = at_bound.iter().copied().filter(|k| !hold(i).contains(k)).collect();
+            let active = free_of(&held);
+            let g = fit_free(cols, rows, &sigmas, mask, &active, &f.theta);
+            (g.theta[i] > 0.0 && negative(&g, &active).is_none() && g.sse < f.sse).then_some((i, held, g))
+        });
+        match retry {
+            Some((i, held, g)) => {
+                released.push(i);
+                at_bound = held;
+                theta = g.theta;
             }
             None => {
                 at_bound.sort_unstable();

@@ -157,12 +157,15 @@ impl Effect {
     /// Index in [`Theta`] of the clearance.
     pub const CLEARANCE: usize = 1;
 
-    /// Starting value of this effect's parameters for the fit (the paper's bulk modulus for
-    /// compression, Table 4's 1 mm for clearance, zero otherwise).
-    pub const fn start(self) -> f64 {
-        match self {
-            Effect::Compression | Effect::Clearance => 1.0,
-            Effect::Elastic | Effect::SensorOffset => 0.0,
+    /// Starting value of [`Theta`] entry `i` for the fit: the paper's bulk modulus for
+    /// compression (`x = 1`), Table 4's 1 mm for clearance, the reference canopy (`phi = 1`, EI =
+    /// 1 GN m^2: at `phi = 0` the roof contact `dL = psi / phi` is undefined and swings across its
+    /// whole table at the smallest change of `phi`, [`RowModel::canopy_under`], and a fit started
+    /// there can run into a poor minimum), zero otherwise.
+    pub const fn start(i: usize) -> f64 {
+        match i {
+            0 | 1 | 4 => 1.0,
+            _ => 0.0,
         }
     }
 

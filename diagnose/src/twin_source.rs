@@ -306,6 +306,42 @@ mod tests {
         (truth, d)
     }
 
+    /// Four supports of one type with a flexible canopy, each with its own sensor offsets (a case
+    /// of the twin's blind check with `--blind-supports 4`, its masses not spread): the joint fit
+    /// of 17 parameters, started at `phi = 0` (no canopy bending), ran into a minimum with
+    /// a link compliance 20 times the twin's and offsets 2-3 mm off, which per-support fits do not
+    /// (`crate::model::Effect::start`). Every support's offsets within the 0.5 mm, and
+    /// the withheld height within 1.3 x the noise.
+    #[test]
+    fn several_flexible_supports_fit_jointly() {
+        let mut twin = TwinSource::new(Geometry::paper(), 100);
+        twin.design.mass_spread = 0.0;
+        let offsets = [
+            [-4.119647369918674, 3.111521328804044],
+            [-4.5050232007368, 4.809822250558389],
+            [-1.8803188417293724, -2.832885652057286],
+            [1.261457560066714, 2.53383365208477],
+        ];
+        let truth = Truth {
+            elastic_mm_per_mn: Some([0.22770617302612997, 0.3234462685030255, 2.4899909086328704]),
+            offsets_mm: Some([-2.310882963079534, 1.905572894847479]),
+            support_offsets_mm: offsets.to_vec(),
+            ..Truth::NONE
+        };
+        let mut multi = crate::blind::MultiSupport::new(&mut twin, 4);
+        let data = multi.dataset(&truth, Noise::PRECISE, 15660392326821367601).expect("twin dataset");
+        let d = diagnose(&Geometry::paper(), &data, &Options::default()).expect("diagnosis");
+        let text = crate::report::summary_text(&d);
+        assert_eq!(d.verdict, vec!["elastic", "sensor_offset"], "{text}");
+        let e = d.effects.iter().find(|e| e.name == "sensor_offset").expect("sensor_offset");
+        assert_eq!(e.by_support.len(), 4, "{text}");
+        for (got, want) in e.by_support.iter().zip(offsets) {
+            let err = (got.front_offset_mm - want[0]).abs().max((got.rear_offset_mm - want[1]).abs());
+            assert!(err < 0.5, "support {}: {err:.3} mm off\n{text}", got.support);
+        }
+        assert!(d.shrink.heldout_rms_h_mm_after < 1.3 * Noise::PRECISE.sigma_h_mm, "{text}");
+    }
+
     /// The mapping of the hidden truth: a rigid twin reproduces the rigid model exactly, a sensor
     /// offset is a constant shift of the reported lengths, compression reports the flow lengths.
     #[test]
