@@ -214,8 +214,8 @@ pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights, groups: 
     let all = active_indices(mask, groups);
     let mut at_bound: Vec<usize> = Vec::new();
     let mut theta = Theta::zeros(groups);
-    for i in active_indices(mask, groups) {
-        theta[i] = Effect::start(i);
+    for &i in &all {
+        theta[i] = Theta::start(i);
     }
     let sigmas: Vec<[f64; 2]> = rows.iter().map(|r| w.sigma(r)).collect();
     let free_of = |held: &[usize]| all.iter().copied().filter(|i| !held.contains(i)).collect::<Vec<_>>();

@@ -77,6 +77,18 @@ impl Theta {
         N_SHARED + PER_SUPPORT * group + k
     }
 
+    /// Starting value of entry `i` for the fit: the paper's bulk modulus for compression
+    /// (`x = 1`), Table 4's 1 mm for clearance, the reference canopy (`phi = 1`, EI =
+    /// 1 GN m^2: at `phi = 0` the roof contact `dL = psi / phi` is undefined and swings across its
+    /// whole table at the smallest change of `phi`, [`RowModel::canopy_under`], and a fit started
+    /// there can run into a poor minimum), zero otherwise.
+    pub const fn start(i: usize) -> f64 {
+        match i {
+            0 | 1 | 4 => 1.0,
+            _ => 0.0,
+        }
+    }
+
     /// The support group whose own entry index `i` is (`None` for a shared one).
     pub const fn group_of(i: usize) -> Option<usize> {
         if i < N_SHARED { None } else { Some((i - N_SHARED) / PER_SUPPORT) }
@@ -156,18 +168,6 @@ impl Effect {
 
     /// Index in [`Theta`] of the clearance.
     pub const CLEARANCE: usize = 1;
-
-    /// Starting value of [`Theta`] entry `i` for the fit: the paper's bulk modulus for
-    /// compression (`x = 1`), Table 4's 1 mm for clearance, the reference canopy (`phi = 1`, EI =
-    /// 1 GN m^2: at `phi = 0` the roof contact `dL = psi / phi` is undefined and swings across its
-    /// whole table at the smallest change of `phi`, [`RowModel::canopy_under`], and a fit started
-    /// there can run into a poor minimum), zero otherwise.
-    pub const fn start(i: usize) -> f64 {
-        match i {
-            0 | 1 | 4 => 1.0,
-            _ => 0.0,
-        }
-    }
 
     /// The effects in a subset mask, in canonical order.
     pub fn in_mask(mask: u8) -> impl Iterator<Item = Effect> {

@@ -369,7 +369,8 @@ pub struct Diagnosis {
     /// The `support` identifiers of the input's rows, in order of first appearance (empty
     /// without a `support` column). More than one: the rows of several supports were diagnosed
     /// together as one type of support, with one value of each physical parameter and each
-    /// support's own sensor offsets ([`EffectReport::by_support`]), which the summary says;
+    /// support's own sensor offsets ([`EffectReport::by_support`]) and roof contact, which the
+    /// summary says;
     /// [`crate::Dataset::only_support`] picks one.
     pub supports: Vec<String>,
     /// Rows skipped, with line numbers and reasons.

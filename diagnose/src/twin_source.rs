@@ -310,7 +310,7 @@ mod tests {
     /// of the twin's blind check with `--blind-supports 4`, its masses not spread): the joint fit
     /// of 17 parameters, started at `phi = 0` (no canopy bending), ran into a minimum with
     /// a link compliance 20 times the twin's and offsets 2-3 mm off, which per-support fits do not
-    /// (`crate::model::Effect::start`). Every support's offsets within the 0.5 mm, and
+    /// (`crate::model::Theta::start`). Every support's offsets within the 0.5 mm, and
     /// the withheld height within 1.3 x the noise.
     #[test]
     fn several_flexible_supports_fit_jointly() {
