@@ -206,10 +206,11 @@ fn held_with(i: usize, groups: usize) -> Vec<usize> {
 /// the most negative at zero ([`FitResult::at_bound`]) and fit the rest again, from where they
 /// were. A negative compliance would be the fit bending a weakly determined parameter to soak up
 /// the mismatch of another part of the model; held at its bound, the effect keeps only what the
-/// physics allows and the withheld rows judge whether that is enough. Once none is negative, each
-/// held one is let go again in turn (from zero, the others from where they are): where the data
-/// then take it positive and the fit improves, it was held only because an earlier fit, with
-/// other parameters still off, passed through a negative value, and it stays free.
+/// physics allows and the withheld rows judge whether that is enough. Once none is negative, a
+/// held one whose increase would lower the error is let go again (from zero, the others from
+/// where they are): where the data then take it positive and the fit improves, it was held only
+/// because an earlier fit, with other parameters still off, passed through a negative value, and
+/// it stays free.
 pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights, groups: usize) -> FitResult {
     let all = active_indices(mask, groups);
     let mut at_bound: Vec<usize> = Vec::new();
@@ -239,7 +240,17 @@ pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights, groups: 
             }
             continue;
         }
+        // Only where the fit's error falls as the held one leaves its bound (the bound's
+        // Karush-Kuhn-Tucker condition fails): elsewhere a refit would come back to it.
+        let pulls = |i: usize| {
+            let mut up = f.theta.clone();
+            up[i] = BOUND_STEP;
+            weighted_sse(cols, rows, &sigmas, &up) < f.sse
+        };
         let retry = NON_NEGATIVE.into_iter().filter(|i| at_bound.contains(i) && !released.contains(i)).find_map(|i| {
+            if !pulls(i) {
+                return None;
+            }
             let held: Vec<usize> = at_bound.iter().copied().filter(|k| !hold(i).contains(k)).collect();
             let active = free_of(&held);
             let g = fit_free(cols, rows, &sigmas, mask, &active, &f.theta);
@@ -258,6 +269,21 @@ pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights, groups: 
             }
         }
     }
+}
+
+/// How far [`fit`] moves a parameter held at its bound to see whether the fit's error falls
+/// (fitting units, mm/MN or a tenth of a percent of the reference canopy's compliance).
+const BOUND_STEP: f64 = 1e-3;
+
+/// The weighted sum of squared residuals of `rows` under `th` (`sigmas` their noise floors).
+fn weighted_sse(cols: &ColumnSpec, rows: &[&RowModel], sigmas: &[[f64; 2]], th: &Theta) -> f64 {
+    rows.iter()
+        .zip(sigmas)
+        .map(|(row, s)| {
+            let d = predict(cols, row, th);
+            ((row.resid[0] - d[0]) / s[0]).powi(2) + ((row.resid[1] - d[1]) / s[1]).powi(2)
+        })
+        .sum()
 }
 
 /// The unbounded fit of the parameters `active` of `mask`, the others held at `start`'s values;
