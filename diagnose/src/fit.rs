@@ -9,7 +9,7 @@
 //! `s^2 (J^T J)^-1` with `s^2 = SSE / (m - p)` (the weights are estimates, so the scatter is
 //! re-scaled by the fit's own residual variance).
 
-use crate::model::{Effect, RowModel, Theta, predict};
+use crate::model::{Effect, RowModel, Theta, column_changes, combine, geometry_changes, predict};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::storage::Owned;
 use nalgebra::{DMatrix, DVector, Dyn};
@@ -100,6 +100,11 @@ pub fn active_indices(mask: u8, groups: usize) -> Vec<usize> {
     Effect::in_mask(mask).flat_map(|e| e.indices(groups)).collect()
 }
 
+/// One row's two parts of the model: the column length changes dS
+/// ([`crate::model::column_changes`]) and the link/hinge changes with the direct change
+/// ([`crate::model::geometry_changes`]).
+type Parts = ([f64; 2], ([f64; 4], [f64; 2]));
+
 struct Problem<'a> {
     cols: &'a ColumnSpec,
     rows: &'a [&'a RowModel],
@@ -143,6 +148,12 @@ impl Problem<'_> {
         let m = 2 * self.rows.len();
         let mut j = DMatrix::zeros(m, p.len());
         let (mut rp, mut rm) = (DVector::zeros(m), DVector::zeros(m));
+        let base = self.theta(p);
+        // Each row's two parts of the model at `p` ([`crate::model::perturbations`]): a parameter
+        // moves one of them, and the other is reused as it is (the same values, so the same
+        // residuals to the bit as the whole model worked out again).
+        let parts: Vec<Parts> =
+            self.rows.iter().map(|r| (column_changes(self.cols, r, &base), geometry_changes(r, &base))).collect();
         for c in 0..p.len() {
             // Steps in fitting units: 1e-4 of the compliance ratio, 1e-3 mm or mm/MN otherwise.
             let i = self.active[c];
@@ -150,16 +161,35 @@ impl Problem<'_> {
             // A support's own parameters move that support's rows only: of a whole face, the
             // others' residuals are not worked out again for each.
             let only = Theta::group_of(i).filter(|_| self.base.groups() > 1);
-            let mut th = self.theta(p);
+            let columns = Theta::moves_column_lengths(i);
+            let mut th = base.clone();
             th[i] = p[c] + h;
             rp.fill(0.0);
-            self.residuals_into(&th, only, &mut rp);
+            self.residuals_moving(&th, only, columns, &parts, &mut rp);
             th[i] -= 2.0 * h;
             rm.fill(0.0);
-            self.residuals_into(&th, only, &mut rm);
+            self.residuals_moving(&th, only, columns, &parts, &mut rm);
             j.set_column(c, &((&rp - &rm) / (2.0 * h)));
         }
         j
+    }
+
+    /// [`Problem::residuals_into`] for `th` that differs from the `parts`' parameters in one
+    /// entry, which moves the column lengths (`columns`) or the link and hinge geometry.
+    fn residuals_moving(&self, th: &Theta, only: Option<usize>, columns: bool, parts: &[Parts], r: &mut DVector<f64>) {
+        for (k, ((row, sigma), (ds, (dg, direct)))) in self.rows.iter().zip(self.sigmas).zip(parts).enumerate() {
+            if only.is_some_and(|g| g != row.group) {
+                continue;
+            }
+            let d = if columns {
+                combine(row, column_changes(self.cols, row, th), *dg, *direct)
+            } else {
+                let (dg, direct) = geometry_changes(row, th);
+                combine(row, *ds, dg, direct)
+            };
+            r[2 * k] = (row.resid[0] - d[0]) / sigma[0];
+            r[2 * k + 1] = (row.resid[1] - d[1]) / sigma[1];
+        }
     }
 }
 
@@ -409,6 +439,45 @@ mod tests {
         let as_one: Vec<RowModel> = rows.iter().map(|r| RowModel { group: 0, ..*r }).collect();
         let one_pair = fit(g.columns(), &as_one.iter().collect::<Vec<_>>(), mask, w, 1);
         assert!(one_pair.sse > 100.0, "{}", one_pair.sse);
+    }
+
+    /// The Jacobian's shortcut, one part of the model moved and the other reused, gives the
+    /// residuals of the whole model worked out again, to the bit, for every parameter of a
+    /// dataset of two supports with every effect on.
+    #[test]
+    fn one_part_moved_is_the_whole_model() {
+        let g = Geometry::paper();
+        let mut rows = exact_rows(&g, 20, 3, &Theta::zeros(2));
+        for (i, r) in rows.iter_mut().enumerate() {
+            r.group = i % 2;
+            r.link_sign = [if i % 3 == 0 { -1.0 } else { 1.0 }, 0.4];
+        }
+        let refs: Vec<&RowModel> = rows.iter().collect();
+        let sigmas = vec![[0.3, 0.03]; refs.len()];
+        let mut base = Theta::zeros(2);
+        for (i, v) in [0.9, 1.4, 0.5, 2.0, 3.0, 0.4, 1.5, -2.0, -0.3, 0.7, 0.8].into_iter().enumerate() {
+            base[i] = v;
+        }
+        let active: Vec<usize> = (0..base.len()).collect();
+        let problem = Problem {
+            cols: g.columns(),
+            rows: &refs,
+            active: &active,
+            sigmas: &sigmas,
+            base: base.clone(),
+            p: DVector::from_column_slice(&base),
+        };
+        let parts: Vec<Parts> =
+            refs.iter().map(|r| (column_changes(g.columns(), r, &base), geometry_changes(r, &base))).collect();
+        for i in 0..base.len() {
+            let mut th = base.clone();
+            th[i] += 1e-3;
+            let (mut whole, mut moved) = (DVector::zeros(40), DVector::zeros(40));
+            problem.residuals_into(&th, None, &mut whole);
+            problem.residuals_moving(&th, None, Theta::moves_column_lengths(i), &parts, &mut moved);
+            assert!(whole.iter().zip(moved.iter()).all(|(a, b)| a.to_bits() == b.to_bits()), "entry {i}");
+        }
+        assert_eq!((0..11).filter(|&i| Theta::moves_column_lengths(i)).collect::<Vec<_>>(), vec![0, 6, 7, 9, 10]);
     }
 
     /// A compliance the data would make negative is held at zero, the others fitted freely;

@@ -89,6 +89,12 @@ impl Theta {
         }
     }
 
+    /// Whether entry `i` changes the column lengths ([`column_changes`]: `x` and the sensor
+    /// offsets) rather than the link and hinge geometry ([`geometry_changes`]: the rest).
+    pub const fn moves_column_lengths(i: usize) -> bool {
+        i == 0 || (i >= N_SHARED && !(i - N_SHARED).is_multiple_of(PER_SUPPORT))
+    }
+
     /// The support group whose own entry index `i` is (`None` for a shared one).
     pub const fn group_of(i: usize) -> Option<usize> {
         if i < N_SHARED { None } else { Some((i - N_SHARED) / PER_SUPPORT) }
@@ -746,13 +752,27 @@ pub fn compression_mm(cols: &ColumnSpec, x: f64, force_n: f64, length_mm: f64) -
 /// chord by REFERENCE.md, has no direct part). The bending ([`RowModel::canopy_under`]) is worked
 /// out once for the hinge shift and the direct part.
 pub fn perturbations(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> ([f64; 2], [f64; 4], [f64; 2]) {
-    let canopy = row.canopy_under(th);
-    let (x, c, lambda, kappa) = (th[0], th[1], th[2], th[3]);
+    let (dg, direct) = geometry_changes(row, th);
+    (column_changes(cols, row, th), dg, direct)
+}
+
+/// The column length changes dS of [`perturbations`]: the sensor offsets and the compression,
+/// which depend on `x` and the row's support's offsets alone.
+pub fn column_changes(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> [f64; 2] {
+    let x = th[0];
     let o = th.offsets(row.group);
     let mut ds = [0.0; 2];
     for i in 0..2 {
         ds[i] = -o[i] - compression_mm(cols, x, row.column_n[i], row.s_mm[i] - o[i]);
     }
+    ds
+}
+
+/// The link/hinge changes dg and the direct change of [`perturbations`]: the clearance and the
+/// elastic effect, which leave the column lengths alone.
+pub fn geometry_changes(row: &RowModel, th: &Theta) -> ([f64; 4], [f64; 2]) {
+    let canopy = row.canopy_under(th);
+    let (c, lambda, kappa) = (th[1], th[2], th[3]);
     let per_mn = 1e-6;
     let pe = row.pin_e_local_n;
     let pe_norm = pe[0].hypot(pe[1]);
@@ -765,13 +785,20 @@ pub fn perturbations(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> ([f64; 2]
         -0.5 * c * dir[0] + bend * t[0],
         -0.5 * c * dir[1] + bend * t[1] - canopy.hinge_down_mm,
     ];
-    (ds, dg, [canopy.tip_dh_mm, 0.0])
+    (dg, [canopy.tip_dh_mm, 0.0])
 }
 
 /// Predicted (dh mm, dpitch deg) of one row under the effects of `th` (first-order in the
 /// perturbations; compression's stiffness at the compressed length).
 pub fn predict(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> [f64; 2] {
-    let (ds, dg, mut out) = perturbations(cols, row, th);
+    let (ds, dg, direct) = perturbations(cols, row, th);
+    combine(row, ds, dg, direct)
+}
+
+/// `(dh, dpitch) = direct + J_S dS + J_g dg` of one row, the first-order model of [`predict`]
+/// (kept apart so that a fit can change one part and reuse the other to the bit).
+pub fn combine(row: &RowModel, ds: [f64; 2], dg: [f64; 4], direct: [f64; 2]) -> [f64; 2] {
+    let mut out = direct;
     for (k, o) in out.iter_mut().enumerate() {
         *o += row.j_s[(k, 0)] * ds[0] + row.j_s[(k, 1)] * ds[1];
         for (j, d) in dg.iter().enumerate() {
