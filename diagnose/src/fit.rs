@@ -301,6 +301,15 @@ pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights, groups: 
     }
 }
 
+/// The fit's convergence tolerance: it stops when a step lowers the weighted squared error by at
+/// most this fraction, or moves the parameters by at most this fraction of their size. The
+/// crate's default is 30 machine epsilons; on data an effect does not explain, its parameters lie
+/// in a flat valley, and a fit held to that crawls along it for over a thousand evaluations (a
+/// null dataset of 400 rows took 16-25 s). A millionth of the error (under 0.001 of chi^2 at 400
+/// rows) and of the parameters is far below their uncertainties (a percent or more), and MINPACK
+/// itself suggests about the square root of epsilon, 1.5e-8.
+const LM_TOL: f64 = 1e-6;
+
 /// How far [`fit`] moves a parameter held at its bound to see whether the fit's error falls
 /// (fitting units, mm/MN or a tenth of a percent of the reference canopy's compliance).
 const BOUND_STEP: f64 = 1e-3;
@@ -341,7 +350,8 @@ fn fit_free(
             converged: true,
         };
     }
-    let (problem, report) = LevenbergMarquardt::new().with_patience(200).minimize(problem);
+    let lm = LevenbergMarquardt::new().with_ftol(LM_TOL).with_xtol(LM_TOL).with_patience(200);
+    let (problem, report) = lm.minimize(problem);
     let p = problem.p.clone();
     let r = problem.residuals_at(&p);
     let j = problem.jacobian_at(&p);
