@@ -127,18 +127,20 @@ impl Problem<'_> {
 
     fn residuals_at(&self, p: &DVector<f64>) -> DVector<f64> {
         let mut r = DVector::zeros(2 * self.rows.len());
-        self.residuals_into(&self.theta(p), None, &mut r);
+        let th = self.theta(p);
+        self.fill(None, &mut r, |_, row| predict(self.cols, row, &th));
         r
     }
 
-    /// Writes the residuals under `th` into `r`, of the rows of support group `only` alone where
-    /// it is given (the others left as they are).
-    fn residuals_into(&self, th: &Theta, only: Option<usize>, r: &mut DVector<f64>) {
+    /// Writes the weighted residuals of the rows into `r`, the model's (dh, dpitch) of row `k`
+    /// from `model`; of the rows of support group `only` alone where it is given (the others left
+    /// as they are).
+    fn fill(&self, only: Option<usize>, r: &mut DVector<f64>, model: impl Fn(usize, &RowModel) -> [f64; 2]) {
         for (k, (row, sigma)) in self.rows.iter().zip(self.sigmas).enumerate() {
             if only.is_some_and(|g| g != row.group) {
                 continue;
             }
-            let d = predict(self.cols, row, th);
+            let d = model(k, row);
             r[2 * k] = (row.resid[0] - d[0]) / sigma[0];
             r[2 * k + 1] = (row.resid[1] - d[1]) / sigma[1];
         }
@@ -174,22 +176,18 @@ impl Problem<'_> {
         j
     }
 
-    /// [`Problem::residuals_into`] for `th` that differs from the `parts`' parameters in one
-    /// entry, which moves the column lengths (`columns`) or the link and hinge geometry.
+    /// [`Problem::fill`] for `th` that differs from the `parts`' parameters in one entry, which
+    /// moves the column lengths (`columns`) or the link and hinge geometry.
     fn residuals_moving(&self, th: &Theta, only: Option<usize>, columns: bool, parts: &[Parts], r: &mut DVector<f64>) {
-        for (k, ((row, sigma), (ds, (dg, direct)))) in self.rows.iter().zip(self.sigmas).zip(parts).enumerate() {
-            if only.is_some_and(|g| g != row.group) {
-                continue;
-            }
-            let d = if columns {
+        self.fill(only, r, |k, row| {
+            let (ds, (dg, direct)) = &parts[k];
+            if columns {
                 combine(row, column_changes(self.cols, row, th), *dg, *direct)
             } else {
                 let (dg, direct) = geometry_changes(row, th);
                 combine(row, *ds, dg, direct)
-            };
-            r[2 * k] = (row.resid[0] - d[0]) / sigma[0];
-            r[2 * k + 1] = (row.resid[1] - d[1]) / sigma[1];
-        }
+            }
+        });
     }
 }
 
@@ -275,7 +273,8 @@ pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights, groups: 
         let pulls = |i: usize| {
             let mut up = f.theta.clone();
             up[i] = BOUND_STEP;
-            weighted_sse(cols, rows, &sigmas, &up) < f.sse
+            // The error of `up` itself: a fit of no parameter.
+            fit_free(cols, rows, &sigmas, mask, &[], &up).sse < f.sse
         };
         let retry = NON_NEGATIVE.into_iter().filter(|i| at_bound.contains(i) && !released.contains(i)).find_map(|i| {
             if !pulls(i) {
@@ -313,17 +312,6 @@ const LM_TOL: f64 = 1e-6;
 /// How far [`fit`] moves a parameter held at its bound to see whether the fit's error falls
 /// (fitting units, mm/MN or a tenth of a percent of the reference canopy's compliance).
 const BOUND_STEP: f64 = 1e-3;
-
-/// The weighted sum of squared residuals of `rows` under `th` (`sigmas` their noise floors).
-fn weighted_sse(cols: &ColumnSpec, rows: &[&RowModel], sigmas: &[[f64; 2]], th: &Theta) -> f64 {
-    rows.iter()
-        .zip(sigmas)
-        .map(|(row, s)| {
-            let d = predict(cols, row, th);
-            ((row.resid[0] - d[0]) / s[0]).powi(2) + ((row.resid[1] - d[1]) / s[1]).powi(2)
-        })
-        .sum()
-}
 
 /// The unbounded fit of the parameters `active` of `mask`, the others held at `start`'s values;
 /// `sigmas` are the rows' noise floors ([`Weights::sigma`]).
@@ -483,7 +471,7 @@ mod tests {
             let mut th = base.clone();
             th[i] += 1e-3;
             let (mut whole, mut moved) = (DVector::zeros(40), DVector::zeros(40));
-            problem.residuals_into(&th, None, &mut whole);
+            problem.fill(None, &mut whole, |_, row| predict(g.columns(), row, &th));
             problem.residuals_moving(&th, None, Theta::moves_column_lengths(i), &parts, &mut moved);
             assert!(whole.iter().zip(moved.iter()).all(|(a, b)| a.to_bits() == b.to_bits()), "entry {i}");
         }

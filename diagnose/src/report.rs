@@ -3,7 +3,7 @@
 
 use crate::list_ids;
 use crate::model::Effect;
-use crate::select::{Band, CANOPY_COMPLIANCE, Diagnosis, GroupStats, SupportOffsets};
+use crate::select::{Band, CANOPY_COMPLIANCE, Diagnosis, GroupStats};
 use crate::svg::{Scatter, Series};
 use core::fmt::Write;
 
@@ -42,6 +42,17 @@ fn fmt_params(d: &Diagnosis, name: &str) -> String {
         let _ = write!(s, "{k} = {v:.3} (95 % CI {} .. {}); ", b(ci[0]), b(ci[1]));
     }
     s.trim_end_matches("; ").to_string()
+}
+
+/// The supports a summary line shows: all of them, or of more than 12 (a whole face does not fit
+/// a line) the 8 with the largest `key`, largest first.
+fn largest_of_a_face<T>(all: &[T], key: impl Fn(&T) -> f64) -> Vec<&T> {
+    let mut shown: Vec<&T> = all.iter().collect();
+    if shown.len() > 12 {
+        shown.sort_by(|a, b| key(b).total_cmp(&key(a)));
+        shown.truncate(8);
+    }
+    shown
 }
 
 /// The terminal summary.
@@ -104,11 +115,7 @@ pub fn summary_text(d: &Diagnosis) -> String {
     band_line(&mut s, "load from tip", "mm", &d.where_.load_from_tip_mm);
     if !d.where_.by_support.is_empty() {
         // A whole face's supports do not fit a line: then the ones the correction leaves worst.
-        let mut shown: Vec<_> = d.where_.by_support.iter().collect();
-        if shown.len() > 12 {
-            shown.sort_by(|a, b| b.rows.after_rms_h_mm.total_cmp(&a.rows.after_rms_h_mm));
-            shown.truncate(8);
-        }
+        let shown = largest_of_a_face(&d.where_.by_support, |x| x.rows.after_rms_h_mm);
         let _ = write!(s, "  {:<14}", "support");
         for x in &shown {
             let _ = write!(s, " [{}] {:.2}->{:.2}", x.support, x.rows.rms_h_mm, x.rows.after_rms_h_mm);
@@ -128,12 +135,7 @@ pub fn summary_text(d: &Diagnosis) -> String {
         let _ = writeln!(s, "      {}", fmt_params(d, v));
         if let Some(e) = d.effects.iter().find(|e| e.name == *v && !e.by_support.is_empty()) {
             // A whole face's offsets do not fit a line: then the largest.
-            let mut shown: Vec<_> = e.by_support.iter().collect();
-            if shown.len() > 12 {
-                let size = |o: &&SupportOffsets| o.front_offset_mm.hypot(o.rear_offset_mm);
-                shown.sort_by(|a, b| size(b).total_cmp(&size(a)));
-                shown.truncate(8);
-            }
+            let shown = largest_of_a_face(&e.by_support, |o| o.front_offset_mm.hypot(o.rear_offset_mm));
             let each: Vec<String> = shown
                 .iter()
                 .map(|o| format!("[{}] {:+.2} / {:+.2}", o.support, o.front_offset_mm, o.rear_offset_mm))

@@ -520,7 +520,8 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
     }
     let cols = *g.columns();
     let n = rows.len();
-    let groups = support_groups(data, &mut rows);
+    let group_labels = support_groups(data, &mut rows);
+    let groups = group_labels.len();
 
     // Baseline.
     let rms = |f: &dyn Fn(&RowModel) -> f64| (rows.iter().map(|r| f(r).powi(2)).sum::<f64>() / n as f64).sqrt();
@@ -709,8 +710,6 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
     }
 
     // Effect reports.
-    let mut group_labels: Vec<String> = data.supports().into_iter().map(str::to_string).collect();
-    group_labels.resize(groups, "-".into());
     let mut effects = Vec::with_capacity(4);
     for e in Effect::ALL {
         let selected = chosen & e.bit() != 0;
@@ -821,20 +820,25 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
 
 /// Sets each row's [`RowModel::group`] to its support's place among the input's supports
 /// ([`crate::Dataset::supports`]; rows without a `support` value, beside rows with one, are a
-/// group of their own, after the others) and returns the number of groups: 1 for the rows of one
-/// support, whose sensor offsets are then one pair.
-fn support_groups(data: &Dataset, rows: &mut [RowModel]) -> usize {
-    let ids = data.supports();
-    if ids.len() < 2 && (ids.is_empty() || data.rows.iter().all(|r| r.support.is_some())) {
-        return 1;
+/// group of their own, after the others, labelled `-`) and returns the groups' labels: one group
+/// for the rows of one support, whose sensor offsets are then one pair.
+fn support_groups(data: &Dataset, rows: &mut [RowModel]) -> Vec<String> {
+    let mut labels: Vec<String> = data.supports().into_iter().map(str::to_string).collect();
+    let unnamed = data.rows.iter().any(|r| r.support.is_none());
+    if labels.len() < 2 && (labels.is_empty() || !unnamed) {
+        labels.resize(1, "-".into());
+        return labels;
     }
     for r in rows.iter_mut() {
         r.group = match data.rows[r.index].support.as_deref() {
-            Some(id) => ids.iter().position(|k| *k == id).unwrap_or(ids.len()),
-            None => ids.len(),
+            Some(id) => labels.iter().position(|k| k == id).unwrap_or(labels.len()),
+            None => labels.len(),
         };
     }
-    ids.len() + usize::from(data.rows.iter().any(|r| r.support.is_none()))
+    if unnamed {
+        labels.push("-".into());
+    }
+    labels
 }
 
 /// The withheld block (0..k) of every row: each support's rows, in file order, cut into `k`
@@ -938,17 +942,24 @@ fn theta_name(i: usize) -> Option<&'static str> {
 
 type Params = (BTreeMap<&'static str, f64>, BTreeMap<&'static str, [Option<f64>; 2]>);
 
+/// The two-sided normal quantile of the 95 % intervals.
+const Z95: f64 = 1.96;
+
+/// The 95 % interval of a value `v` with standard deviation `s` (open bounds without one).
+fn ci95(v: f64, s: Option<f64>) -> [Option<f64>; 2] {
+    [s.map(|s| v - Z95 * s), s.map(|s| v + Z95 * s)]
+}
+
 /// Physical parameters and 95 % intervals of effect `e` from fit `f`.
 fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
     let mut p = BTreeMap::new();
     let mut ci = BTreeMap::new();
-    let z = 1.96;
     let th = &f.theta;
     let fin = |v: f64| v.is_finite().then_some(v);
     let lin = |name: &'static str, i: usize, p: &mut BTreeMap<_, _>, ci: &mut BTreeMap<_, _>| {
         p.insert(name, th[i]);
         let s = f.sigma(i);
-        ci.insert(name, [s.map(|s| th[i] - z * s), s.map(|s| th[i] + z * s)]);
+        ci.insert(name, ci95(th[i], s));
     };
     match e {
         Effect::Compression => {
@@ -960,11 +971,11 @@ fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
             ci.insert(
                 "beta_e_mpa",
                 [
-                    s.and_then(|s| fin(b0 / (x + z * s)).filter(|v| *v > 0.0)),
-                    s.and_then(|s| fin(b0 / (x - z * s)).filter(|v| *v > 0.0)),
+                    s.and_then(|s| fin(b0 / (x + Z95 * s)).filter(|v| *v > 0.0)),
+                    s.and_then(|s| fin(b0 / (x - Z95 * s)).filter(|v| *v > 0.0)),
                 ],
             );
-            ci.insert("compliance_ratio", [s.map(|s| x - z * s), s.map(|s| x + z * s)]);
+            ci.insert("compliance_ratio", ci95(x, s));
         }
         Effect::Clearance => lin("clearance_mm", 1, &mut p, &mut ci),
         Effect::Elastic => {
@@ -979,8 +990,8 @@ fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
             ci.insert(
                 "canopy_ei_gn_m2",
                 [
-                    s.and_then(|s| fin(1.0 / (phi + z * s)).filter(|v| *v > 0.0)),
-                    s.and_then(|s| fin(1.0 / (phi - z * s)).filter(|v| *v > 0.0)),
+                    s.and_then(|s| fin(1.0 / (phi + Z95 * s)).filter(|v| *v > 0.0)),
+                    s.and_then(|s| fin(1.0 / (phi - Z95 * s)).filter(|v| *v > 0.0)),
                 ],
             );
             // The roof contact beyond E that psi = phi dL stands for (metres -> mm); information.
@@ -1000,7 +1011,7 @@ fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
                 let v: f64 = terms.iter().map(|&(i, c)| c * th[i]).sum();
                 let s = f.sigma_of(&terms);
                 p.insert(name, v);
-                ci.insert(name, [s.map(|s| v - z * s), s.map(|s| v + z * s)]);
+                ci.insert(name, ci95(v, s));
             }
         }
     }
@@ -1015,10 +1026,7 @@ fn support_offsets(f: &FitResult, labels: &[String]) -> Vec<SupportOffsets> {
     if f.theta.groups() < 2 {
         return Vec::new();
     }
-    let ci = |i: usize| {
-        let (v, s) = (f.theta[i], f.sigma(i));
-        [s.map(|s| v - 1.96 * s), s.map(|s| v + 1.96 * s)]
-    };
+    let ci = |i: usize| ci95(f.theta[i], f.sigma(i));
     labels
         .iter()
         .enumerate()
@@ -1341,21 +1349,22 @@ mod tests {
             let data = Dataset { rows, skipped: Vec::new() };
             let (mut rows, bad) = prepare(&g, &sens, &data.rows);
             assert!(bad.is_empty());
-            let n = support_groups(&data, &mut rows);
-            (n, rows.iter().map(|r| r.group).collect::<Vec<_>>(), blocks(&rows, n, 5))
+            let labels = support_groups(&data, &mut rows);
+            let n = labels.len();
+            (labels, rows.iter().map(|r| r.group).collect::<Vec<_>>(), blocks(&rows, n, 5))
         };
-        let (n, groups, _) = label(&[Some("B"), None, Some("A")]);
-        assert_eq!(n, 3);
+        let (labels, groups, _) = label(&[Some("B"), None, Some("A")]);
+        assert_eq!(labels, vec!["B", "A", "-"]);
         assert_eq!(&groups[..6], &[0, 2, 1, 0, 2, 1]);
         for ids in [&[None][..], &[Some("7")]] {
-            let (n, groups, fold) = label(ids);
-            assert_eq!(n, 1);
+            let (labels, groups, fold) = label(ids);
+            assert_eq!(labels, vec![ids[0].unwrap_or("-")]);
             assert!(groups.iter().all(|&k| k == 0));
             assert_eq!(fold, (0..30).map(|i| i / 6).collect::<Vec<_>>());
         }
         // Two supports interleaved: each one's 15 rows cut in blocks of 3.
-        let (n, _, fold) = label(&[Some("A"), Some("B")]);
-        assert_eq!(n, 2);
+        let (labels, _, fold) = label(&[Some("A"), Some("B")]);
+        assert_eq!(labels, vec!["A", "B"]);
         assert_eq!(fold, (0..30).map(|i| (i / 2) / 3).collect::<Vec<_>>());
     }
 
