@@ -180,8 +180,11 @@ pub struct BlindCase {
     pub beta_in_ci95: Option<bool>,
     /// Whether the true clearance (mean of both classes) lies in the fit's 95 % interval.
     pub clearance_in_ci95: Option<bool>,
-    /// Whether both true sensor offsets lie in their fit's 95 % intervals.
-    pub offsets_in_ci95: Option<bool>,
+    /// Of the dataset's supports, how many had both true sensor offsets inside their fit's 95 %
+    /// intervals, as (inside, supports). Counted per support, not per dataset: with K supports the
+    /// chance that all K hold their truth is about 0.95^K even when every interval is right (the
+    /// front and rear offsets' errors are nearly one; 4 supports: 0.81).
+    pub offsets_in_ci95: Option<(usize, usize)>,
     /// Rows the diagnosis left out as misreads of the reference ([`Diagnosis::misread_lines`]):
     /// a blind source makes no blunders, so each is a good row lost.
     pub misreads: usize,
@@ -217,7 +220,8 @@ pub struct BlindReport {
     /// Largest offset error (mm).
     pub max_offset_abs_error_mm: Option<f64>,
     /// Of the cases with the parameter true and named, how many had the truth inside the fit's
-    /// 95 % interval, as (inside, cases), for beta_e, clearance and the offsets: whether the
+    /// 95 % interval, as (inside, cases), for beta_e, clearance and the offsets (these counted per
+    /// support, [`BlindCase::offsets_in_ci95`]): whether the
     /// errors are what the data's information allows (about 95 % inside) or a bias the
     /// intervals do not cover (model mismatch).
     pub ci95_coverage: [(usize, usize); 3],
@@ -336,12 +340,14 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
     let clearance_in_ci95 = truth.clearance_mm.and_then(|c| inside("clearance", "clearance_mm", 0.5 * (c[0] + c[1])));
     let offsets_in_ci95 = if truth.support_offsets_mm.is_empty() {
         truth.offsets_mm.and_then(|o| {
-            Some(inside("sensor_offset", "front_offset_mm", o[0])? && inside("sensor_offset", "rear_offset_mm", o[1])?)
+            let both =
+                inside("sensor_offset", "front_offset_mm", o[0])? && inside("sensor_offset", "rear_offset_mm", o[1])?;
+            Some((usize::from(both), 1))
         })
     } else {
-        truth.support_offsets_mm.iter().enumerate().try_fold(true, |all, (k, o)| {
+        truth.support_offsets_mm.iter().enumerate().try_fold((0, 0), |(k_in, n), (k, o)| {
             let (x, o) = each_support(o, k)?;
-            Some(all && in_ci(x.front_ci95, o[0]) && in_ci(x.rear_ci95, o[1]))
+            Some((k_in + usize::from(in_ci(x.front_ci95, o[0]) && in_ci(x.rear_ci95, o[1])), n + 1))
         })
     };
     BlindCase {
@@ -398,8 +404,8 @@ fn summarize(source: &dyn DatasetSource, noise: Noise, cases: Vec<BlindCase>, fa
         max_clearance_rel_error: max_opt(&|c| c.clearance_rel_error),
         max_offset_abs_error_mm: max_opt(&|c| c.offset_abs_error_mm),
         ci95_coverage: [
-            coverage(&cases, |c| c.beta_in_ci95),
-            coverage(&cases, |c| c.clearance_in_ci95),
+            coverage(&cases, |c| c.beta_in_ci95.map(|b| (usize::from(b), 1))),
+            coverage(&cases, |c| c.clearance_in_ci95.map(|b| (usize::from(b), 1))),
             coverage(&cases, |c| c.offsets_in_ci95),
         ],
         confusion,
@@ -409,8 +415,9 @@ fn summarize(source: &dyn DatasetSource, noise: Noise, cases: Vec<BlindCase>, fa
 }
 
 /// (cases with the truth inside, cases with a flag) over `cases`.
-fn coverage(cases: &[BlindCase], flag: impl Fn(&BlindCase) -> Option<bool>) -> (usize, usize) {
-    cases.iter().filter_map(flag).fold((0, 0), |(k, n), inside| (k + usize::from(inside), n + 1))
+/// Sum of the cases' (inside, counted) interval checks, over the cases that carry one.
+fn coverage(cases: &[BlindCase], flag: impl Fn(&BlindCase) -> Option<(usize, usize)>) -> (usize, usize) {
+    cases.iter().filter_map(flag).fold((0, 0), |(k, n), (ki, ni)| (k + ki, n + ni))
 }
 
 impl BlindReport {
@@ -511,7 +518,7 @@ impl BlindReport {
         let [b, k, o] = self.ci95_coverage;
         let _ = writeln!(
             s,
-            "truth inside the fit's 95 % interval  bulk modulus {}, clearance {}, offsets {}",
+            "truth inside the fit's 95 % interval  bulk modulus {}, clearance {}, offsets (per support) {}",
             cov(b),
             cov(k),
             cov(o)
@@ -606,6 +613,8 @@ mod tests {
         let case = score(&truth, &d, Noise::PRECISE, 9);
         assert!(case.exact, "{}", crate::report::summary_text(&d));
         assert!(case.offset_abs_error_mm.is_some_and(|e| e < 0.5), "{case:?}");
-        assert!(case.offsets_in_ci95.is_some() && case.beta_rel_error.is_some_and(|e| e < 0.1), "{case:?}");
+        // Each of the 3 supports' offsets is checked against its own interval.
+        assert!(case.offsets_in_ci95.is_some_and(|(_, n)| n == 3), "{case:?}");
+        assert!(case.beta_rel_error.is_some_and(|e| e < 0.1), "{case:?}");
     }
 }

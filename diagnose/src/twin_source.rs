@@ -432,8 +432,10 @@ mod tests {
             let flagged = r
                 .cases
                 .iter()
-                .filter(|c| [c.beta_in_ci95, c.clearance_in_ci95, c.offsets_in_ci95][k].is_some())
-                .count();
+                .filter_map(|c| {
+                    [c.beta_in_ci95.map(|_| 1), c.clearance_in_ci95.map(|_| 1), c.offsets_in_ci95.map(|o| o.1)][k]
+                })
+                .sum::<usize>();
             assert!(inside <= n && n == flagged, "{:?}", r.ci95_coverage);
         }
     }
