@@ -61,7 +61,9 @@ pub struct DiagnoseArgs {
     /// Reference noise of the blind datasets.
     #[arg(long, value_enum, default_value = "both", requires = "blind_check")]
     blind_noise: BlindNoise,
-    /// Rows per blind dataset [default: 400 with the precise reference, 1200 with the field one].
+    /// Rows per blind dataset [default: 400 with the precise reference, 1200 with the field one,
+    /// per support: with `--blind-supports K`, K times as many, so that each support's offsets
+    /// have the rows a one-support dataset gives them].
     ///
     /// Why more for the field reference: at 2 mm / 0.1 deg no fit determines the two sensor
     /// offsets better than their Cramer-Rao bound, 0.215 mm (front) and 0.305 mm (rear) one
@@ -140,7 +142,11 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
         for &noise in noises {
             let t0 = std::time::Instant::now();
             let tag = if noise == Noise::PRECISE { "precise" } else { "field" };
-            let rows = a.blind_rows.unwrap_or(if noise == Noise::PRECISE { PRECISE_ROWS } else { FIELD_ROWS });
+            let rows = a.blind_rows.unwrap_or(a.blind_supports.saturating_mul(if noise == Noise::PRECISE {
+                PRECISE_ROWS
+            } else {
+                FIELD_ROWS
+            }));
             let per_support = rows / a.blind_supports;
             if per_support < MIN_ROWS_PER_SUPPORT {
                 return Err(anyhow!(
