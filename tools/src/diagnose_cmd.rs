@@ -79,6 +79,12 @@ pub struct DiagnoseArgs {
     /// dataset). Its scatter is beyond what the inputs reveal.
     #[arg(long, default_value_t = 0.0, requires = "blind_check")]
     blind_contact_spread: f64,
+    /// Twin only: relative spread of the twin's canopy and shield masses around the geometry
+    /// file's, drawn per dataset (and per support with `--blind-supports`) [default: 0.1, a
+    /// support as built against its drawing]. The stress case of a reference support whose masses
+    /// are not the ones the diagnosis is told (0.3: up to 30 % off).
+    #[arg(long, requires = "blind_check")]
+    blind_mass_spread: Option<f64>,
     /// Supports per blind dataset: K datasets of the same hidden physics, each support with its
     /// own sensor offsets where the truth has them, interleaved as in a face log (the
     /// `support` column 1..K), the rows split among them. Checks that each support's offsets are
@@ -128,6 +134,11 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                 TwinDesign::default().contact_length_mm.0
             )
             .into());
+        }
+        if let Some(spread) = a.blind_mass_spread.filter(|s| !(0.0..=0.9).contains(s)) {
+            return Err(
+                anyhow!("--blind-mass-spread {spread} is outside 0..=0.9 (a share of the configured masses)").into()
+            );
         }
         let noises: &[Noise] = match a.blind_noise {
             BlindNoise::Precise => &[Noise::PRECISE],
@@ -185,6 +196,9 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                 BlindSource::Twin => {
                     twin = TwinSource::new(g, per_support);
                     twin.design.contact_spread_mm = a.blind_contact_spread;
+                    if let Some(spread) = a.blind_mass_spread {
+                        twin.design.mass_spread = spread;
+                    }
                     &mut twin
                 }
                 BlindSource::Synthetic => {
