@@ -1312,6 +1312,33 @@ mod tests {
         for ((_, got), (id, want)) in got.iter().zip(truth) {
             assert!((got[0] - want[0]).abs() < 0.5 && (got[1] - want[1]).abs() < 0.5, "{id}: {got:?}\n{text}");
         }
+        // Each support's intervals are the linear least-squares bound of its own rows: the
+        // information matrix sum J^T W J of the attitude Jacobian (central differences of the
+        // kinematics at the known lengths, an offset moving h and pitch by -J) with the
+        // generator's noise, W = diag(1/0.3^2, 1/0.03^2). The fit's intervals use the estimated
+        // noise; 300 residuals per support put that estimate within a few % of the true one.
+        for o in &e.by_support {
+            let mut info = nalgebra::Matrix2::<f64>::zeros();
+            for r in data.rows.iter().filter(|r| r.support.as_deref() == Some(o.support.as_str())) {
+                let at = |s1: f64, s2: f64| {
+                    let p = g.forward_cold(s1, s2).pose.unwrap();
+                    nalgebra::Vector2::new(p.height_mm / 0.3, p.pitch_deg() / 0.03)
+                };
+                let step = 0.01;
+                let (s1, s2) = (r.s_front_mm, r.s_rear_mm);
+                let j = nalgebra::Matrix2::from_columns(&[
+                    (at(s1 + step, s2) - at(s1 - step, s2)) / (2.0 * step),
+                    (at(s1, s2 + step) - at(s1, s2 - step)) / (2.0 * step),
+                ]);
+                info += j.transpose() * j;
+            }
+            let cov = info.try_inverse().unwrap();
+            for (ci, var) in [(o.front_ci95, cov[(0, 0)]), (o.rear_ci95, cov[(1, 1)])] {
+                let half = 0.5 * (ci[1].unwrap() - ci[0].unwrap());
+                let bound = Z95 * var.sqrt();
+                assert!((half / bound - 1.0).abs() < 0.1, "support {}: +-{half} against +-{bound}", o.support);
+            }
+        }
         assert!(text.contains("per support, front / rear offset (mm): [A] +"), "{text}");
         // Where: each support's rows apart, 150 each, both off by their own offsets before and
         // within the noise after.
