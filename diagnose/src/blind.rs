@@ -220,10 +220,10 @@ pub struct BlindReport {
     /// Largest offset error (mm).
     pub max_offset_abs_error_mm: Option<f64>,
     /// Of the cases with the parameter true and named, how many had the truth inside the fit's
-    /// 95 % interval, as (inside, cases), for beta_e, clearance and the offsets (these counted per
-    /// support, [`BlindCase::offsets_in_ci95`]): whether the
-    /// errors are what the data's information allows (about 95 % inside) or a bias the
-    /// intervals do not cover (model mismatch).
+    /// 95 % interval, as (inside, cases), for beta_e, clearance and the offsets (these counted
+    /// per support, [`BlindCase::offsets_in_ci95`]): whether the errors are what the data's
+    /// information allows (about 95 % inside) or a bias the intervals do not cover (model
+    /// mismatch).
     pub ci95_coverage: [(usize, usize); 3],
     /// Datasets that could not be made or diagnosed, with the reason.
     pub failures: Vec<String>,
@@ -414,7 +414,6 @@ fn summarize(source: &dyn DatasetSource, noise: Noise, cases: Vec<BlindCase>, fa
     }
 }
 
-/// (cases with the truth inside, cases with a flag) over `cases`.
 /// Sum of the cases' (inside, counted) interval checks, over the cases that carry one.
 fn coverage(cases: &[BlindCase], flag: impl Fn(&BlindCase) -> Option<(usize, usize)>) -> (usize, usize) {
     cases.iter().filter_map(flag).fold((0, 0), |(k, n), (ki, ni)| (k + ki, n + ni))

@@ -140,6 +140,14 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                 anyhow!("--blind-mass-spread {spread} is outside 0..=0.9 (a share of the configured masses)").into()
             );
         }
+        if a.blind_check_source == BlindSource::Synthetic
+            && (a.blind_contact_spread != 0.0 || a.blind_mass_spread.is_some())
+        {
+            return Err(anyhow!(
+                "--blind-contact-spread and --blind-mass-spread change the twin; the synthetic source has neither"
+            )
+            .into());
+        }
         let noises: &[Noise] = match a.blind_noise {
             BlindNoise::Precise => &[Noise::PRECISE],
             BlindNoise::Field => &[Noise::FIELD],
