@@ -156,6 +156,18 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
         if let Some(dir) = &a.blind_save {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
+        // The twin's stress settings, printed with each run so that a saved log says what it ran.
+        let stress = match a.blind_check_source {
+            BlindSource::Synthetic => String::new(),
+            BlindSource::Twin => {
+                let mass = a.blind_mass_spread.unwrap_or(TwinDesign::default().mass_spread);
+                let mut s = format!(", twin masses up to {:.0} % off the geometry file's", 100.0 * mass);
+                if a.blind_contact_spread > 0.0 {
+                    s += &format!(", roof contact changing per row by up to +-{} mm", a.blind_contact_spread);
+                }
+                s
+            }
+        };
         let mut reports = Vec::new();
         let mut met = true;
         for &noise in noises {
@@ -229,7 +241,7 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
             met &= r.meets_targets();
             if !a.common.json {
                 println!("{}", r.to_text());
-                println!("run time {:.1} s\n", t0.elapsed().as_secs_f64());
+                println!("seed {}{stress}; run time {:.1} s\n", a.seed, t0.elapsed().as_secs_f64());
             }
             reports.push(r);
         }
