@@ -3,7 +3,7 @@
 
 use crate::list_ids;
 use crate::model::Effect;
-use crate::select::{Band, CANOPY_COMPLIANCE, Diagnosis, GroupStats};
+use crate::select::{Band, CANOPY_COMPLIANCE, Diagnosis, GroupStats, SupportOffsets};
 use crate::svg::{Scatter, Series};
 use core::fmt::Write;
 
@@ -43,6 +43,10 @@ fn fmt_params(d: &Diagnosis, name: &str) -> String {
     }
     s.trim_end_matches("; ").to_string()
 }
+
+/// Half-width (mm) of a support's offset interval above which the summary says its offsets are
+/// known only loosely: the recovery target for sensor offsets, 0.5 mm.
+const LOOSE_OFFSET_MM: f64 = 0.5;
 
 /// The supports a summary line shows: all of them, or of more than 12 (a whole face does not fit
 /// a line) the 8 with the largest `key`, largest first.
@@ -146,6 +150,27 @@ pub fn summary_text(d: &Diagnosis) -> String {
                 String::new()
             };
             let _ = writeln!(s, "      per support, front / rear offset (mm): {}{more}", each.join(", "));
+            // Supports whose own rows pin their offsets too loosely to correct a sensor by.
+            let half = |ci: [Option<f64>; 2]| match ci {
+                [Some(lo), Some(hi)] => 0.5 * (hi - lo),
+                _ => f64::INFINITY,
+            };
+            let width = |o: &&SupportOffsets| half(o.front_ci95).max(half(o.rear_ci95));
+            let loose: Vec<&SupportOffsets> = e.by_support.iter().filter(|o| width(o) > LOOSE_OFFSET_MM).collect();
+            if let Some(widest) = loose.iter().copied().max_by(|a, b| width(a).total_cmp(&width(b))) {
+                let n = d.where_.by_support.iter().find(|x| x.support == widest.support).map_or(0, |x| x.rows.n);
+                let ids: Vec<&str> = loose.iter().map(|o| o.support.as_str()).collect();
+                let _ = writeln!(
+                    s,
+                    "      ! {} of {} supports' offsets known only to more than +-{LOOSE_OFFSET_MM} mm (95 %): {}; the widest [{}] +-{:.2} / +-{:.2} from {n} rows. More rows of these supports pin them",
+                    loose.len(),
+                    e.by_support.len(),
+                    list_ids(&ids, 8),
+                    widest.support,
+                    half(widest.front_ci95),
+                    half(widest.rear_ci95)
+                );
+            }
         }
     }
     for a in &d.ambiguities {

@@ -1340,6 +1340,17 @@ mod tests {
             }
         }
         assert!(text.contains("per support, front / rear offset (mm): [A] +"), "{text}");
+        assert!(!text.contains("known only to more than"), "{text}");
+        // A support with a handful of rows gets wide intervals, and the summary says so.
+        let of = |id: &'static str| data.rows.iter().filter(move |r| r.support.as_deref() == Some(id));
+        let few = Dataset { rows: of("A").chain(of("B").take(6)).cloned().collect(), skipped: Vec::new() };
+        let d = diagnose(&g, &few, &Options::default()).unwrap();
+        let t = crate::report::summary_text(&d);
+        assert!(
+            t.contains("! 1 of 2 supports' offsets known only to more than +-0.5 mm (95 %): B; the widest [B] +-"),
+            "{t}"
+        );
+        assert!(t.contains(" from 6 rows. More rows of these supports pin them"), "{t}");
         // Where: each support's rows apart, 150 each, both off by their own offsets before and
         // within the noise after.
         let by: Vec<(&str, usize)> = both.where_.by_support.iter().map(|x| (x.support.as_str(), x.rows.n)).collect();
