@@ -188,7 +188,8 @@ pub fn summary_text(d: &Diagnosis) -> String {
         );
     }
     let sh = &d.shrink;
-    let _ = writeln!(s, "\nHOW FAR it shrinks (withheld rows, {} contiguous blocks):", d.folds);
+    let _ =
+        writeln!(s, "\nHOW FAR it shrinks (withheld rows, {} contiguous blocks in {} order):", d.folds, d.block_order);
     for st in &sh.steps {
         let _ = writeln!(
             s,

@@ -392,6 +392,10 @@ pub struct Diagnosis {
     pub where_: Where,
     /// Number of withheld blocks.
     pub folds: usize,
+    /// The order the blocks were cut in ([`blocks`]): `"t_s"` where every row of every support
+    /// has a time, `"file"` where none has, `"t_s where a support's rows all have it, else file"`
+    /// between.
+    pub block_order: &'static str,
     /// Thresholds used.
     pub rule: SelectionRule,
     /// Input lines of the rows whose links carry so little that their pins have more than one
@@ -590,7 +594,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
 
     // Withheld blocks.
     let k = opts.folds.max(2);
-    let fold = blocks(&rows, groups, k);
+    let (fold, block_order) = blocks(data, &rows, groups, k);
     let mut heldout = vec![vec![[0.0f64; 2]; n]; 16];
     for block in 0..k {
         let train: Vec<&RowModel> = rows.iter().zip(&fold).filter(|(_, b)| **b != block).map(|(r, _)| r).collect();
@@ -810,6 +814,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         ambiguities,
         where_,
         folds: k,
+        block_order,
         rule: opts.rule,
         indeterminate_pin_lines: points.iter().filter(|p| p.pin_equilibria != 1).map(|p| p.line).collect(),
         supports,
@@ -841,23 +846,51 @@ fn support_groups(data: &Dataset, rows: &mut [RowModel]) -> Vec<String> {
     labels
 }
 
-/// The withheld block (0..k) of every row: each support's rows, in file order, cut into `k`
+/// The withheld block (0..k) of every row: each support's rows, in time order, cut into `k`
 /// contiguous blocks of (nearly) equal size, so every block holds a stretch of every support and
 /// the fit that predicts it has seen each support's sensors, but not that stretch's neighbours.
-/// With one support these are the file's `k` contiguous blocks.
-fn blocks(rows: &[RowModel], groups: usize, k: usize) -> Vec<usize> {
+/// Time order is `t_s` where every row of the support has one (ties in file order), else file
+/// order: a file sorted by anything else (height, a merge of two surveys out of order) would
+/// otherwise put a row's neighbours in time on both sides of a block's edge. With one support and
+/// no `t_s` these are the file's `k` contiguous blocks.
+fn blocks(data: &Dataset, rows: &[RowModel], groups: usize, k: usize) -> (Vec<usize>, &'static str) {
+    let t = |r: &RowModel| data.rows[r.index].t_s;
+    let mut timed = vec![true; groups];
     let mut size = vec![0usize; groups];
     for r in rows {
         size[r.group] += 1;
+        timed[r.group] &= t(r).is_some_and(f64::is_finite);
     }
+    // Each row's position in its support's order.
+    let mut order: Vec<usize> = (0..rows.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (ra, rb) = (&rows[a], &rows[b]);
+        let key = |r: &RowModel| if timed[r.group] { t(r).unwrap_or(0.0) } else { 0.0 };
+        ra.group.cmp(&rb.group).then(key(ra).total_cmp(&key(rb))).then(a.cmp(&b))
+    });
+    let mut pos = vec![0usize; rows.len()];
     let mut seen = vec![0usize; groups];
-    rows.iter()
-        .map(|r| {
-            let (pos, len) = (seen[r.group], size[r.group]);
-            seen[r.group] += 1;
-            (0..k).find(|&b| pos < (b + 1) * len / k).unwrap_or(k - 1)
+    for i in order {
+        pos[i] = seen[rows[i].group];
+        seen[rows[i].group] += 1;
+    }
+    let fold = rows
+        .iter()
+        .zip(pos)
+        .map(|(r, p)| {
+            let len = size[r.group];
+            (0..k).find(|&b| p < (b + 1) * len / k).unwrap_or(k - 1)
         })
-        .collect()
+        .collect();
+    let used: Vec<bool> = (0..groups).filter(|&g| size[g] > 0).map(|g| timed[g]).collect();
+    let order = if used.iter().all(|&t| t) {
+        "t_s"
+    } else if used.iter().any(|&t| t) {
+        "t_s where a support's rows all have it, else file"
+    } else {
+        "file"
+    };
+    (fold, order)
 }
 
 /// Fits the variance function `E[e^2] = a + b x` (`x` the squared roof load, MN^2) to squared
@@ -1371,7 +1404,7 @@ mod tests {
 
     /// Rows without a `support` value beside rows with one are a group of their own, after the
     /// named supports; rows all of one support, or none named, are one group; and the withheld
-    /// blocks of each group are its own contiguous fifths.
+    /// blocks of each group are its own contiguous fifths, in time order where it is known.
     #[test]
     fn support_groups_and_their_blocks() {
         let g = Geometry::paper();
@@ -1389,7 +1422,7 @@ mod tests {
             assert!(bad.is_empty());
             let labels = support_groups(&data, &mut rows);
             let n = labels.len();
-            (labels, rows.iter().map(|r| r.group).collect::<Vec<_>>(), blocks(&rows, n, 5))
+            (labels, rows.iter().map(|r| r.group).collect::<Vec<_>>(), blocks(&data, &rows, n, 5).0)
         };
         let (labels, groups, _) = label(&[Some("B"), None, Some("A")]);
         assert_eq!(labels, vec!["B", "A", "-"]);
@@ -1404,6 +1437,20 @@ mod tests {
         let (labels, _, fold) = label(&[Some("A"), Some("B")]);
         assert_eq!(labels, vec!["A", "B"]);
         assert_eq!(fold, (0..30).map(|i| (i / 2) / 3).collect::<Vec<_>>());
+        // Rows written out of time order (here reversed) are cut in `t_s` order, so a block is
+        // still a stretch of time; with a row without `t_s`, in file order.
+        let cut = |rows: Vec<Observation>| {
+            let data = Dataset { rows, skipped: Vec::new() };
+            let (mut rows, _) = prepare(&g, &sens, &data.rows);
+            let n = support_groups(&data, &mut rows).len();
+            blocks(&data, &rows, n, 5)
+        };
+        assert_eq!(cut(obs.clone()).1, "t_s");
+        let reversed: Vec<Observation> = obs.iter().rev().cloned().collect();
+        assert_eq!(cut(reversed.clone()).0, (0..30).map(|i| (29 - i) / 6).collect::<Vec<_>>());
+        let mut untimed = reversed;
+        untimed[7].t_s = None;
+        assert_eq!(cut(untimed), ((0..30).map(|i| i / 6).collect::<Vec<_>>(), "file"));
     }
 
     /// A support's rows written one support after the other (two logs put end to end): the
@@ -1508,6 +1555,8 @@ mod tests {
             assert!(e.get(k).is_some(), "effects[0].{k}");
         }
         assert_eq!(v["verdict"], serde_json::json!(["sensor_offset"]));
+        // The generator's rows carry `t_s`: the blocks follow it.
+        assert_eq!(v["block_order"], "t_s");
     }
 
     /// The report: the Markdown, its ten plots (residual of each channel against height, load
