@@ -883,14 +883,14 @@ fn blocks(data: &Dataset, rows: &[RowModel], groups: usize, k: usize) -> (Vec<us
         })
         .collect();
     let used: Vec<bool> = (0..groups).filter(|&g| size[g] > 0).map(|g| timed[g]).collect();
-    let order = if used.iter().all(|&t| t) {
+    let how = if used.iter().all(|&t| t) {
         "t_s"
     } else if used.iter().any(|&t| t) {
         "t_s where a support's rows all have it, else file"
     } else {
         "file"
     };
-    (fold, order)
+    (fold, how)
 }
 
 /// Fits the variance function `E[e^2] = a + b x` (`x` the squared roof load, MN^2) to squared
