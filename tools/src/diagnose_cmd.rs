@@ -87,7 +87,8 @@ pub struct DiagnoseArgs {
     blind_mass_spread: Option<f64>,
     /// Supports per blind dataset: K datasets of the same hidden physics, each support with its
     /// own sensor offsets where the truth has them, interleaved as in a face log (the
-    /// `support` column 1..K), the rows split among them. Checks that each support's offsets are
+    /// `support` column 1..K), the rows (K times the default, or `--blind-rows`) split among
+    /// them. Checks that each support's offsets are
     /// recovered with the physics shared, and that the extra offsets name no false effect.
     #[arg(long, default_value_t = 1, requires = "blind_check")]
     blind_supports: usize,
