@@ -280,7 +280,8 @@ pub fn fit(cols: &ColumnSpec, rows: &[&RowModel], mask: u8, w: Weights, groups: 
             if !pulls(i) {
                 return None;
             }
-            let held: Vec<usize> = at_bound.iter().copied().filter(|k| !hold(i).contains(k)).collect();
+            let freed = hold(i);
+            let held: Vec<usize> = at_bound.iter().copied().filter(|k| !freed.contains(k)).collect();
             let active = free_of(&held);
             let g = fit_free(cols, rows, &sigmas, mask, &active, &f.theta);
             (g.theta[i] > 0.0 && negative(&g, &active).is_none() && g.sse < f.sse).then_some((i, held, g))

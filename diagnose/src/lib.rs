@@ -75,8 +75,8 @@
 //! least squares ([`fit`], the `levenberg-marquardt` crate) on training rows and scored on
 //! withheld rows: K contiguous blocks in time order (`t_s` where every row of a support has it,
 //! else file order; K = 5; of each support's rows where there are several, so each block holds a
-//! stretch of every support), so each block is predicted by a fit that never saw its neighbours. Residuals are weighted by the noise floor of each channel,
-//! estimated from the residual scatter of the full model fitted on all rows: a constant (the
+//! stretch of every support), so each block is predicted by a fit that never saw its neighbours.
+//! Residuals are weighted by the noise floor of each channel, estimated from the residual scatter of the full model fitted on all rows: a constant (the
 //! reference's noise) plus a part growing with the roof load (the effects' own model error, above
 //! all the unmeasured spread of the roof load over the canopy, see [`select`]). A subset with fewer
 //! effects is preferred unless the best subset beats it on the withheld rows by more than noise:

@@ -88,8 +88,8 @@ pub struct DiagnoseArgs {
     /// Supports per blind dataset: K datasets of the same hidden physics, each support with its
     /// own sensor offsets where the truth has them, interleaved as in a face log (the
     /// `support` column 1..K), the rows (K times the default, or `--blind-rows`) split among
-    /// them. Checks that each support's offsets are
-    /// recovered with the physics shared, and that the extra offsets name no false effect.
+    /// them. Checks that each support's offsets are recovered with the physics shared, and that
+    /// the extra offsets name no false effect.
     #[arg(long, default_value_t = 1, requires = "blind_check")]
     blind_supports: usize,
     /// Seed of the blind check.
@@ -157,12 +157,12 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
         if let Some(dir) = &a.blind_save {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
+        let mass_spread = a.blind_mass_spread.unwrap_or(TwinDesign::default().mass_spread);
         // The twin's stress settings, printed with each run so that a saved log says what it ran.
         let stress = match a.blind_check_source {
             BlindSource::Synthetic => String::new(),
             BlindSource::Twin => {
-                let mass = a.blind_mass_spread.unwrap_or(TwinDesign::default().mass_spread);
-                let mut s = format!(", twin masses up to {:.0} % off the geometry file's", 100.0 * mass);
+                let mut s = format!(", twin masses up to {:.0} % off the geometry file's", 100.0 * mass_spread);
                 if a.blind_contact_spread > 0.0 {
                     s += &format!(", roof contact changing per row by up to +-{} mm", a.blind_contact_spread);
                 }
@@ -174,11 +174,8 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
         for &noise in noises {
             let t0 = std::time::Instant::now();
             let tag = if noise == Noise::PRECISE { "precise" } else { "field" };
-            let rows = a.blind_rows.unwrap_or(a.blind_supports.saturating_mul(if noise == Noise::PRECISE {
-                PRECISE_ROWS
-            } else {
-                FIELD_ROWS
-            }));
+            let rows_per_support = if noise == Noise::PRECISE { PRECISE_ROWS } else { FIELD_ROWS };
+            let rows = a.blind_rows.unwrap_or(a.blind_supports.saturating_mul(rows_per_support));
             let per_support = rows / a.blind_supports;
             if per_support < MIN_ROWS_PER_SUPPORT {
                 return Err(anyhow!(
@@ -217,9 +214,7 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                 BlindSource::Twin => {
                     twin = TwinSource::new(g, per_support);
                     twin.design.contact_spread_mm = a.blind_contact_spread;
-                    if let Some(spread) = a.blind_mass_spread {
-                        twin.design.mass_spread = spread;
-                    }
+                    twin.design.mass_spread = mass_spread;
                     &mut twin
                 }
                 BlindSource::Synthetic => {
