@@ -56,7 +56,14 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from peer_fsolve import BUILD_COMMAND, COLD_GUESS, REPO, listing_equations, listing_height  # noqa: E402
+from peer_fsolve import (  # noqa: E402
+    BUILD_COMMAND,
+    COLD_GUESS,
+    CONVERGED_RESIDUAL,
+    REPO,
+    listing_equations,
+    listing_height,
+)
 
 # Column of REFERENCE.md (Sec. 6.1, Table 5): areas mm^2, effective stroke and dead length mm.
 A1_MM2 = 41547.5628
@@ -65,8 +72,6 @@ STROKE_MM = 1071.0
 DEAD_MM = 1193.0  # oil height L1 = L0 - 1193 (Eq. 18)
 BETA_START_MPA = 1820.0
 SIGMA_H_MM, SIGMA_PITCH_DEG = 0.3, 0.03
-# fsolve converged: ier == 1 and max |f| below this (mm / rad), as in peer_fsolve.py.
-CONVERGED_RESIDUAL = 1e-3
 DEFAULT_SEEDS = (1, 3)
 
 
@@ -100,6 +105,7 @@ class Peer:
 
     def solve(self, guess, s1, s2):
         x, info, ier, _ = self.fsolve(listing_equations, guess, args=(s1, s2), full_output=True)
+        # Converged as peer_fsolve.py counts it: ier == 1 and max |f| within CONVERGED_RESIDUAL.
         if ier != 1 or max(abs(v) for v in info["fvec"]) > CONVERGED_RESIDUAL:
             raise RuntimeError(f"fsolve did not converge at S1 = {s1:.3f}, S2 = {s2:.3f} mm")
         return list(x)
