@@ -85,6 +85,27 @@ impl Noise {
     pub const PRECISE: Noise = Noise { sigma_h_mm: 0.3, sigma_pitch_deg: 0.03 };
     /// A field reference (survey, inclinometer): 2 mm, 0.1 deg.
     pub const FIELD: Noise = Noise { sigma_h_mm: 2.0, sigma_pitch_deg: 0.1 };
+
+    /// The Cramer-Rao bound of the front and rear sensor offsets (mm, one standard deviation)
+    /// that one row of a reference with this noise gives, for support `g` at height `height_mm`
+    /// and level canopy: an offset moves every row's height and pitch by the attitude Jacobian
+    /// times it (Eq. (7), the same to 1 % over the stroke), so the rows' Fisher information is
+    /// `J' diag(1/sigma_h^2, 1/sigma_pitch^2) J` each, and `n` rows bound the offsets at this over
+    /// `sqrt(n)`. No fit does better; fitting other effects alongside only widens it. `None` where
+    /// the pose does not close or the Jacobian is singular.
+    ///
+    /// Why it matters: the height fixes one combination of the offsets (3.05 S1 - 2.04 S2 on the
+    /// paper's support), the pitch the other (their difference, 0.053 deg/mm), so the pitch noise
+    /// sets how many rows the offsets need.
+    pub fn offset_bound_per_row_mm(&self, g: &Geometry, height_mm: f64) -> Option<[f64; 2]> {
+        let pose = g.inverse(height_mm, 0.0).pose?;
+        let j = g.attitude_jacobian(&pose)?;
+        let deg = 180.0 / core::f64::consts::PI;
+        let j = nalgebra::Matrix2::new(j.m11, j.m12, j.m21 * deg, j.m22 * deg);
+        let w = nalgebra::Matrix2::new(self.sigma_h_mm.powi(-2), 0.0, 0.0, self.sigma_pitch_deg.powi(-2));
+        let cov = (j.transpose() * w * j).try_inverse()?;
+        Some([cov[(0, 0)].sqrt(), cov[(1, 1)].sqrt()])
+    }
 }
 
 /// How the rows of a dataset are laid out in the workspace.
@@ -386,6 +407,21 @@ pub fn to_csv(rows: &[Observation]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The offsets' Cramer-Rao bound of 400 rows at the field reference's noise is what the
+    /// blind check's `--blind-rows` help quotes (0.215 mm front, 0.305 mm rear, from the
+    /// paper's Jacobian 3.05, -2.04, +-0.053 deg/mm), and the pitch noise, not the height's, sets
+    /// the rear one: 0.3 mm / 0.1 deg is nearly as loose as the field's 2 mm / 0.1 deg.
+    #[test]
+    fn offset_bound_follows_the_attitude_jacobian() {
+        let g = Geometry::paper();
+        let field = Noise::FIELD.offset_bound_per_row_mm(&g, 2100.0).unwrap().map(|b| b / 20.0);
+        assert!((field[0] - 0.215).abs() < 0.01 && (field[1] - 0.305).abs() < 0.01, "{field:?}");
+        let mixed = Noise { sigma_h_mm: 0.3, sigma_pitch_deg: 0.1 }.offset_bound_per_row_mm(&g, 2100.0).unwrap();
+        let precise = Noise::PRECISE.offset_bound_per_row_mm(&g, 2100.0).unwrap();
+        assert!(mixed[1] / 20.0 > 0.9 * field[1] && precise[1] / 20.0 < 0.35 * field[1], "{mixed:?} {precise:?}");
+        assert!(Noise::FIELD.offset_bound_per_row_mm(&g, 9000.0).is_none());
+    }
 
     #[test]
     fn rng_is_reproducible_and_normal() {

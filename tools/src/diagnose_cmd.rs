@@ -25,8 +25,10 @@ pub enum BlindSource {
     Synthetic,
 }
 
-/// Reference noise of the blind-check datasets.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+/// Reference noise of the blind-check datasets: a preset, or the noise of the user's own
+/// reference (`--blind-noise 1.0/0.05`), so that the check can be run at the accuracy of the
+/// survey or bench a site has.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum BlindNoise {
     /// 0.3 mm / 0.03 deg.
     Precise,
@@ -34,6 +36,47 @@ pub enum BlindNoise {
     Field,
     /// Both, one run each.
     Both,
+    /// Height (mm) and pitch (deg) noise, one standard deviation each.
+    Custom(Noise),
+}
+
+/// Parses `--blind-noise`: `precise`, `field`, `both` or `H/P` (height mm / pitch deg, each
+/// positive and finite; at most 50 mm and 5 deg, beyond which no reference is worth a diagnosis).
+fn parse_blind_noise(s: &str) -> Result<BlindNoise, String> {
+    match s {
+        "precise" => return Ok(BlindNoise::Precise),
+        "field" => return Ok(BlindNoise::Field),
+        "both" => return Ok(BlindNoise::Both),
+        _ => {}
+    }
+    let usage = "expected precise, field, both or H/P (height noise mm / pitch noise deg, e.g. 1.0/0.05)";
+    let (h, p) = s.split_once('/').ok_or_else(|| format!("`{s}`: {usage}"))?;
+    let num = |t: &str, what: &str, max: f64| -> Result<f64, String> {
+        let v: f64 = t.trim().parse().map_err(|_| format!("`{s}`: {what} `{t}` is not a number; {usage}"))?;
+        if v.is_finite() && v > 0.0 && v <= max {
+            Ok(v)
+        } else {
+            Err(format!("`{s}`: {what} {v} is outside (0, {max}]"))
+        }
+    };
+    Ok(BlindNoise::Custom(Noise {
+        sigma_h_mm: num(h, "height noise (mm)", 50.0)?,
+        sigma_pitch_deg: num(p, "pitch noise (deg)", 5.0)?,
+    }))
+}
+
+/// Default rows per support of a blind dataset at `noise` for support `g`
+/// ([`DiagnoseArgs::blind_rows`]): as many as give the sensor offsets the Cramer-Rao bound
+/// ([`Noise::offset_bound_per_row_mm`], at the middle of the twin's height band) that
+/// [`FIELD_ROWS`] give them at the field reference's noise, and never fewer than
+/// [`PRECISE_ROWS`]. That is exactly the presets' 400 and 1200 rows; 0.3 mm / 0.1 deg needs about
+/// 1070 (the pitch fixes the offsets' difference), 1 mm / 0.05 deg the 400.
+fn default_rows(g: &shieldpose_kinematics::Geometry, noise: Noise) -> usize {
+    let mid = TwinDesign::default().height_mm;
+    let at = |n: Noise| n.offset_bound_per_row_mm(g, 0.5 * (mid.0 + mid.1));
+    let (Some(b), Some(f)) = (at(noise), at(Noise::FIELD)) else { return FIELD_ROWS };
+    let ratio = (b[0] / f[0]).max(b[1] / f[1]);
+    ((FIELD_ROWS as f64 * ratio * ratio).ceil() as usize).max(PRECISE_ROWS)
 }
 
 /// Arguments of `shieldpose diagnose`.
@@ -58,12 +101,15 @@ pub struct DiagnoseArgs {
     /// Source of the blind datasets.
     #[arg(long, value_enum, default_value = "twin", requires = "blind_check")]
     blind_check_source: BlindSource,
-    /// Reference noise of the blind datasets.
-    #[arg(long, value_enum, default_value = "both", requires = "blind_check")]
+    /// Reference noise of the blind datasets: `precise` (0.3 mm / 0.03 deg), `field` (2 mm /
+    /// 0.1 deg), `both` (one run each), or your reference's own as `H/P`, height noise in mm and
+    /// pitch noise in deg, one standard deviation each (e.g. `1.0/0.05`).
+    #[arg(long, value_name = "precise|field|both|H/P", value_parser = parse_blind_noise, default_value = "both", requires = "blind_check")]
     blind_noise: BlindNoise,
     /// Rows per blind dataset [default: 400 with the precise reference, 1200 with the field one,
     /// per support: with `--blind-supports K`, K times as many, so that each support's offsets
-    /// have the rows a one-support dataset gives them].
+    /// have the rows a one-support dataset gives them; with `--blind-noise H/P`, the rows that give
+    /// the offsets the bound 1200 rows give them at the field noise, at least 400].
     ///
     /// Why more for the field reference: at 2 mm / 0.1 deg no fit determines the two sensor
     /// offsets better than their Cramer-Rao bound, 0.215 mm (front) and 0.305 mm (rear) one
@@ -149,10 +195,11 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
             )
             .into());
         }
-        let noises: &[Noise] = match a.blind_noise {
-            BlindNoise::Precise => &[Noise::PRECISE],
-            BlindNoise::Field => &[Noise::FIELD],
-            BlindNoise::Both => &[Noise::PRECISE, Noise::FIELD],
+        let noises: Vec<Noise> = match a.blind_noise {
+            BlindNoise::Precise => vec![Noise::PRECISE],
+            BlindNoise::Field => vec![Noise::FIELD],
+            BlindNoise::Both => vec![Noise::PRECISE, Noise::FIELD],
+            BlindNoise::Custom(n) => vec![n],
         };
         if let Some(dir) = &a.blind_save {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -171,11 +218,16 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
         };
         let mut reports = Vec::new();
         let mut met = true;
-        for &noise in noises {
+        for noise in noises {
             let t0 = std::time::Instant::now();
-            let tag = if noise == Noise::PRECISE { "precise" } else { "field" };
-            let rows_per_support = if noise == Noise::PRECISE { PRECISE_ROWS } else { FIELD_ROWS };
-            let rows = a.blind_rows.unwrap_or(a.blind_supports.saturating_mul(rows_per_support));
+            let tag = if noise == Noise::PRECISE {
+                "precise"
+            } else if noise == Noise::FIELD {
+                "field"
+            } else {
+                "custom"
+            };
+            let rows = a.blind_rows.unwrap_or(a.blind_supports.saturating_mul(default_rows(&g, noise)));
             let per_support = rows / a.blind_supports;
             if per_support < MIN_ROWS_PER_SUPPORT {
                 return Err(anyhow!(
@@ -269,4 +321,44 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `--blind-noise` takes the presets or `H/P`, and says what is wrong with anything else.
+    #[test]
+    fn blind_noise_parses_presets_and_a_reference_of_ones_own() {
+        assert_eq!(parse_blind_noise("precise"), Ok(BlindNoise::Precise));
+        assert_eq!(parse_blind_noise("both"), Ok(BlindNoise::Both));
+        assert_eq!(
+            parse_blind_noise("1.0/0.05"),
+            Ok(BlindNoise::Custom(Noise { sigma_h_mm: 1.0, sigma_pitch_deg: 0.05 }))
+        );
+        for (bad, says) in [
+            ("fine", "expected precise"),
+            ("1.0", "expected precise"),
+            ("1.0/x", "`x` is not a number"),
+            ("0/0.1", "height noise (mm) 0 is outside"),
+            ("1/NaN", "pitch noise (deg) NaN is outside"),
+            ("1/9", "pitch noise (deg) 9 is outside"),
+        ] {
+            let e = parse_blind_noise(bad).unwrap_err();
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+    }
+
+    /// The presets keep their 400 and 1200 rows; a reference with the precise height but the
+    /// field's pitch needs nearly the field's rows, since the pitch fixes the offsets' difference.
+    #[test]
+    fn default_rows_follow_the_offsets_bound() {
+        let g = shieldpose_kinematics::Geometry::paper();
+        assert_eq!(default_rows(&g, Noise::PRECISE), PRECISE_ROWS);
+        assert_eq!(default_rows(&g, Noise::FIELD), FIELD_ROWS);
+        let mixed = default_rows(&g, Noise { sigma_h_mm: 0.3, sigma_pitch_deg: 0.1 });
+        assert!((1000..FIELD_ROWS).contains(&mixed), "{mixed}");
+        assert_eq!(default_rows(&g, Noise { sigma_h_mm: 1.0, sigma_pitch_deg: 0.05 }), PRECISE_ROWS);
+        assert!(default_rows(&g, Noise { sigma_h_mm: 3.0, sigma_pitch_deg: 0.2 }) > 3 * FIELD_ROWS);
+    }
 }
