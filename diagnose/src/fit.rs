@@ -37,10 +37,16 @@ impl Weights {
         Weights { sigma_h_mm, sigma_pitch_deg, h_mm_per_mn: 0.0, pitch_deg_per_mn: 0.0 }
     }
 
-    /// The (height mm, pitch deg) standard deviations of `row`.
+    /// The (height mm, pitch deg) standard deviations of `row`: the reference's noise at the
+    /// row's roof load, and the uncertainty of a pose whose pins could sit on more than one side
+    /// ([`RowModel::pin_spread`]) beside it.
     pub fn sigma(&self, row: &RowModel) -> [f64; 2] {
         let r = row.roof_load_n.max(0.0) * 1e-6;
-        [self.sigma_h_mm.hypot(self.h_mm_per_mn * r), self.sigma_pitch_deg.hypot(self.pitch_deg_per_mn * r)]
+        let [sh, sp] = row.pin_spread;
+        [
+            self.sigma_h_mm.hypot(self.h_mm_per_mn * r).hypot(sh),
+            self.sigma_pitch_deg.hypot(self.pitch_deg_per_mn * r).hypot(sp),
+        ]
     }
 }
 

@@ -219,6 +219,11 @@ pub struct RowModel {
     /// The expected sign of each link force, [`expected_sign`] of `link_n` with its uncertainty
     /// `link_sigma_n`: which way the links' pins sit in their clearance.
     pub link_sign: [f64; 2],
+    /// Half the spread of (height mm, pitch deg) over the poses of the pin sides this row could
+    /// sit on in equilibrium ([`pin_side_spread`]): zero where the statics fix one side. The
+    /// model's prediction of such a row is uncertain by that much whatever its parameters, so it
+    /// enters the row's weight ([`crate::fit::Weights::sigma`]) beside the reference's noise.
+    pub pin_spread: [f64; 2],
     /// Pin force on the canopy at E in the canopy frame (along u(theta6), along perp), N.
     pub pin_e_local_n: [f64; 2],
     /// The shield's transverse direction `perp(u(theta4))` in the canopy frame: the direction in
@@ -475,6 +480,7 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
         link_n,
         link_sigma_n,
         link_sign: link_signs(link_n, link_sigma_n),
+        pin_spread: [0.0; 2],
         pin_e_local_n: to_canopy_frame(&pose, [st.pin_e.x, st.pin_e.y]),
         shield_t_local: shield_t_local(&pose),
         shield_weight_t_n: shield_weight_t_n(g, &pose),
@@ -848,28 +854,58 @@ pub fn pin_equilibria(g: &Geometry, r: &RowModel, th: &Theta) -> u8 {
 /// The links' signs (as [`RowModel::link_sign`]) of the pin sides that [`pin_equilibria`]
 /// counts, for a row with clearance in `th`.
 pub fn sides_in_equilibrium(g: &Geometry, r: &RowModel, th: &Theta) -> impl Iterator<Item = [f64; 2]> {
-    PIN_SIDES.into_iter().filter(move |&side| {
-        side_link_forces(g, r, th, side).is_some_and(|(force, sigma)| {
-            (0..2).all(|k| force[k].signum() == side[k] || force[k].abs() <= PIN_SLACK_SIGMAS * sigma[k])
-        })
+    PIN_SIDES.into_iter().filter(move |&side| side_outcome(g, r, th, side).is_some_and(|(eq, _)| eq))
+}
+
+/// Half the spread of the exact change of (height mm, pitch deg) over the poses of the pin sides
+/// a row could sit on in equilibrium under `th` ([`sides_in_equilibrium`]; all four where none
+/// closes, as [`pin_equilibria`] counts them), for [`RowModel::pin_spread`]. Zero without
+/// clearance or where one side is the equilibrium. Which side such a row's pins took depends on
+/// how the support was loaded, which no input records: treating the two extremes as equally
+/// likely, `(max - min) / 2` is the standard deviation of the row's pose about their middle.
+pub fn pin_side_spread(g: &Geometry, r: &RowModel, th: &Theta) -> [f64; 2] {
+    if th[Effect::CLEARANCE] == 0.0 {
+        return [0.0; 2];
+    }
+    let outcomes: Vec<(bool, [f64; 2])> = PIN_SIDES.iter().filter_map(|&side| side_outcome(g, r, th, side)).collect();
+    let held: Vec<[f64; 2]> = outcomes.iter().filter(|(eq, _)| *eq).map(|(_, d)| *d).collect();
+    let poses: Vec<[f64; 2]> = match held.len() {
+        1 => return [0.0; 2],
+        0 => outcomes.iter().map(|(_, d)| *d).collect(),
+        _ => held,
+    };
+    core::array::from_fn(|k| {
+        let (lo, hi) =
+            poses.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), d| (lo.min(d[k]), hi.max(d[k])));
+        if hi >= lo { 0.5 * (hi - lo) } else { 0.0 }
     })
+}
+
+/// Whether the pins on `side` are an equilibrium of row `r` under `th` (the statics at the pose
+/// that side gives push each link's pins to it, or leave the link within [`PIN_SLACK_SIGMAS`] of
+/// slack; [`pin_equilibria`]), and the exact change of (height mm, pitch deg) that pose makes.
+/// `None` where that pose does not assemble or its statics are singular.
+fn side_outcome(g: &Geometry, r: &RowModel, th: &Theta, side: [f64; 2]) -> Option<(bool, [f64; 2])> {
+    let (force, sigma, delta) = side_link_forces(g, r, th, side)?;
+    let eq = (0..2).all(|k| force[k].signum() == side[k] || force[k].abs() <= PIN_SLACK_SIGMAS * sigma[k]);
+    Some((eq, delta))
 }
 
 /// The four sides of their holes the two links' pins can sit on, as the links' signs (rear,
 /// front; +1 compression, the link shortened by the clearance).
 pub const PIN_SIDES: [[f64; 2]; 4] = [[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]];
 
-/// The link forces (rear, front; N, compression positive) and their uncertainties
-/// ([`link_force_sigma_n`]) with the pins on `side` under the effects of `th`: the statics at the
-/// pose that side gives the support, with the row's column forces. `None` where that pose does
-/// not assemble or its statics are singular.
-fn side_link_forces(g: &Geometry, r: &RowModel, th: &Theta, side: [f64; 2]) -> Option<([f64; 2], [f64; 2])> {
+/// The link forces (rear, front; N, compression positive), their uncertainties
+/// ([`link_force_sigma_n`]) and the exact change of (height mm, pitch deg) with the pins on
+/// `side` under the effects of `th`: the statics at the pose that side gives the support, with
+/// the row's column forces. `None` where that pose does not assemble or its statics are singular.
+fn side_link_forces(g: &Geometry, r: &RowModel, th: &Theta, side: [f64; 2]) -> Option<([f64; 2], [f64; 2], [f64; 2])> {
     let mut q = *r;
     q.link_sign = side;
-    let (gp, pose, _) = perturbed_pose(g, &q, th)?;
+    let (gp, pose, delta) = perturbed_pose(g, &q, th)?;
     let (f1, f2) = (q.column_n[0], q.column_n[1]);
     let st = gp.statics(&pose, f1, f2)?;
-    Some(([st.rear_link_n, st.front_link_n], link_force_sigma_n(&gp, &pose, f1, f2)?))
+    Some(([st.rear_link_n, st.front_link_n], link_force_sigma_n(&gp, &pose, f1, f2)?, delta))
 }
 
 /// How many standard deviations of its computed force ([`link_force_sigma_n`]) a link may carry
@@ -899,6 +935,7 @@ pub fn second_order(g: &Geometry, rows: &mut [RowModel], th: &Theta) {
             r.pin_e_local_n = to_canopy_frame(&pose, [st.pin_e.x, st.pin_e.y]);
             r.shield_t_local = shield_t_local(&pose);
         }
+        r.pin_spread = pin_side_spread(g, r, th);
         let lin = predict(cols, r, th);
         r.resid = [r.resid_rigid[0] - (exact[0] - lin[0]), r.resid_rigid[1] - (exact[1] - lin[1])];
     }
@@ -991,8 +1028,8 @@ mod tests {
     /// A row whose links carry little (roof load about 2.7 MN, 3 010 mm from the tip, the canopy
     /// nearly level; a blind dataset's row): with 1.6 mm of clearance "rear link in compression,
     /// front in tension" (the rigid statics' sign) and the other way round are both equilibria
-    /// (so is a third side), more than 3 mm of height apart. Far from zero force only the
-    /// statics' side is.
+    /// (so is a third side), more than 3 mm of height apart, and the row's weight carries half
+    /// that. Far from zero force only the statics' side is.
     #[test]
     fn pins_near_zero_force_have_two_equilibria() {
         let g = Geometry::paper();
@@ -1015,12 +1052,20 @@ mod tests {
             q.link_sign = side;
             exact_delta(&g, &q, &th).unwrap()[0]
         };
-        assert!((height([1.0, -1.0]) - height([-1.0, 1.0])).abs() > 3.0);
+        let jump = (height([1.0, -1.0]) - height([-1.0, 1.0])).abs();
+        assert!(jump > 3.0);
+        // The row's pose is uncertain by at least half that jump (the spread covers every side
+        // in equilibrium), the far row's not at all.
+        let spread = pin_side_spread(&g, r, &th);
+        assert!(spread[0] >= 0.5 * jump - 1e-9 && spread[1] > 0.0, "{spread:?} {jump}");
         let far = &rows[1];
         assert!(far.link_n.iter().all(|n| n.abs() > 2.0e5), "{:?}", far.link_n);
         assert_eq!(pin_equilibria(&g, far, &th), 1);
+        assert_eq!(pin_side_spread(&g, far, &th), [0.0; 2]);
         // Without clearance every side is the same pose: one equilibrium.
-        assert_eq!(pin_equilibria(&g, r, &Theta::from([0.86, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])), 1);
+        let rigid_pins = Theta::from([0.86, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(pin_equilibria(&g, r, &rigid_pins), 1);
+        assert_eq!(pin_side_spread(&g, r, &rigid_pins), [0.0; 2]);
     }
 
     /// A row of a blind dataset (roof load 1.8 MN, rear link 2.5 kN against an uncertainty of
@@ -1041,7 +1086,7 @@ mod tests {
         let th = Theta::from([0.0, 1.9, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         let (mut strict, mut slack) = (0, 0);
         for side in PIN_SIDES {
-            let (n, sigma) = side_link_forces(&g, r, &th, side).unwrap();
+            let (n, sigma, _) = side_link_forces(&g, r, &th, side).unwrap();
             if n[0].signum() == side[0] && n[1].signum() == side[1] {
                 strict += 1;
             } else if (0..2).all(|k| n[k].signum() == side[k] || n[k].abs() <= PIN_SLACK_SIGMAS * sigma[k]) {

@@ -548,15 +548,22 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         let masks = if pass < 2 { 0..16u8 } else { FULL..FULL + 1 };
         let fits: Vec<FitResult> = masks.map(|m| fit(&cols, &all, m, w, groups)).collect();
         let full = fits.iter().find(|f| f.mask == FULL).expect("the full model is fitted in every pass");
-        let load2: Vec<f64> = rows.iter().map(|r| (r.roof_load_n.max(0.0) * 1e-6).powi(2)).collect();
+        // The reference's noise from the rows whose pins have one side to sit on (a row with more
+        // carries the uncertainty of its side besides, `RowModel::pin_spread`), unless those
+        // are fewer than half.
+        let one_side = |r: &&RowModel| r.pin_spread == [0.0; 2];
+        let use_all = 2 * rows.iter().filter(one_side).count() < n;
+        let scored: Vec<&RowModel> = rows.iter().filter(|r| use_all || one_side(r)).collect();
+        let load2: Vec<f64> = scored.iter().map(|r| (r.roof_load_n.max(0.0) * 1e-6).powi(2)).collect();
         let mut e2 = [Vec::with_capacity(n), Vec::with_capacity(n)];
-        for r in &rows {
+        for r in &scored {
             let d = predict(&cols, r, &full.theta);
             e2[0].push((r.resid[0] - d[0]).powi(2));
             e2[1].push((r.resid[1] - d[1]).powi(2));
         }
         // Degrees of freedom: half the full model's parameters per channel.
-        let dof_scale = n as f64 / (n as f64 - 0.5 * full.theta.len() as f64).max(1.0);
+        let m = scored.len() as f64;
+        let dof_scale = m / (m - 0.5 * full.theta.len() as f64).max(1.0);
         let (sh, gh) = variance_model(&e2[0], &load2, dof_scale, MIN_SIGMA_H_MM);
         let (sp, gp) = variance_model(&e2[1], &load2, dof_scale, MIN_SIGMA_PITCH_DEG);
         w = Weights { sigma_h_mm: sh, sigma_pitch_deg: sp, h_mm_per_mn: gh, pitch_deg_per_mn: gp };

@@ -102,6 +102,30 @@ pub struct TwinDesign {
     pub free_share: f64,
     /// Band of the elastic compliance multiplier `m` (sections of the steel defaults divided by it).
     pub elastic_multiplier: (f64, f64),
+    /// Band of the columns' effective bulk modulus where compression is true (MPa, uniform).
+    pub beta_e_mpa: (f64, f64),
+    /// Band of the pins' common diametral clearance where clearance is true (mm, uniform; each
+    /// class then within +-15 % of it).
+    pub clearance_mm: (f64, f64),
+    /// Band of each sensor offset's size where sensor_offset is true (mm, uniform, either sign).
+    pub offset_mm: (f64, f64),
+}
+
+impl TwinDesign {
+    /// This design with the effects drawn from wider bands than the default's, the stress case of
+    /// a reference whose effects are sized otherwise (`--blind-effect-sizes wide`): bulk modulus
+    /// 800..3500 MPa (emulsion with entrained air to stiff oil), clearance 0.3..3.5 mm (new to
+    /// worn pins), offsets 0.3..8 mm, elastic multiplier 0.4..2.5 (sections from 2.5 x stiffer
+    /// to 2.5 x softer than the steel defaults).
+    pub fn with_wide_effects(self) -> Self {
+        TwinDesign {
+            beta_e_mpa: (800.0, 3500.0),
+            clearance_mm: (0.3, 3.5),
+            offset_mm: (0.3, 8.0),
+            elastic_multiplier: (0.4, 2.5),
+            ..self
+        }
+    }
 }
 
 impl Default for TwinDesign {
@@ -117,6 +141,9 @@ impl Default for TwinDesign {
             pressure_noise_mpa: 0.05,
             elastic_multiplier: (0.6, 1.6),
             free_share: 0.15,
+            beta_e_mpa: (1200.0, 2400.0),
+            clearance_mm: (0.5, 2.0),
+            offset_mm: (1.0, 5.0),
         }
     }
 }
@@ -191,20 +218,22 @@ impl DatasetSource for TwinSource {
     }
 
     fn draw_truth(&mut self, effects: &[Effect], rng: &mut Rng) -> Truth {
+        let d = self.design;
         let mut t = Truth::NONE;
         for e in effects {
             match e {
-                Effect::Compression => t.beta_e_mpa = Some(rng.range(1200.0, 2400.0)),
+                Effect::Compression => t.beta_e_mpa = Some(rng.range(d.beta_e_mpa.0, d.beta_e_mpa.1)),
                 Effect::Clearance => {
-                    let c = rng.range(0.5, 2.0);
+                    let c = rng.range(d.clearance_mm.0, d.clearance_mm.1);
                     t.clearance_mm = Some([c * rng.range(0.85, 1.15), c * rng.range(0.85, 1.15)]);
                 }
                 Effect::Elastic => {
-                    let (lo, hi) = self.design.elastic_multiplier;
+                    let (lo, hi) = d.elastic_multiplier;
                     t.elastic_mm_per_mn = Some(self.elastic_compliances_mm_per_mn(rng.range(lo, hi)));
                 }
                 Effect::SensorOffset => {
-                    let mut o = || rng.range(1.0, 5.0) * if rng.uniform() < 0.5 { -1.0 } else { 1.0 };
+                    let mut o =
+                        || rng.range(d.offset_mm.0, d.offset_mm.1) * if rng.uniform() < 0.5 { -1.0 } else { 1.0 };
                     t.offsets_mm = Some([o(), o()]);
                 }
             }
@@ -304,6 +333,69 @@ mod tests {
         let data = src.dataset(&truth, Noise::PRECISE, rng.next_u64()).expect("twin dataset");
         let d = diagnose(&g, &data, &Options::default()).expect("diagnosis");
         (truth, d)
+    }
+
+    /// The hidden effects are drawn from the design's bands: the default's stay inside them, and
+    /// `with_wide_effects` reaches past them on both sides (so `--blind-effect-sizes wide` checks
+    /// sizes the default never draws).
+    #[test]
+    fn effect_sizes_come_from_the_design() {
+        let all = [Effect::Compression, Effect::Clearance, Effect::Elastic, Effect::SensorOffset];
+        let draw = |design: TwinDesign| {
+            let mut src = TwinSource::new(Geometry::paper(), 10);
+            src.design = design;
+            let mut rng = Rng::new(7);
+            (0..400).map(|_| src.draw_truth(&all, &mut rng)).collect::<Vec<_>>()
+        };
+        let d = TwinDesign::default();
+        let span = |ts: &[Truth], f: &dyn Fn(&Truth) -> f64| {
+            ts.iter().map(f).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)))
+        };
+        let beta = |t: &Truth| t.beta_e_mpa.unwrap();
+        let clear = |t: &Truth| t.clearance_mm.unwrap()[0];
+        let offset = |t: &Truth| t.offsets_mm.unwrap()[0].abs();
+        let narrow = draw(d);
+        let wide = draw(d.with_wide_effects());
+        let (lo, hi) = span(&narrow, &beta);
+        assert!(lo >= d.beta_e_mpa.0 && hi <= d.beta_e_mpa.1);
+        let (lo, hi) = span(&wide, &beta);
+        assert!(lo < d.beta_e_mpa.0 && hi > d.beta_e_mpa.1, "{lo} {hi}");
+        let (lo, hi) = span(&narrow, &clear);
+        assert!(lo >= 0.85 * d.clearance_mm.0 && hi <= 1.15 * d.clearance_mm.1);
+        let (lo, hi) = span(&wide, &clear);
+        assert!(lo < 0.85 * d.clearance_mm.0 && hi > 1.15 * d.clearance_mm.1, "{lo} {hi}");
+        let (lo, hi) = span(&narrow, &offset);
+        assert!(lo >= d.offset_mm.0 && hi <= d.offset_mm.1);
+        let (lo, hi) = span(&wide, &offset);
+        assert!(lo < d.offset_mm.0 && hi > d.offset_mm.1, "{lo} {hi}");
+    }
+
+    /// Clearance with elastic deformation where the roof load often sits near the links' neutral
+    /// point (a case of `--blind-effect-sizes wide`, seed 1): 60 of 400 rows have pins with more
+    /// than one side in equilibrium, and their jumps of up to 8 mm, fitted as if the model knew
+    /// each side, dragged the fit off (link and shield compliances at their bounds, the rows with
+    /// one side at 0.56 mm against 0.3 mm of noise, the noise read as 0.51 mm). Weighted by
+    /// their side's uncertainty ([`crate::model::RowModel::pin_spread`]), they leave the other
+    /// rows at the noise, the noise floor and the clearance right.
+    #[test]
+    fn rows_of_uncertain_pin_side_do_not_drag_the_fit() {
+        let mut src = TwinSource::new(Geometry::paper(), 400);
+        let truth = Truth {
+            clearance_mm: Some([1.7007431344815163, 1.7134028746398704]),
+            elastic_mm_per_mn: Some([0.09617185058251437, 0.13660774230470793, 1.0516492830845654]),
+            ..Truth::NONE
+        };
+        let data = src.dataset(&truth, Noise::PRECISE, 17742911016552802689).expect("twin dataset");
+        let d = diagnose(&Geometry::paper(), &data, &Options::default()).expect("diagnosis");
+        let text = crate::report::summary_text(&d);
+        assert_eq!(d.verdict, vec!["clearance", "elastic"], "{text}");
+        assert!(d.indeterminate_pin_lines.len() > 40, "{text}");
+        let [h, _] = d.shrink.heldout_rms_after_one_pin_equilibrium.expect("rows with one side");
+        assert!(h < 1.1 * Noise::PRECISE.sigma_h_mm, "{h}\n{text}");
+        assert!((d.noise.sigma_h_mm / Noise::PRECISE.sigma_h_mm - 1.0).abs() < 0.15, "{text}");
+        let c = d.effects.iter().find(|e| e.name == "clearance").and_then(|e| e.params.get("clearance_mm").copied());
+        let mean = 0.5 * (1.7007431344815163 + 1.7134028746398704);
+        assert!(c.is_some_and(|c| (c / mean - 1.0).abs() < 0.05), "{c:?}\n{text}");
     }
 
     /// Four supports of one type with a flexible canopy, each with its own sensor offsets (a case

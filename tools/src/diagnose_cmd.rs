@@ -25,6 +25,17 @@ pub enum BlindSource {
     Synthetic,
 }
 
+/// How large the twin's hidden effects are drawn in a blind check.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum EffectSizes {
+    /// Bulk modulus 1200..2400 MPa, clearance 0.5..2 mm, offsets 1..5 mm, elastic multiplier
+    /// 0.6..1.6.
+    Default,
+    /// Bulk modulus 800..3500 MPa, clearance 0.3..3.5 mm, offsets 0.3..8 mm, elastic multiplier
+    /// 0.4..2.5 (`TwinDesign::with_wide_effects`).
+    Wide,
+}
+
 /// Reference noise of the blind-check datasets: a preset, or the noise of the user's own
 /// reference (`--blind-noise 1.0/0.05`), so that the check can be run at the accuracy of the
 /// survey or bench a site has.
@@ -131,6 +142,11 @@ pub struct DiagnoseArgs {
     /// are not the ones the diagnosis is told (0.3: up to 30 % off).
     #[arg(long, requires = "blind_check")]
     blind_mass_spread: Option<f64>,
+    /// Twin only: how large the hidden effects are drawn: `default`, or `wide` for the stress
+    /// case of a reference whose effects are sized otherwise (bulk modulus 800..3500 MPa,
+    /// clearance 0.3..3.5 mm, offsets 0.3..8 mm, sections 2.5 x stiffer to 2.5 x softer).
+    #[arg(long, value_enum, default_value = "default", requires = "blind_check")]
+    blind_effect_sizes: EffectSizes,
     /// Supports per blind dataset: K datasets of the same hidden physics, each support with its
     /// own sensor offsets where the truth has them, interleaved as in a face log (the
     /// `support` column 1..K), the rows (K times the default, or `--blind-rows`) split among
@@ -188,10 +204,12 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
             );
         }
         if a.blind_check_source == BlindSource::Synthetic
-            && (a.blind_contact_spread != 0.0 || a.blind_mass_spread.is_some())
+            && (a.blind_contact_spread != 0.0
+                || a.blind_mass_spread.is_some()
+                || a.blind_effect_sizes != EffectSizes::Default)
         {
             return Err(anyhow!(
-                "--blind-contact-spread and --blind-mass-spread change the twin; the synthetic source has neither"
+                "--blind-contact-spread, --blind-mass-spread and --blind-effect-sizes change the twin; the synthetic source has none of them"
             )
             .into());
         }
@@ -212,6 +230,20 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                 let mut s = format!(", twin masses up to {:.0} % off the geometry file's", 100.0 * mass_spread);
                 if a.blind_contact_spread > 0.0 {
                     s += &format!(", roof contact changing per row by up to +-{} mm", a.blind_contact_spread);
+                }
+                if a.blind_effect_sizes == EffectSizes::Wide {
+                    let w = TwinDesign::default().with_wide_effects();
+                    s += &format!(
+                        ", wide effect sizes (bulk modulus {:.0}..{:.0} MPa, clearance {}..{} mm, offsets {}..{} mm, elastic multiplier {}..{})",
+                        w.beta_e_mpa.0,
+                        w.beta_e_mpa.1,
+                        w.clearance_mm.0,
+                        w.clearance_mm.1,
+                        w.offset_mm.0,
+                        w.offset_mm.1,
+                        w.elastic_multiplier.0,
+                        w.elastic_multiplier.1
+                    );
                 }
                 s
             }
@@ -267,6 +299,9 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                     twin = TwinSource::new(g, per_support);
                     twin.design.contact_spread_mm = a.blind_contact_spread;
                     twin.design.mass_spread = mass_spread;
+                    if a.blind_effect_sizes == EffectSizes::Wide {
+                        twin.design = twin.design.with_wide_effects();
+                    }
                     &mut twin
                 }
                 BlindSource::Synthetic => {
