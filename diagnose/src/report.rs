@@ -179,9 +179,10 @@ pub fn summary_text(d: &Diagnosis) -> String {
     }
     if !d.indeterminate_pin_lines.is_empty() {
         let lines: Vec<String> = d.indeterminate_pin_lines.iter().take(8).map(usize::to_string).collect();
+        let widest = d.points.iter().map(|p| 2.0 * p.pin_spread[0]).fold(0.0, f64::max);
         let _ = writeln!(
             s,
-            "  ! {} rows (lines {}{}): the links carry so little that their pins have no one side of their holes to sit on;\n      which one depends on how the support was loaded, so these rows' heights are uncertain by the clearance's jump (column pin_equilibria of residuals.csv)",
+            "  ! {} rows (lines {}{}): the links carry so little that their pins have no one side of their holes to sit on;\n      which one depends on how the support was loaded, so these rows' heights are uncertain by the clearance's jump,\n      up to {widest:.1} mm between sides; the fits weight them by it (columns pin_equilibria, pin_spread_h_mm of residuals.csv)",
             d.indeterminate_pin_lines.len(),
             lines.join(", "),
             if d.indeterminate_pin_lines.len() > 8 { ", ..." } else { "" }
@@ -386,12 +387,13 @@ pub fn report_files(d: &Diagnosis) -> Vec<(String, String)> {
 }
 
 /// Every used row's residuals as CSV: its input line, rigid height, roof load and load position
-/// (empty where the load has none), the link forces, their expected signs and how many sides of
-/// their holes the pins have in equilibrium, the rigid model's residual, the verdict's withheld
+/// (empty where the load has none), the link forces, their expected signs, how many sides of
+/// their holes the pins have in equilibrium and how far apart the poses of those sides lie (half
+/// their spread), the rigid model's residual, the verdict's withheld
 /// residual and each effect's alone (height mm, pitch deg). For looking at the misses row by row.
 pub fn residuals_csv(d: &Diagnosis) -> String {
     let mut s = String::from(
-        "line,height_mm,roof_load_kn,load_from_tip_mm,rear_link_kn,front_link_kn,rear_link_sign,front_link_sign,pin_equilibria,before_h_mm,before_pitch_deg,after_h_mm,after_pitch_deg",
+        "line,height_mm,roof_load_kn,load_from_tip_mm,rear_link_kn,front_link_kn,rear_link_sign,front_link_sign,pin_equilibria,pin_spread_h_mm,pin_spread_pitch_deg,before_h_mm,before_pitch_deg,after_h_mm,after_pitch_deg",
     );
     for e in Effect::ALL {
         let _ = write!(s, ",{0}_h_mm,{0}_pitch_deg", e.name());
@@ -401,7 +403,7 @@ pub fn residuals_csv(d: &Diagnosis) -> String {
         let pos = p.load_from_tip_mm.map_or(String::new(), |v| format!("{v:.1}"));
         let _ = write!(
             s,
-            "{},{:.3},{:.3},{pos},{:.3},{:.3},{:.3},{:.3},{},{:.4},{:.5},{:.4},{:.5}",
+            "{},{:.3},{:.3},{pos},{:.3},{:.3},{:.3},{:.3},{},{:.4},{:.5},{:.4},{:.5},{:.4},{:.5}",
             p.line,
             p.height_mm,
             p.roof_load_kn,
@@ -410,6 +412,8 @@ pub fn residuals_csv(d: &Diagnosis) -> String {
             p.link_sign[0],
             p.link_sign[1],
             p.pin_equilibria,
+            p.pin_spread[0],
+            p.pin_spread[1],
             p.before[0],
             p.before[1],
             p.after[0],

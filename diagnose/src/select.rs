@@ -351,6 +351,10 @@ pub struct RowPoint {
     /// How many sides of their holes the links' pins have in equilibrium under the verdict's
     /// clearance ([`crate::model::pin_equilibria`]; 1 without clearance).
     pub pin_equilibria: u8,
+    /// Half the spread of (height mm, pitch deg) over the poses of those sides under the
+    /// verdict ([`crate::model::pin_side_spread`]): how uncertain this row's pose is whatever the
+    /// model's parameters; zero where one side is the equilibrium.
+    pub pin_spread: [f64; 2],
     /// Rigid residual (mm, deg).
     pub before: [f64; 2],
     /// Withheld residual with the verdict (mm, deg).
@@ -768,11 +772,11 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         steps.push(ShrinkStep { model: Effect::mask_label(cur), heldout_rms_h_mm: h, heldout_rms_pitch_deg: p });
     }
     // Rows whose pins' side the clearance leaves open.
-    let pin_sides: Vec<u8> = if chosen & Effect::Clearance.bit() != 0 {
+    let (pin_sides, pin_spread): (Vec<u8>, Vec<[f64; 2]>) = if chosen & Effect::Clearance.bit() != 0 {
         let th = &full_fits[chosen as usize].theta;
-        rows.iter().map(|r| crate::model::pin_equilibria(g, r, th)).collect()
+        rows.iter().map(|r| (crate::model::pin_equilibria(g, r, th), crate::model::pin_side_spread(g, r, th))).unzip()
     } else {
-        vec![1; n]
+        (vec![1; n], vec![[0.0; 2]; n])
     };
     let determinate: Vec<[f64; 2]> =
         (0..n).filter(|&i| pin_sides[i] == 1).map(|i| heldout[chosen as usize][i]).collect();
@@ -801,6 +805,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             link_kn: r.link_n.map(|n| n / 1e3),
             link_sign: r.link_sign,
             pin_equilibria: pin_sides[i],
+            pin_spread: pin_spread[i],
             before: r.resid_rigid,
             after: heldout[chosen as usize][i],
             per_effect: Effect::ALL.map(|e| heldout[e.bit() as usize][i]),
@@ -1271,6 +1276,10 @@ mod tests {
         assert_eq!(d.shrink.heldout_rms_after_one_pin_equilibrium, Some([h, p]));
         let text = crate::report::summary_text(&d);
         assert!(text.contains(&format!("{} rows with one pin equilibrium", one.len())), "{text}");
+        // Those rows, and only those, carry the spread of their sides' poses, named in the text.
+        assert!(d.points.iter().all(|p| (p.pin_equilibria == 1) == (p.pin_spread == [0.0; 2])));
+        let widest = d.points.iter().map(|p| 2.0 * p.pin_spread[0]).fold(0.0, f64::max);
+        assert!(widest > 0.0 && text.contains(&format!("up to {widest:.1} mm between sides")), "{text}");
         // Without clearance there is nothing to score apart.
         let d = run(&Truth { beta_e_mpa: Some(1500.0), ..Truth::NONE }, &RowDesign::default(), Noise::PRECISE, 200, 10);
         assert!(d.indeterminate_pin_lines.is_empty());
@@ -1580,7 +1589,7 @@ mod tests {
         let (_, csv) = files.iter().find(|(n, _)| n == "residuals.csv").expect("residuals.csv");
         let mut lines = csv.lines();
         let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-        assert_eq!(header.len(), 21, "{header:?}");
+        assert_eq!(header.len(), 23, "{header:?}");
         let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no {name}"));
         let body: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
         assert_eq!(body.len(), d.rows_used);
@@ -1591,6 +1600,8 @@ mod tests {
             let after: f64 = row[col("after_h_mm")].parse().unwrap();
             assert!((before - p.before[0]).abs() < 1e-4 && (after - p.after[0]).abs() < 1e-4);
             assert!(row[col("sensor_offset_pitch_deg")].parse::<f64>().is_ok());
+            let spread: f64 = row[col("pin_spread_h_mm")].parse().unwrap();
+            assert!((spread - p.pin_spread[0]).abs() < 1e-4);
         }
     }
 }
