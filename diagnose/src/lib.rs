@@ -76,9 +76,12 @@
 //! withheld rows: K contiguous blocks in time order (`t_s` where every row of a support has it,
 //! else file order; K = 5; of each support's rows where there are several, so each block holds a
 //! stretch of every support), so each block is predicted by a fit that never saw its neighbours.
-//! Residuals are weighted by the noise floor of each channel, estimated from the residual scatter of the full model fitted on all rows: a constant (the
+//! Residuals are weighted by the noise floor of each channel, estimated from the residual scatter
+//! of the full model fitted on all rows whose pins have one side to sit on: a constant (the
 //! reference's noise) plus a part growing with the roof load (the effects' own model error, above
-//! all the unmeasured spread of the roof load over the canopy, see [`select`]). A subset with fewer
+//! all the unmeasured spread of the roof load over the canopy, see [`select`]). A row whose pins
+//! could sit on more than one side also carries the spread of those sides' poses
+//! ([`model::RowModel::pin_spread`]). A subset with fewer
 //! effects is preferred unless the best subset beats it on the withheld rows by more than noise:
 //! by more than twice the standard error of the paired per-row difference of withheld chi^2 and
 //! by more than a materiality margin ([`select::SelectionRule`]). The elastic compliances are

@@ -845,10 +845,7 @@ fn perturbed_pose(g: &Geometry, row: &RowModel, th: &Theta) -> Option<(Geometry,
 /// leverage on the height). Zero where no side closes (a force that passes through zero within
 /// the pose change); one without clearance (every side is the same pose).
 pub fn pin_equilibria(g: &Geometry, r: &RowModel, th: &Theta) -> u8 {
-    if th[Effect::CLEARANCE] == 0.0 {
-        return 1;
-    }
-    sides_in_equilibrium(g, r, th).count() as u8
+    pin_sides(g, r, th).0
 }
 
 /// The links' signs (as [`RowModel::link_sign`]) of the pin sides that [`pin_equilibria`]
@@ -864,21 +861,29 @@ pub fn sides_in_equilibrium(g: &Geometry, r: &RowModel, th: &Theta) -> impl Iter
 /// how the support was loaded, which no input records: treating the two extremes as equally
 /// likely, `(max - min) / 2` is the standard deviation of the row's pose about their middle.
 pub fn pin_side_spread(g: &Geometry, r: &RowModel, th: &Theta) -> [f64; 2] {
+    pin_sides(g, r, th).1
+}
+
+/// [`pin_equilibria`] and [`pin_side_spread`] of one row together, from one solve of each of the
+/// four sides' poses.
+pub fn pin_sides(g: &Geometry, r: &RowModel, th: &Theta) -> (u8, [f64; 2]) {
     if th[Effect::CLEARANCE] == 0.0 {
-        return [0.0; 2];
+        return (1, [0.0; 2]);
     }
     let outcomes: Vec<(bool, [f64; 2])> = PIN_SIDES.iter().filter_map(|&side| side_outcome(g, r, th, side)).collect();
     let held: Vec<[f64; 2]> = outcomes.iter().filter(|(eq, _)| *eq).map(|(_, d)| *d).collect();
+    let count = held.len() as u8;
     let poses: Vec<[f64; 2]> = match held.len() {
-        1 => return [0.0; 2],
+        1 => return (1, [0.0; 2]),
         0 => outcomes.iter().map(|(_, d)| *d).collect(),
         _ => held,
     };
-    core::array::from_fn(|k| {
+    let spread = core::array::from_fn(|k| {
         let (lo, hi) =
             poses.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), d| (lo.min(d[k]), hi.max(d[k])));
         if hi >= lo { 0.5 * (hi - lo) } else { 0.0 }
-    })
+    });
+    (count, spread)
 }
 
 /// Whether the pins on `side` are an equilibrium of row `r` under `th` (the statics at the pose

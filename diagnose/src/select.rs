@@ -774,7 +774,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
     // Rows whose pins' side the clearance leaves open.
     let (pin_sides, pin_spread): (Vec<u8>, Vec<[f64; 2]>) = if chosen & Effect::Clearance.bit() != 0 {
         let th = &full_fits[chosen as usize].theta;
-        rows.iter().map(|r| (crate::model::pin_equilibria(g, r, th), crate::model::pin_side_spread(g, r, th))).unzip()
+        rows.iter().map(|r| crate::model::pin_sides(g, r, th)).unzip()
     } else {
         (vec![1; n], vec![[0.0; 2]; n])
     };
