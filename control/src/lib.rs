@@ -18,4 +18,4 @@ pub mod controller;
 pub mod run;
 
 pub use controller::{Controller, TargetError};
-pub use run::{ControlError, ControlLoop, ControlSummary, publish_target, valve_frame};
+pub use run::{ControlError, ControlLoop, ControlSummary, TargetDelivery, publish_target, valve_frame};

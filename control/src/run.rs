@@ -264,8 +264,7 @@ impl ControlLoop {
     }
 
     fn publish_and_send(&mut self, all: bool) -> Result<(), ControlError> {
-        self.out.wall_clock_ns =
-            SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
+        self.out.wall_clock_ns = wall_clock_ns();
         let sample = self.valve.loan_uninit().map_err(ipc("loaning a valve sample"))?;
         sample.write_payload(*self.out).send().map_err(ipc("sending valve commands"))?;
         self.event
@@ -339,10 +338,28 @@ fn finish(lp: &mut ControlLoop) -> Result<ControlSummary, ControlError> {
     Ok(lp.summary)
 }
 
+/// What became of a record [`publish_target`] sent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TargetDelivery {
+    /// A control loop was subscribed to the target service when the record went out.
+    pub subscribed: bool,
+    /// The control loop has since run a whole cycle (seen on its valve service), and a cycle
+    /// drains the target service first: the record was read, accepted or refused (its log says
+    /// which). False when no such cycle came within the wait.
+    pub read: bool,
+}
+
+/// Least time the publisher stays after sending, also with no wait asked for: a few of a usual
+/// control period.
+const MIN_LINGER: Duration = Duration::from_millis(300);
+
 /// Publishes one target record on the target service of `instance` (what `shieldpose target`
-/// does) and waits up to `linger` for the control loop to receive it (the service keeps no
-/// history, so the publisher stays until a subscriber is connected and the record delivered).
-/// Returns whether a control loop was subscribed.
+/// does): waits up to `linger` for a control loop to subscribe, sends, and keeps the publisher
+/// until that loop has run a cycle begun after the record was out, or `linger` (at least
+/// [`MIN_LINGER`] after sending) is over. Why: the service keeps no history, and a subscriber that
+/// has not connected to a publisher by the time it goes away never sees its records, so a
+/// control loop slow to start its first cycle (a loaded or emulated machine) would lose the
+/// target; a fixed linger only narrows that race.
 ///
 /// # Errors
 /// [`ControlError::Ipc`].
@@ -351,7 +368,7 @@ pub fn publish_target(
     iceoryx2_config: Option<&std::path::Path>,
     record: TargetCommand,
     linger: Duration,
-) -> Result<bool, ControlError> {
+) -> Result<TargetDelivery, ControlError> {
     if let Some(path) = iceoryx2_config {
         let fp = FilePath::new(path.as_os_str().as_encoded_bytes()).map_err(ipc("iceoryx2 config path"))?;
         Config::setup_global_config_from_file(&fp).map_err(ipc("loading the iceoryx2 config"))?;
@@ -372,10 +389,53 @@ pub fn publish_target(
     }
     let subscribed = svc.dynamic_config().number_of_subscribers() > 0;
     publisher.update_connections().map_err(ipc("connecting to the control loop"))?;
+    let sent_ns = wall_clock_ns();
     let sample = publisher.loan_uninit().map_err(ipc("loaning a target record"))?;
     sample.write_payload(record).send().map_err(ipc("sending the target"))?;
-    // The record lives in this publisher's shared memory: stay longer than a control period
-    // (the loop drains targets once per cycle) so it is read before the publisher goes away.
-    let _ = node.wait(Duration::from_millis(300));
-    Ok(subscribed)
+    let until = (start + linger).max(Instant::now() + MIN_LINGER);
+    let read = subscribed && control_cycle_after(&node, &names, sent_ns, until)?;
+    Ok(TargetDelivery { subscribed, read })
+}
+
+/// Waits until `until` for the control loop of `names` to publish the valve commands of a cycle
+/// that began after `sent_ns` (wall clock): the cycle after the first one published later than
+/// that. Each cycle starts by draining the target service, so such a cycle has read whatever was
+/// sent by then. False at `until`, or on a termination signal.
+fn control_cycle_after(
+    node: &Node<ipc::Service>,
+    names: &ServiceNames,
+    sent_ns: u64,
+    until: Instant,
+) -> Result<bool, ControlError> {
+    let name: ServiceName = names.valve.as_str().try_into().map_err(ipc("valve service name"))?;
+    let mut valve: Option<Subscriber<ipc::Service, ValveCommands, ()>> = None;
+    let mut first_after: Option<u64> = None;
+    while Instant::now() < until {
+        if valve.is_none()
+            && let Ok(svc) = node.service_builder(&name).publish_subscribe::<ValveCommands>().open()
+        {
+            valve = Some(svc.subscriber_builder().create().map_err(ipc("valve subscriber"))?);
+        }
+        if let Some(sub) = &valve {
+            while let Some(s) = sub.receive().map_err(ipc("receiving valve commands"))? {
+                if s.wall_clock_ns <= sent_ns {
+                    continue;
+                }
+                match first_after {
+                    Some(c) if s.cycle > c => return Ok(true),
+                    Some(_) => {}
+                    None => first_after = Some(s.cycle),
+                }
+            }
+        }
+        if node.wait(Duration::from_millis(10)).is_err() {
+            break;
+        }
+    }
+    Ok(false)
+}
+
+/// `CLOCK_REALTIME` now (unix ns), as [`ValveCommands::wall_clock_ns`] carries it.
+fn wall_clock_ns() -> u64 {
+    SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
 }

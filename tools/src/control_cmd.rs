@@ -48,7 +48,8 @@ pub struct TargetArgs {
     /// Sent by a planner rather than an operator.
     #[arg(long)]
     planner: bool,
-    /// Wait up to this many seconds for a running control loop.
+    /// Wait up to this many seconds for a running control loop to subscribe and to read the
+    /// target (one control cycle after it was sent).
     #[arg(long, default_value_t = 2.0)]
     wait: f64,
 }
@@ -102,7 +103,9 @@ pub fn run_control(a: ControlArgs) -> Result<(), Failure> {
     }
 }
 
-/// Publishes one target (exit 0), 1 when no control loop was listening, 2 on bad arguments.
+/// Publishes one target: exit 0 once the control loop has read it (a cycle of it ran after the
+/// record went out; whether it accepted it, its log says), 1 when no control loop was listening
+/// or none ran a cycle within `--wait`, 2 on bad arguments.
 pub fn run_target(a: TargetArgs) -> Result<(), Failure> {
     if !(1..=255).contains(&a.support) {
         return Err(Failure::Usage(anyhow::anyhow!("--support {}: expected 1..=255", a.support)));
@@ -128,14 +131,20 @@ pub fn run_target(a: TargetArgs) -> Result<(), Failure> {
         layout_version: LAYOUT_VERSION,
     };
     let linger = Duration::from_secs_f64(a.wait.clamp(0.0, 3600.0));
-    let heard = publish_target(a.instance.as_deref(), None, record, linger).context("publishing the target")?;
-    if heard {
-        println!("target for support {} sent", a.support);
-        Ok(())
-    } else {
+    let d = publish_target(a.instance.as_deref(), None, record, linger).context("publishing the target")?;
+    if !d.subscribed {
         eprintln!(
             "shieldpose target: no control loop is subscribed to the target service (is `shieldpose control` running?)"
         );
         Err(Failure::Reported)
+    } else if !d.read {
+        eprintln!(
+            "shieldpose target: a control loop is subscribed but ran no cycle within --wait {} s, so the target may be lost (is it stalled? raise --wait)",
+            a.wait
+        );
+        Err(Failure::Reported)
+    } else {
+        println!("target for support {} sent", a.support);
+        Ok(())
     }
 }
