@@ -845,21 +845,15 @@ fn perturbed_pose(g: &Geometry, row: &RowModel, th: &Theta) -> Option<(Geometry,
 /// leverage on the height). Zero where no side closes (a force that passes through zero within
 /// the pose change); one without clearance (every side is the same pose).
 pub fn pin_equilibria(g: &Geometry, r: &RowModel, th: &Theta) -> u8 {
-    pin_sides(g, r, th).0
-}
-
-/// The links' signs (as [`RowModel::link_sign`]) of the pin sides that [`pin_equilibria`]
-/// counts, for a row with clearance in `th`.
-pub fn sides_in_equilibrium(g: &Geometry, r: &RowModel, th: &Theta) -> impl Iterator<Item = [f64; 2]> {
-    PIN_SIDES.into_iter().filter(move |&side| side_outcome(g, r, th, side).is_some_and(|(eq, _)| eq))
+    possible_sides(g, r, th).0
 }
 
 /// Half the spread of the exact change of (height mm, pitch deg) over the poses of the pin sides
-/// a row could sit on in equilibrium under `th` ([`sides_in_equilibrium`]; all four where none
-/// closes, as [`pin_equilibria`] counts them), for [`RowModel::pin_spread`]. Zero without
-/// clearance or where one side is the equilibrium. Which side such a row's pins took depends on
-/// how the support was loaded, which no input records: treating the two extremes as equally
-/// likely, `(max - min) / 2` is the standard deviation of the row's pose about their middle.
+/// a row could sit on under `th` ([`possible_sides`]), for [`RowModel::pin_spread`]. Zero
+/// without clearance or where one side is the equilibrium. Which side such a row's pins took
+/// depends on how the support was loaded, which no input records: treating the two extremes as
+/// equally likely, `(max - min) / 2` is the standard deviation of the row's pose about their
+/// middle.
 pub fn pin_side_spread(g: &Geometry, r: &RowModel, th: &Theta) -> [f64; 2] {
     pin_sides(g, r, th).1
 }
@@ -867,23 +861,39 @@ pub fn pin_side_spread(g: &Geometry, r: &RowModel, th: &Theta) -> [f64; 2] {
 /// [`pin_equilibria`] and [`pin_side_spread`] of one row together, from one solve of each of the
 /// four sides' poses.
 pub fn pin_sides(g: &Geometry, r: &RowModel, th: &Theta) -> (u8, [f64; 2]) {
-    if th[Effect::CLEARANCE] == 0.0 {
-        return (1, [0.0; 2]);
-    }
-    let outcomes: Vec<(bool, [f64; 2])> = PIN_SIDES.iter().filter_map(|&side| side_outcome(g, r, th, side)).collect();
-    let held: Vec<[f64; 2]> = outcomes.iter().filter(|(eq, _)| *eq).map(|(_, d)| *d).collect();
-    let count = held.len() as u8;
-    let poses: Vec<[f64; 2]> = match held.len() {
-        1 => return (1, [0.0; 2]),
-        0 => outcomes.iter().map(|(_, d)| *d).collect(),
-        _ => held,
-    };
+    let (count, sides) = possible_sides(g, r, th);
     let spread = core::array::from_fn(|k| {
-        let (lo, hi) =
-            poses.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), d| (lo.min(d[k]), hi.max(d[k])));
+        let (lo, hi) = sides
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.delta[k]), hi.max(p.delta[k])));
         if hi >= lo { 0.5 * (hi - lo) } else { 0.0 }
     });
     (count, spread)
+}
+
+/// The pin sides row `r` could sit on under `th`, each with the links' signs and the
+/// exact change of (height mm, pitch deg) its pose makes, and how many of them are equilibria
+/// ([`pin_equilibria`]): the sides in equilibrium, or every side whose pose assembles where none
+/// closes (the force passes through zero within the pose change, so the pins may sit anywhere).
+/// Without clearance every side is the same pose: one equilibrium, no list.
+pub fn possible_sides(g: &Geometry, r: &RowModel, th: &Theta) -> (u8, Vec<PinSide>) {
+    if th[Effect::CLEARANCE] == 0.0 {
+        return (1, Vec::new());
+    }
+    let outcomes: Vec<([f64; 2], bool, [f64; 2])> =
+        PIN_SIDES.iter().filter_map(|&side| side_outcome(g, r, th, side).map(|(eq, d)| (side, eq, d))).collect();
+    let count = outcomes.iter().filter(|(_, eq, _)| *eq).count() as u8;
+    let sides = outcomes.into_iter().filter(|(_, eq, _)| count == 0 || *eq);
+    (count, sides.map(|(sign, _, delta)| PinSide { sign, delta }).collect())
+}
+
+/// One side of their holes the links' pins could sit on ([`possible_sides`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PinSide {
+    /// The links' signs on this side, as [`RowModel::link_sign`] (rear, front).
+    pub sign: [f64; 2],
+    /// The exact change of (height mm, pitch deg) the pose of this side makes.
+    pub delta: [f64; 2],
 }
 
 /// Whether the pins on `side` are an equilibrium of row `r` under `th` (the statics at the pose

@@ -36,9 +36,7 @@
 use crate::DiagnoseError;
 use crate::fit::{FitResult, Weights, fit};
 use crate::input::{Dataset, SkippedRow};
-use crate::model::{
-    Effect, PIN_SIDES, RowModel, Sensitivity, Theta, predict, prepare, second_order, sides_in_equilibrium,
-};
+use crate::model::{Effect, RowModel, Sensitivity, Theta, possible_sides, predict, prepare, second_order};
 use serde::Serialize;
 use shieldpose_kinematics::{ColumnSpec, Geometry};
 use std::collections::BTreeMap;
@@ -465,18 +463,10 @@ fn misreads(g: &Geometry, data: &Dataset, rows: &[RowModel], th: &Theta, w: Weig
                 let d = predict(cols, q, th);
                 [r.resid[0] - d[0], r.resid[1] - d[1]]
             };
-            let sides: Vec<[f64; 2]> = if th[Effect::CLEARANCE] == 0.0 {
-                Vec::new()
-            } else {
-                let mut s: Vec<[f64; 2]> = sides_in_equilibrium(g, r, th).collect();
-                match s.len() {
-                    0 => PIN_SIDES.to_vec(),
-                    1 => Vec::new(),
-                    _ => {
-                        s.retain(|s| *s != r.link_sign);
-                        s
-                    }
-                }
+            // The other sides the pins could sit on, where the statics fix none.
+            let sides: Vec<[f64; 2]> = match possible_sides(g, r, th) {
+                (1, _) => Vec::new(),
+                (_, sides) => sides.into_iter().map(|p| p.sign).filter(|s| *s != r.link_sign).collect(),
             };
             std::iter::once(at(r)).chain(sides.into_iter().map(|s| at(&RowModel { link_sign: s, ..*r }))).collect()
         })
