@@ -167,6 +167,14 @@ pub struct BlindCase {
     /// The same over the rows whose pins have exactly one side in equilibrium (all rows but
     /// [`Diagnosis::indeterminate_pin_lines`]): what is left where the inputs determine the pose.
     pub heldout_h_over_noise_determinate: f64,
+    /// Withheld height error after correction over the uncertainty the diagnosis states for each
+    /// row, over all rows: the RMS of `after_h / sqrt(noise^2 + spread^2)`, with the true noise
+    /// and the row's pin-side spread ([`crate::select::RowPoint::pin_spread`], from the poses of the
+    /// sides, not from the residuals). About 1 where the diagnosis knows how far it can trust
+    /// each row, rows of uncertain pin side included; above 1 where it claims more than it knows.
+    /// Equal to [`Self::heldout_h_over_noise`] where every row has one pin side. Information,
+    /// not a target.
+    pub heldout_h_over_stated: f64,
     /// Relative error of beta_e when compression is true and named.
     pub beta_rel_error: Option<f64>,
     /// Relative error of the clearance (vs the mean of both classes) when true and named.
@@ -213,6 +221,8 @@ pub struct BlindReport {
     pub max_heldout_h_over_noise: f64,
     /// Largest of [`BlindCase::heldout_h_over_noise_determinate`] (information, not a target).
     pub max_heldout_h_over_noise_determinate: f64,
+    /// Largest of [`BlindCase::heldout_h_over_stated`] (information, not a target).
+    pub max_heldout_h_over_stated: f64,
     /// Largest relative beta_e error.
     pub max_beta_rel_error: Option<f64>,
     /// Largest relative clearance error.
@@ -367,11 +377,19 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
             .heldout_rms_after_one_pin_equilibrium
             .map_or(d.shrink.heldout_rms_h_mm_after, |[h, _]| h)
             / noise.sigma_h_mm,
+        heldout_h_over_stated: over_stated(d, noise.sigma_h_mm),
         beta_rel_error,
         clearance_rel_error,
         offset_abs_error_mm,
         misreads: d.misread_lines.len(),
     }
+}
+
+/// [`BlindCase::heldout_h_over_stated`] of `d` against the height noise `sigma_h_mm`.
+pub(crate) fn over_stated(d: &Diagnosis, sigma_h_mm: f64) -> f64 {
+    let n = d.points.len().max(1) as f64;
+    let sum: f64 = d.points.iter().map(|p| p.after[0].powi(2) / (sigma_h_mm.powi(2) + p.pin_spread[0].powi(2))).sum();
+    (sum / n).sqrt()
 }
 
 fn summarize(source: &dyn DatasetSource, noise: Noise, cases: Vec<BlindCase>, failures: Vec<String>) -> BlindReport {
@@ -400,6 +418,7 @@ fn summarize(source: &dyn DatasetSource, noise: Noise, cases: Vec<BlindCase>, fa
             .iter()
             .map(|c| c.heldout_h_over_noise_determinate)
             .fold(0.0, f64::max),
+        max_heldout_h_over_stated: cases.iter().map(|c| c.heldout_h_over_stated).fold(0.0, f64::max),
         max_beta_rel_error: max_opt(&|c| c.beta_rel_error),
         max_clearance_rel_error: max_opt(&|c| c.clearance_rel_error),
         max_offset_abs_error_mm: max_opt(&|c| c.offset_abs_error_mm),
@@ -505,6 +524,14 @@ impl BlindReport {
             within(|c| c.heldout_h_over_noise_determinate),
             self.cases.len()
         );
+        let _ = writeln!(
+            s,
+            "  all rows over noise and their pin-side spread  worst {:.2}, {} of {} within {} x (information: whether each row's stated uncertainty holds)",
+            self.max_heldout_h_over_stated,
+            within(|c| c.heldout_h_over_stated),
+            self.cases.len(),
+            targets::HELDOUT_H_OVER_NOISE
+        );
         let pct = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{:.1} %", 100.0 * v));
         let _ = writeln!(s, "bulk modulus error, worst          {}", pct(self.max_beta_rel_error));
         let _ = writeln!(s, "clearance error, worst             {}", pct(self.max_clearance_rel_error));
@@ -530,7 +557,7 @@ impl BlindReport {
         }
         let _ = writeln!(
             s,
-            "\nper case (truth -> verdict, withheld h RMS / noise (rows with one pin equilibrium), parameter errors)"
+            "\nper case (truth -> verdict, withheld h RMS / noise (rows with one pin equilibrium; all rows / noise and pin-side spread), parameter errors)"
         );
         for c in &self.cases {
             let mut e = String::new();
@@ -548,12 +575,13 @@ impl BlindReport {
             }
             let _ = writeln!(
                 s,
-                "  {} {:<26} -> {:<26} {:5.2} ({:.2}){e}",
+                "  {} {:<26} -> {:<26} {:5.2} ({:.2}; {:.2}){e}",
                 if c.exact { " " } else { "x" },
                 c.truth_label,
                 c.verdict_label,
                 c.heldout_h_over_noise,
-                c.heldout_h_over_noise_determinate
+                c.heldout_h_over_noise_determinate,
+                c.heldout_h_over_stated
             );
         }
         let _ = writeln!(s, "\ntargets");

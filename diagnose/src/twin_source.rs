@@ -398,6 +398,33 @@ mod tests {
         assert!(c.is_some_and(|c| (c / mean - 1.0).abs() < 0.05), "{c:?}\n{text}");
     }
 
+    /// The worst blind dataset over all rows (precise seed 3, dataset 0: clearance and elastic,
+    /// 1.9 mm of clearance): 70 of its 400 rows have pins with more than one side in
+    /// equilibrium, their heights up to 7 mm apart, and the twin's pins sit on sides the inputs do
+    /// not fix, so the withheld height is far above the noise over all rows. The diagnosis says
+    /// how uncertain each of those rows is (its pin-side spread): over all rows the error is
+    /// within 1.3 x that stated uncertainty, and over the rows with one side within 1.1 x the
+    /// noise.
+    #[test]
+    fn rows_of_uncertain_pin_side_are_off_by_their_stated_spread() {
+        let mut src = TwinSource::new(Geometry::paper(), 400);
+        let truth = Truth {
+            clearance_mm: Some([1.9238457038858034, 1.9237902274678325]),
+            elastic_mm_per_mn: Some([0.21416911872899105, 0.30421749819458954, 2.34196179865491]),
+            ..Truth::NONE
+        };
+        let data = src.dataset(&truth, Noise::PRECISE, 16184226688143867045).expect("twin dataset");
+        let d = diagnose(&Geometry::paper(), &data, &Options::default()).expect("diagnosis");
+        let text = crate::report::summary_text(&d);
+        assert_eq!(d.verdict, vec!["clearance", "elastic"], "{text}");
+        let sigma = Noise::PRECISE.sigma_h_mm;
+        assert!(d.shrink.heldout_rms_h_mm_after > 3.0 * sigma, "{text}");
+        let [h, _] = d.shrink.heldout_rms_after_one_pin_equilibrium.expect("rows with one side");
+        assert!(h < 1.1 * sigma, "{h}\n{text}");
+        let stated = crate::blind::over_stated(&d, sigma);
+        assert!(stated < 1.3, "{stated}\n{text}");
+    }
+
     /// Four supports of one type with a flexible canopy, each with its own sensor offsets (a case
     /// of the twin's blind check with `--blind-supports 4`, its masses not spread): the joint fit
     /// of 17 parameters, started at `phi = 0` (no canopy bending), ran into a minimum with
@@ -518,6 +545,13 @@ mod tests {
             assert_eq!(Effect::mask_label(verdict), case.verdict_label, "dataset {k}");
             let h_over_noise = d.shrink.heldout_rms_h_mm_after / Noise::FIELD.sigma_h_mm;
             assert_eq!(h_over_noise.to_bits(), case.heldout_h_over_noise.to_bits(), "dataset {k}");
+            // The stated uncertainty only adds the pin-side spread to the noise: never above the
+            // noise ratio, equal to it where no row has a spread.
+            let ratio = case.heldout_h_over_stated / case.heldout_h_over_noise;
+            assert!(ratio <= 1.0 + 1e-12, "dataset {k}: {ratio}");
+            if d.points.iter().all(|p| p.pin_spread[0] == 0.0) {
+                assert!((ratio - 1.0).abs() < 1e-9, "dataset {k}: {ratio}");
+            }
         }
         // Interval coverage counts only cases that carry the flag.
         for (k, (inside, n)) in r.ci95_coverage.into_iter().enumerate() {
