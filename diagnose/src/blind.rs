@@ -194,7 +194,9 @@ pub struct BlindCase {
     /// front and rear offsets' errors are nearly one; 4 supports: 0.81).
     pub offsets_in_ci95: Option<(usize, usize)>,
     /// Rows the diagnosis left out as misreads of the reference ([`Diagnosis::misread_lines`]):
-    /// a blind source makes no blunders, so each is a good row lost.
+    /// a blind source makes no blunders, so with normal noise each is a good row lost (with the
+    /// twin's heavy-tailed noise, [`crate::twin_source::TwinDesign::noise_dof`], some rows are
+    /// as far off as a blunder).
     pub misreads: usize,
 }
 
@@ -502,7 +504,7 @@ impl BlindReport {
         );
         let _ = writeln!(
             s,
-            "rows left out as misreads          {} in {} of {} datasets (the source makes no blunders)",
+            "rows left out as misreads          {} in {} of {} datasets (the source makes no blunders: with normal noise each is a good row lost)",
             self.cases.iter().map(|c| c.misreads).sum::<usize>(),
             self.cases.iter().filter(|c| c.misreads > 0).count(),
             self.cases.len()

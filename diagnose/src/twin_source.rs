@@ -33,7 +33,8 @@
 //! lengths the system knows (see the mapping below), `p_front_mpa`, `p_rear_mpa` = the twin's
 //! group pressures plus Gaussian sensor noise [`TwinDesign::pressure_noise_mpa`], and
 //! `h_meas_mm`, `pitch_meas_deg` = the twin's true tip height and pitch plus the reference noise
-//! ([`Noise`]). Rows are in draw order (no sorting), `t_s` is the row index.
+//! ([`Noise`]; normal, or a Student t of the same standard deviation with
+//! [`TwinDesign::noise_dof`]). Rows are in draw order (no sorting), `t_s` is the row index.
 //!
 //! # Mapping of the hidden truth to the twin ([`Truth`] is in the diagnosis's meanings)
 //!
@@ -97,6 +98,11 @@ pub struct TwinDesign {
     pub mass_spread: f64,
     /// Pressure sensor noise (MPa, one standard deviation).
     pub pressure_noise_mpa: f64,
+    /// Degrees of freedom of a Student t that the reference's height and pitch noise is drawn
+    /// from, scaled to the noise's standard deviation (at least [`MIN_NOISE_DOF`], for a finite
+    /// variance): heavier tails than a normal's, the stress case of a reference whose sightings
+    /// are now and then poor. `None` (the default): normal.
+    pub noise_dof: Option<u32>,
     /// Share of rows taken with the support lowered from the roof (self-weight only: the link
     /// and pin forces then point other ways than under a roof load).
     pub free_share: f64,
@@ -139,11 +145,31 @@ impl Default for TwinDesign {
             contact_spread_mm: 0.0,
             mass_spread: 0.10,
             pressure_noise_mpa: 0.05,
+            noise_dof: None,
             elastic_multiplier: (0.6, 1.6),
             free_share: 0.15,
             beta_e_mpa: (1200.0, 2400.0),
             clearance_mm: (0.5, 2.0),
             offset_mm: (1.0, 5.0),
+        }
+    }
+}
+
+/// Fewest degrees of freedom of [`TwinDesign::noise_dof`]: a Student t has a finite variance
+/// only above 2.
+pub const MIN_NOISE_DOF: u32 = 3;
+
+/// One draw of the reference's noise at unit standard deviation: normal, or with `dof` a Student
+/// t, `z / sqrt(chi2_nu / nu)` (the chi-square as the sum of `nu` squared normals) scaled by
+/// `sqrt((nu - 2) / nu)`, its standard deviation's inverse.
+fn reference_noise(dof: Option<u32>, rng: &mut Rng) -> f64 {
+    let z = rng.normal();
+    match dof {
+        None => z,
+        Some(k) => {
+            let nu = f64::from(k.max(MIN_NOISE_DOF));
+            let chi2: f64 = (0..k.max(MIN_NOISE_DOF)).map(|_| rng.normal().powi(2)).sum();
+            z / (chi2 / nu).sqrt() * ((nu - 2.0) / nu).sqrt()
         }
     }
 }
@@ -290,8 +316,8 @@ impl DatasetSource for TwinSource {
                 s_rear_mm: known[1] + offsets[1],
                 p_front_mpa: eq.pressure_mpa[0] + d.pressure_noise_mpa * rng.normal(),
                 p_rear_mpa: eq.pressure_mpa[1] + d.pressure_noise_mpa * rng.normal(),
-                h_meas_mm: eq.pose.height_mm + noise.sigma_h_mm * rng.normal(),
-                pitch_meas_deg: eq.pose.pitch_deg() + noise.sigma_pitch_deg * rng.normal(),
+                h_meas_mm: eq.pose.height_mm + noise.sigma_h_mm * reference_noise(d.noise_dof, &mut rng),
+                pitch_meas_deg: eq.pose.pitch_deg() + noise.sigma_pitch_deg * reference_noise(d.noise_dof, &mut rng),
                 support: None,
                 t_s: Some(rows.len() as f64),
             });
@@ -396,6 +422,22 @@ mod tests {
         let c = d.effects.iter().find(|e| e.name == "clearance").and_then(|e| e.params.get("clearance_mm").copied());
         let mean = 0.5 * (1.7007431344815163 + 1.7134028746398704);
         assert!(c.is_some_and(|c| (c / mean - 1.0).abs() < 0.05), "{c:?}\n{text}");
+    }
+
+    /// The heavy-tailed reference noise keeps the noise's standard deviation (dof 5, whose
+    /// sample variance converges: 200 000 draws, within 1 %) and has the tails of a t: beyond
+    /// 4 sigma about 0.4 % of the draws, against 0.006 % of a normal's.
+    #[test]
+    fn student_t_noise_keeps_the_standard_deviation_with_heavier_tails() {
+        let n = 200_000;
+        let mut rng = Rng::new(7);
+        let t: Vec<f64> = (0..n).map(|_| reference_noise(Some(5), &mut rng)).collect();
+        let sd = (t.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+        assert!((sd - 1.0).abs() < 0.01, "{sd}");
+        let beyond = |v: &[f64]| v.iter().filter(|x| x.abs() > 4.0).count() as f64 / v.len() as f64;
+        assert!((0.002..0.006).contains(&beyond(&t)), "{}", beyond(&t));
+        let z: Vec<f64> = (0..n).map(|_| reference_noise(None, &mut rng)).collect();
+        assert!(beyond(&z) < 0.0003, "{}", beyond(&z));
     }
 
     /// The worst blind dataset over all rows (precise seed 3, dataset 0: clearance and elastic,

@@ -9,7 +9,7 @@ use anyhow::{Context, anyhow};
 use shieldpose_config::SupportConfig;
 use shieldpose_diagnose::blind::{BlindDataset, DatasetSource, MultiSupport, SyntheticSource, blind_check_observed};
 use shieldpose_diagnose::synth::{Noise, RowDesign, to_csv};
-use shieldpose_diagnose::twin_source::{TwinDesign, TwinSource};
+use shieldpose_diagnose::twin_source::{MIN_NOISE_DOF, TwinDesign, TwinSource};
 use shieldpose_diagnose::{Options, diagnose, parse_csv, report};
 use std::io::IsTerminal as _;
 use std::path::PathBuf;
@@ -147,6 +147,13 @@ pub struct DiagnoseArgs {
     /// clearance 0.3..3.5 mm, offsets 0.3..8 mm, sections 2.5 x stiffer to 2.5 x softer).
     #[arg(long, value_enum, default_value = "default", requires = "blind_check")]
     blind_effect_sizes: EffectSizes,
+    /// Twin only: draw the reference's height and pitch noise from a Student t with this many
+    /// degrees of freedom (3..=100), scaled to the same standard deviation [default: normal].
+    /// The stress case of a reference with heavier tails than a normal's, a survey whose
+    /// sightings are now and then poor (beyond 4 sigma: one row in 160 with 3, one in 210 with 4,
+    /// where a normal gives one in 16 000).
+    #[arg(long, value_name = "NU", requires = "blind_check")]
+    blind_noise_dof: Option<u32>,
     /// Supports per blind dataset: K datasets of the same hidden physics, each support with its
     /// own sensor offsets where the truth has them, interleaved as in a face log (the
     /// `support` column 1..K), the rows (K times the default, or `--blind-rows`) split among
@@ -203,13 +210,20 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                 anyhow!("--blind-mass-spread {spread} is outside 0..=0.9 (a share of the configured masses)").into()
             );
         }
+        if let Some(dof) = a.blind_noise_dof.filter(|k| !(MIN_NOISE_DOF..=100).contains(k)) {
+            return Err(anyhow!(
+                "--blind-noise-dof {dof} is outside {MIN_NOISE_DOF}..=100 (a Student t has a finite standard deviation only above 2 degrees of freedom; above 100 it is a normal)"
+            )
+            .into());
+        }
         if a.blind_check_source == BlindSource::Synthetic
             && (a.blind_contact_spread != 0.0
                 || a.blind_mass_spread.is_some()
-                || a.blind_effect_sizes != EffectSizes::Default)
+                || a.blind_effect_sizes != EffectSizes::Default
+                || a.blind_noise_dof.is_some())
         {
             return Err(anyhow!(
-                "--blind-contact-spread, --blind-mass-spread and --blind-effect-sizes change the twin; the synthetic source has none of them"
+                "--blind-contact-spread, --blind-mass-spread, --blind-effect-sizes and --blind-noise-dof change the twin; the synthetic source has none of them"
             )
             .into());
         }
@@ -230,6 +244,9 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                 let mut s = format!(", twin masses up to {:.0} % off the geometry file's", 100.0 * mass_spread);
                 if a.blind_contact_spread > 0.0 {
                     s += &format!(", roof contact changing per row by up to +-{} mm", a.blind_contact_spread);
+                }
+                if let Some(dof) = a.blind_noise_dof {
+                    s += &format!(", reference noise a Student t with {dof} degrees of freedom");
                 }
                 if a.blind_effect_sizes == EffectSizes::Wide {
                     let w = TwinDesign::default().with_wide_effects();
@@ -299,6 +316,7 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                     twin = TwinSource::new(g, per_support);
                     twin.design.contact_spread_mm = a.blind_contact_spread;
                     twin.design.mass_spread = mass_spread;
+                    twin.design.noise_dof = a.blind_noise_dof;
                     if a.blind_effect_sizes == EffectSizes::Wide {
                         twin.design = twin.design.with_wide_effects();
                     }

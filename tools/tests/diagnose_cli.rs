@@ -20,8 +20,13 @@ fn blind_check_usage_errors_name_the_option() {
         (&["--blind-check", "1", "--blind-noise", "fine"][..], "expected precise, field, both or H/P"),
         (
             &["--blind-check", "1", "--blind-check-source", "synthetic", "--blind-effect-sizes", "wide"][..],
-            "--blind-effect-sizes change the twin",
+            "change the twin; the synthetic source has none of them",
         ),
+        (
+            &["--blind-check", "1", "--blind-check-source", "synthetic", "--blind-noise-dof", "4"][..],
+            "--blind-noise-dof change the twin",
+        ),
+        (&["--blind-check", "1", "--blind-noise-dof", "2"][..], "--blind-noise-dof 2 is outside 3..=100"),
         (&["--blind-check", "1", "--blind-effect-sizes", "huge"][..], "invalid value 'huge'"),
         (&["--blind-effect-sizes", "wide"][..], "--blind-check"),
     ] {
@@ -32,7 +37,7 @@ fn blind_check_usage_errors_name_the_option() {
 }
 
 /// A reference noise of one's own reaches the datasets: the JSON report carries it, and the
-/// closing line names the wide effect sizes.
+/// closing line names the wide effect sizes and the heavy-tailed noise.
 #[test]
 fn blind_check_runs_at_a_custom_noise() {
     let o = diagnose(&["--blind-check", "1", "--blind-noise", "1.0/0.05", "--blind-rows", "120", "--json"]);
@@ -50,8 +55,11 @@ fn blind_check_runs_at_a_custom_noise() {
         "120",
         "--blind-effect-sizes",
         "wide",
+        "--blind-noise-dof",
+        "4",
     ]);
     assert!(matches!(o.status.code(), Some(0 | 1)), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("wide effect sizes (bulk modulus 800..3500 MPa"), "{text}");
+    assert!(text.contains("reference noise a Student t with 4 degrees of freedom"), "{text}");
 }
