@@ -27,7 +27,8 @@
 //!   the relief valve) are discarded and redrawn.
 //!
 //! The twin's own masses differ from the configured ones by up to +-[`TwinDesign::mass_spread`]
-//! (canopy and shield, drawn per dataset), as a real support's would.
+//! (canopy and shield, drawn per dataset), as a real support's would, and with
+//! [`TwinDesign::cg_spread_mm`] their centres of gravity too.
 //!
 //! The reported row is what a survey of that support would log: `s_front_mm`, `s_rear_mm` = the
 //! lengths the system knows (see the mapping below), `p_front_mpa`, `p_rear_mpa` = the twin's
@@ -96,6 +97,11 @@ pub struct TwinDesign {
     pub contact_spread_mm: f64,
     /// Relative spread of the twin's canopy and shield masses around the configured ones.
     pub mass_spread: f64,
+    /// Half-width (mm) of a uniform shift of each coordinate of the twin's canopy and shield
+    /// centres of gravity (in each body's frame) from the configured ones, drawn per dataset:
+    /// the stress case of a support whose centres of gravity are not the ones the diagnosis is
+    /// told (`--blind-cg-spread`). 0 by default (no draw, so the datasets stay as without it).
+    pub cg_spread_mm: f64,
     /// Pressure sensor noise (MPa, one standard deviation).
     pub pressure_noise_mpa: f64,
     /// Degrees of freedom of a Student t that the reference's height and pitch noise is drawn
@@ -144,6 +150,7 @@ impl Default for TwinDesign {
             contact_length_mm: (3300.0, 4300.0),
             contact_spread_mm: 0.0,
             mass_spread: 0.10,
+            cg_spread_mm: 0.0,
             pressure_noise_mpa: 0.05,
             noise_dof: None,
             elastic_multiplier: (0.6, 1.6),
@@ -273,6 +280,13 @@ impl DatasetSource for TwinSource {
         let mut p: GeometryParams = *self.geometry.params();
         p.masses.canopy_kg *= 1.0 + d.mass_spread * rng.range(-1.0, 1.0);
         p.masses.shield_kg *= 1.0 + d.mass_spread * rng.range(-1.0, 1.0);
+        if d.cg_spread_mm > 0.0 {
+            for cg in [&mut p.masses.canopy_cg_mm, &mut p.masses.shield_cg_mm] {
+                for x in cg.iter_mut() {
+                    *x += d.cg_spread_mm * rng.range(-1.0, 1.0);
+                }
+            }
+        }
         if let Some(beta) = truth.beta_e_mpa {
             p.columns.bulk_modulus_mpa = beta;
         }
@@ -422,6 +436,24 @@ mod tests {
         let c = d.effects.iter().find(|e| e.name == "clearance").and_then(|e| e.params.get("clearance_mm").copied());
         let mean = 0.5 * (1.7007431344815163 + 1.7134028746398704);
         assert!(c.is_some_and(|c| (c / mean - 1.0).abs() < 0.05), "{c:?}\n{text}");
+    }
+
+    /// The centres of gravity's spread is drawn only when asked for: at 0 the datasets are bit
+    /// for bit those of the default design (every other blind run stays reproducible), and with
+    /// a spread the twin's self-weight moves, so the same draws give other pressures.
+    #[test]
+    fn cg_spread_is_drawn_only_when_asked_for() {
+        let truth = Truth { clearance_mm: Some([1.5, 1.5]), ..Truth::NONE };
+        let mut plain = TwinSource::new(Geometry::paper(), 60);
+        let a = plain.dataset(&truth, Noise::PRECISE, 5).expect("twin dataset");
+        let mut zero = TwinSource::new(Geometry::paper(), 60);
+        zero.design.cg_spread_mm = 0.0;
+        assert_eq!(zero.dataset(&truth, Noise::PRECISE, 5).expect("twin dataset").rows, a.rows);
+        let mut moved = TwinSource::new(Geometry::paper(), 60);
+        moved.design.cg_spread_mm = 200.0;
+        let b = moved.dataset(&truth, Noise::PRECISE, 5).expect("twin dataset");
+        assert_eq!(b.rows.len(), a.rows.len());
+        assert_ne!(b.rows, a.rows);
     }
 
     /// The heavy-tailed reference noise keeps the noise's standard deviation (dof 5, whose

@@ -142,6 +142,12 @@ pub struct DiagnoseArgs {
     /// are not the ones the diagnosis is told (0.3: up to 30 % off).
     #[arg(long, requires = "blind_check")]
     blind_mass_spread: Option<f64>,
+    /// Twin only: shift each coordinate of the twin's canopy and shield centres of gravity (along
+    /// and across each body) by up to this many mm from the geometry file's, drawn per dataset
+    /// [default: 0]. The stress case of a reference support whose centres of gravity are not the
+    /// ones the diagnosis is told: the shield's moves the link forces by about 8 kN per 100 mm.
+    #[arg(long, value_name = "MM", default_value_t = 0.0, requires = "blind_check")]
+    blind_cg_spread: f64,
     /// Twin only: how large the hidden effects are drawn: `default`, or `wide` for the stress
     /// case of a reference whose effects are sized otherwise (bulk modulus 800..3500 MPa,
     /// clearance 0.3..3.5 mm, offsets 0.3..8 mm, sections 2.5 x stiffer to 2.5 x softer).
@@ -205,6 +211,13 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
             )
             .into());
         }
+        if !(0.0..=500.0).contains(&a.blind_cg_spread) {
+            return Err(anyhow!(
+                "--blind-cg-spread {} mm is outside 0..=500 mm (a shift of the centres of gravity within the bodies)",
+                a.blind_cg_spread
+            )
+            .into());
+        }
         if let Some(spread) = a.blind_mass_spread.filter(|s| !(0.0..=0.9).contains(s)) {
             return Err(
                 anyhow!("--blind-mass-spread {spread} is outside 0..=0.9 (a share of the configured masses)").into()
@@ -219,11 +232,12 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
         if a.blind_check_source == BlindSource::Synthetic
             && (a.blind_contact_spread != 0.0
                 || a.blind_mass_spread.is_some()
+                || a.blind_cg_spread != 0.0
                 || a.blind_effect_sizes != EffectSizes::Default
                 || a.blind_noise_dof.is_some())
         {
             return Err(anyhow!(
-                "--blind-contact-spread, --blind-mass-spread, --blind-effect-sizes and --blind-noise-dof change the twin; the synthetic source has none of them"
+                "--blind-contact-spread, --blind-mass-spread, --blind-cg-spread, --blind-effect-sizes and --blind-noise-dof change the twin; the synthetic source has none of them"
             )
             .into());
         }
@@ -244,6 +258,9 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                 let mut s = format!(", twin masses up to {:.0} % off the geometry file's", 100.0 * mass_spread);
                 if a.blind_contact_spread > 0.0 {
                     s += &format!(", roof contact changing per row by up to +-{} mm", a.blind_contact_spread);
+                }
+                if a.blind_cg_spread > 0.0 {
+                    s += &format!(", centres of gravity up to +-{} mm off", a.blind_cg_spread);
                 }
                 if let Some(dof) = a.blind_noise_dof {
                     s += &format!(", reference noise a Student t with {dof} degrees of freedom");
@@ -316,6 +333,7 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                     twin = TwinSource::new(g, per_support);
                     twin.design.contact_spread_mm = a.blind_contact_spread;
                     twin.design.mass_spread = mass_spread;
+                    twin.design.cg_spread_mm = a.blind_cg_spread;
                     twin.design.noise_dof = a.blind_noise_dof;
                     if a.blind_effect_sizes == EffectSizes::Wide {
                         twin.design = twin.design.with_wide_effects();

@@ -27,6 +27,7 @@ fn blind_check_usage_errors_name_the_option() {
             "--blind-noise-dof change the twin",
         ),
         (&["--blind-check", "1", "--blind-noise-dof", "2"][..], "--blind-noise-dof 2 is outside 3..=100"),
+        (&["--blind-check", "1", "--blind-cg-spread", "600"][..], "--blind-cg-spread 600 mm is outside 0..=500 mm"),
         (&["--blind-check", "1", "--blind-effect-sizes", "huge"][..], "invalid value 'huge'"),
         (&["--blind-effect-sizes", "wide"][..], "--blind-check"),
     ] {
@@ -37,7 +38,7 @@ fn blind_check_usage_errors_name_the_option() {
 }
 
 /// A reference noise of one's own reaches the datasets: the JSON report carries it, and the
-/// closing line names the wide effect sizes and the heavy-tailed noise.
+/// closing line names the wide effect sizes, the heavy-tailed noise and the centres of gravity's spread.
 #[test]
 fn blind_check_runs_at_a_custom_noise() {
     let o = diagnose(&["--blind-check", "1", "--blind-noise", "1.0/0.05", "--blind-rows", "120", "--json"]);
@@ -57,9 +58,12 @@ fn blind_check_runs_at_a_custom_noise() {
         "wide",
         "--blind-noise-dof",
         "4",
+        "--blind-cg-spread",
+        "200",
     ]);
     assert!(matches!(o.status.code(), Some(0 | 1)), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("wide effect sizes (bulk modulus 800..3500 MPa"), "{text}");
     assert!(text.contains("reference noise a Student t with 4 degrees of freedom"), "{text}");
+    assert!(text.contains("centres of gravity up to +-200 mm off"), "{text}");
 }
