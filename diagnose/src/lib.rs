@@ -41,8 +41,9 @@
 //!   effective link by `c/2` at each end when it is in compression and lengthens it in tension:
 //!   `dL_AC = -c sgn(N_AC)`, `dL_BD = -c sgn(N_BD)`, where the sign is the expected one under the
 //!   statics' force uncertainty, `erf(N / (sqrt 2 sigma))` ([`model::expected_sign`];
-//!   [`model::link_force_sigma_n`] propagates the pressure readings' and the self-weights'
-//!   uncertainty through the statics, row by row: a force within its uncertainty of zero leaves
+//!   [`model::link_force_sigma_n`] propagates the uncertainty of the pressure readings, the
+//!   self-weights and the shield's centre of gravity through the statics, row by row (the
+//!   configured masses are plausible values, not weighed ones): a force within its uncertainty of zero leaves
 //!   the pin's side unknown); at E the canopy sinks along its pin force: `dE = -(c/2) P_E / |P_E|`. The sign
 //!   follows the load; the size does not.
 //! - `elastic` (parameters: link compliance lambda and shield end compliance kappa, mm/MN, the

@@ -216,6 +216,9 @@ pub struct RowModel {
     pub link_n: [f64; 2],
     /// Uncertainty of `link_n` (N, one standard deviation), [`link_force_sigma_n`].
     pub link_sigma_n: [f64; 2],
+    /// The shield centre of gravity's part of `link_sigma_n` (N), [`shield_cg_link_sigma_n`] at
+    /// the rigid pose, kept for the statics re-solved at the poses the effects give.
+    pub cg_link_sigma_n: [f64; 2],
     /// The expected sign of each link force, [`expected_sign`] of `link_n` with its uncertainty
     /// `link_sigma_n`: which way the links' pins sit in their clearance.
     pub link_sign: [f64; 2],
@@ -450,7 +453,8 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
     let f2 = g.group_force_n(r.p_rear_mpa);
     let st = g.statics(&pose, f1, f2).ok_or("singular statics")?;
     let link_n = [st.rear_link_n, st.front_link_n];
-    let link_sigma_n = link_force_sigma_n(g, &pose, f1, f2).ok_or("singular statics")?;
+    let cg_link_sigma_n = shield_cg_link_sigma_n(g, &pose, f1, f2).ok_or("singular statics")?;
+    let link_sigma_n = link_force_sigma_n(g, &pose, f1, f2, cg_link_sigma_n).ok_or("singular statics")?;
     let j_g = sens.j_g(r.s_front_mm, r.s_rear_mm).ok_or("a perturbed geometry does not close at this pose")?;
     let s_e = hinge_from_tip_mm(g.params());
     let canopy_by_contact = core::array::from_fn(|j| {
@@ -479,6 +483,7 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
         column_n: [f1, f2],
         link_n,
         link_sigma_n,
+        cg_link_sigma_n,
         link_sign: link_signs(link_n, link_sigma_n),
         pin_spread: [0.0; 2],
         pin_e_local_n: to_canopy_frame(&pose, [st.pin_e.x, st.pin_e.y]),
@@ -676,19 +681,31 @@ pub const PRESSURE_SIGMA_MPA: f64 = 0.05;
 /// Relative uncertainty (one standard deviation) of the configured self-weights: the masses are
 /// plausible values, not weighed ones.
 pub const WEIGHT_REL_SIGMA: f64 = 0.1;
+/// Uncertainty (one standard deviation, mm, along each of the shield's axes) of the configured
+/// shield's centre of gravity: like its mass a plausible value, not a weighed one (a shield of
+/// 1.2 m from C to E with its tail beam: about 8 % of that). It matters to the links: their
+/// forces come from the column forces and the shield's own weight alone (the canopy's weight
+/// goes into the roof load the statics solve for), and the shield's weight acts on them by its
+/// moment about C, so 100 mm of its centre of gravity move the link forces by about 8 kN, where
+/// a link near zero force decides which side of its holes the pins sit on.
+pub const SHIELD_CG_SIGMA_MM: f64 = 100.0;
 
 /// Uncertainty (one standard deviation, N) of the two link forces `(N_AC, N_BD)` that the statics
 /// computes at `pose` from the column group forces `f1`, `f2` (front, rear) and the configured
 /// self-weights: each pressure reading uncertain by [`PRESSURE_SIGMA_MPA`], the weights by
-/// [`WEIGHT_REL_SIGMA`], independent, propagated through the statics. The equilibrium is linear
-/// in the column forces and the weights, so each link force is `N = a1 F1 + a2 F2 + N_w`, with the
-/// lever gains `a_i` and the weights' part `N_w` (the link forces with both columns at zero
-/// force): `sigma^2 = (a1 s_F)^2 + (a2 s_F)^2 + (WEIGHT_REL_SIGMA N_w)^2`, `s_F` the group force of
-/// [`PRESSURE_SIGMA_MPA`]. Why per row: the gains grow where the roof load sits close to where
+/// [`WEIGHT_REL_SIGMA`] and the shield's centre of gravity by [`SHIELD_CG_SIGMA_MM`] along each
+/// of its axes, independent, propagated through the statics. The equilibrium is linear in the
+/// column forces, the weights and the centre of gravity's position, so each link force is
+/// `N = a1 F1 + a2 F2 + N_w`, with the lever gains `a_i` and the weights' part `N_w` (the link
+/// forces with both columns at zero force): `sigma^2 = (a1 s_F)^2 + (a2 s_F)^2 +
+/// (WEIGHT_REL_SIGMA N_w)^2 + (b_u s_G)^2 + (b_t s_G)^2`, `s_F` the group force of
+/// [`PRESSURE_SIGMA_MPA`], `b_u`, `b_t` the gains of the shield's centre of gravity along and
+/// across the shield and `s_G` = [`SHIELD_CG_SIGMA_MM`], that part given as `cg_sigma_n`
+/// ([`shield_cg_link_sigma_n`]). Why per row: the gains grow where the roof load sits close to where
 /// the links carry nothing, and there a link force is a small difference of meganewtons, so a
 /// constant uncertainty would trust its sign far more than the data allow. `None` where the
 /// statics are singular at `pose`.
-pub fn link_force_sigma_n(g: &Geometry, pose: &Pose, f1: f64, f2: f64) -> Option<[f64; 2]> {
+pub fn link_force_sigma_n(g: &Geometry, pose: &Pose, f1: f64, f2: f64, cg_sigma_n: [f64; 2]) -> Option<[f64; 2]> {
     let links = |a: f64, b: f64| g.statics(pose, a, b).map(|st| [st.rear_link_n, st.front_link_n]);
     let base = links(f1, f2)?;
     let weights = links(0.0, 0.0)?;
@@ -699,8 +716,28 @@ pub fn link_force_sigma_n(g: &Geometry, pose: &Pose, f1: f64, f2: f64) -> Option
     let s_f = g.columns().group_force_n(PRESSURE_SIGMA_MPA);
     Some(core::array::from_fn(|k| {
         let (a1, a2) = ((d1[k] - base[k]) / step, (d2[k] - base[k]) / step);
-        (a1 * s_f).hypot(a2 * s_f).hypot(WEIGHT_REL_SIGMA * weights[k])
+        (a1 * s_f).hypot(a2 * s_f).hypot(WEIGHT_REL_SIGMA * weights[k]).hypot(cg_sigma_n[k])
     }))
+}
+
+/// The shield centre of gravity's part of [`link_force_sigma_n`] (N, rear and front link): the
+/// change of the link forces at `pose` with the column group forces `f1`, `f2` when the
+/// configured shield's centre of gravity moves by [`SHIELD_CG_SIGMA_MM`] along the shield and
+/// across it, added in quadrature (`|b_u s_G|`, `|b_t s_G|` of [`link_force_sigma_n`]). Each
+/// needs a geometry of its own, so a row computes it once, at its rigid pose
+/// ([`RowModel::cg_link_sigma_n`]): the millimetres the effects move the pose change these gains
+/// by a fraction of a per cent. `None` where the statics are singular at `pose`.
+pub fn shield_cg_link_sigma_n(g: &Geometry, pose: &Pose, f1: f64, f2: f64) -> Option<[f64; 2]> {
+    let links = |g: &Geometry| g.statics(pose, f1, f2).map(|st| [st.rear_link_n, st.front_link_n]);
+    let base = links(g)?;
+    let shifted = |axis: usize| {
+        let mut p = *g.params();
+        p.masses.shield_cg_mm[axis] += SHIELD_CG_SIGMA_MM;
+        let moved = links(&Geometry::new(p).ok()?)?;
+        Some([moved[0] - base[0], moved[1] - base[1]])
+    };
+    let (along, across) = (shifted(0)?, shifted(1)?);
+    Some([along[0].hypot(across[0]), along[1].hypot(across[1])])
 }
 
 /// The expected sign of a force whose computed value `n` is uncertain by `sigma` (normal):
@@ -920,7 +957,7 @@ fn side_link_forces(g: &Geometry, r: &RowModel, th: &Theta, side: [f64; 2]) -> O
     let (gp, pose, delta) = perturbed_pose(g, &q, th)?;
     let (f1, f2) = (q.column_n[0], q.column_n[1]);
     let st = gp.statics(&pose, f1, f2)?;
-    Some(([st.rear_link_n, st.front_link_n], link_force_sigma_n(&gp, &pose, f1, f2)?, delta))
+    Some(([st.rear_link_n, st.front_link_n], link_force_sigma_n(&gp, &pose, f1, f2, q.cg_link_sigma_n)?, delta))
 }
 
 /// How many standard deviations of its computed force ([`link_force_sigma_n`]) a link may carry
@@ -942,7 +979,7 @@ pub fn second_order(g: &Geometry, rows: &mut [RowModel], th: &Theta) {
         let Some((gp, pose, exact)) = perturbed_pose(g, r, th) else { continue };
         if let (Some(st), Some(sigma)) = (
             gp.statics(&pose, r.column_n[0], r.column_n[1]),
-            link_force_sigma_n(&gp, &pose, r.column_n[0], r.column_n[1]),
+            link_force_sigma_n(&gp, &pose, r.column_n[0], r.column_n[1], r.cg_link_sigma_n),
         ) {
             r.link_n = [st.rear_link_n, st.front_link_n];
             r.link_sigma_n = sigma;
@@ -1158,15 +1195,16 @@ mod tests {
         assert_eq!(expected_sign(-1.0, 0.0), -1.0);
     }
 
-    /// The link forces' uncertainty is the propagation of the pressure and weight uncertainties
-    /// through the statics: checked against the statics re-solved with each input moved by one
-    /// standard deviation (the forces are linear in them), and no smaller than the weights' part.
+    /// The link forces' uncertainty is the propagation of the pressure, weight and shield centre
+    /// of gravity uncertainties through the statics: checked against the statics re-solved with
+    /// each input moved by one standard deviation (the centre of gravity the other way: the
+    /// forces are linear in them), and no smaller than the weights' part.
     #[test]
     fn link_force_sigma_propagates_pressures_and_weights() {
         let g = Geometry::paper();
         let pose = g.forward_cold(1800.0, 1810.0).pose.unwrap();
         let (f1, f2) = (g.group_force_n(20.0), g.group_force_n(12.0));
-        let sigma = link_force_sigma_n(&g, &pose, f1, f2).unwrap();
+        let sigma = link_force_sigma_n(&g, &pose, f1, f2, shield_cg_link_sigma_n(&g, &pose, f1, f2).unwrap()).unwrap();
         let links = |g: &Geometry, a: f64, b: f64| {
             let st = g.statics(&pose, a, b).unwrap();
             [st.rear_link_n, st.front_link_n]
@@ -1177,13 +1215,31 @@ mod tests {
         heavy.masses.canopy_kg *= 1.0 + WEIGHT_REL_SIGMA;
         heavy.masses.shield_kg *= 1.0 + WEIGHT_REL_SIGMA;
         let heavy = Geometry::new(heavy).unwrap();
+        let moved = |axis: usize| {
+            let mut p = *g.params();
+            p.masses.shield_cg_mm[axis] -= SHIELD_CG_SIGMA_MM;
+            Geometry::new(p).unwrap()
+        };
+        let (back, down) = (moved(0), moved(1));
         for k in 0..2 {
             let d1 = links(&g, f1 + s_f, f2)[k] - base[k];
             let d2 = links(&g, f1, f2 + s_f)[k] - base[k];
             let dw = links(&heavy, f1, f2)[k] - base[k];
-            let expect = (d1 * d1 + d2 * d2 + dw * dw).sqrt();
+            // Moved the other way: the forces are linear in the centre of gravity's position.
+            let (du, dt) = (links(&back, f1, f2)[k] - base[k], links(&down, f1, f2)[k] - base[k]);
+            let expect = (d1 * d1 + d2 * d2 + dw * dw + du * du + dt * dt).sqrt();
             assert!((sigma[k] - expect).abs() < 1e-6 * expect, "link {k}: {} vs {expect}", sigma[k]);
             assert!(sigma[k] >= dw.abs() && sigma[k] > 1.0e3, "link {k}: {sigma:?}");
+        }
+        // The centre of gravity's part, kept from the rigid pose, moves by well under 1 % over
+        // the millimetres the effects move a pose (here both columns 3 mm shorter, links 2 mm).
+        let cg = shield_cg_link_sigma_n(&g, &pose, f1, f2).unwrap();
+        let gp = Geometry::new(perturb(g.params(), [-2.0, -2.0, 0.0, 0.0])).unwrap();
+        let moved = gp.forward_cold(1797.0, 1807.0).pose.unwrap();
+        let cg_moved = shield_cg_link_sigma_n(&gp, &moved, f1, f2).unwrap();
+        for k in 0..2 {
+            assert!((cg_moved[k] / cg[k] - 1.0).abs() < 0.01, "link {k}: {cg:?} vs {cg_moved:?}");
+            assert!(cg[k] > 1.0e3, "link {k}: {cg:?}");
         }
     }
 

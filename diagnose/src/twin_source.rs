@@ -438,6 +438,38 @@ mod tests {
         assert!(c.is_some_and(|c| (c / mean - 1.0).abs() < 0.05), "{c:?}\n{text}");
     }
 
+    /// A support whose centres of gravity are not the configured ones (a case of the blind check
+    /// with `--blind-cg-spread 200`, seed 1, dataset 33: compression and clearance). The shield's
+    /// moves the link forces by some 8 kN per 100 mm, and rows whose links carry a few tens of
+    /// kN had their pins on the other side than the configured masses say: with the statics'
+    /// link forces taken as exact in the centre of gravity, that read compression + clearance +
+    /// elastic, the clearance 20 % low and 0.92 mm (3 x the noise) left over the rows with one
+    /// pin side. With the shield's centre of gravity uncertain by
+    /// [`crate::model::SHIELD_CG_SIGMA_MM`]: the truth, bulk modulus and clearance within 2 %,
+    /// and those rows within 1.1 x the noise.
+    #[test]
+    fn an_unknown_centre_of_gravity_does_not_mislead_the_pin_sides() {
+        let mut src = TwinSource::new(Geometry::paper(), 400);
+        src.design.cg_spread_mm = 200.0;
+        let truth = Truth {
+            beta_e_mpa: Some(1660.150095625431),
+            clearance_mm: Some([1.574000274494147, 1.52907828547288]),
+            ..Truth::NONE
+        };
+        let data = src.dataset(&truth, Noise::PRECISE, 17947512400850422218).expect("twin dataset");
+        let d = diagnose(&Geometry::paper(), &data, &Options::default()).expect("diagnosis");
+        let text = crate::report::summary_text(&d);
+        assert_eq!(d.verdict, vec!["compression", "clearance"], "{text}");
+        let param = |e: &str, p: &str| d.effects.iter().find(|x| x.name == e).and_then(|x| x.params.get(p).copied());
+        let beta = param("compression", "beta_e_mpa").expect("beta");
+        assert!((beta / 1660.150095625431 - 1.0).abs() < 0.02, "{beta}\n{text}");
+        let c = param("clearance", "clearance_mm").expect("clearance");
+        let mean = 0.5 * (1.574000274494147 + 1.52907828547288);
+        assert!((c / mean - 1.0).abs() < 0.02, "{c}\n{text}");
+        let [h, _] = d.shrink.heldout_rms_after_one_pin_equilibrium.unwrap_or([d.shrink.heldout_rms_h_mm_after, 0.0]);
+        assert!(h < 1.1 * Noise::PRECISE.sigma_h_mm, "{h}\n{text}");
+    }
+
     /// The centres of gravity's spread is drawn only when asked for: at 0 the datasets are bit
     /// for bit those of the default design (every other blind run stays reproducible), and with
     /// a spread the twin's self-weight moves, so the same draws give other pressures.
