@@ -410,6 +410,17 @@ mod tests {
         assert!(lo < d.offset_mm.0 && hi > d.offset_mm.1, "{lo} {hi}");
     }
 
+    /// A twin dataset of 400 precise rows with the hidden `truth`, made from `seed` by a twin of
+    /// `design`, and its diagnosis with the summary text (for the assertions' messages).
+    fn diagnose_twin(design: TwinDesign, truth: &Truth, seed: u64) -> (crate::Diagnosis, String) {
+        let mut src = TwinSource::new(Geometry::paper(), 400);
+        src.design = design;
+        let data = src.dataset(truth, Noise::PRECISE, seed).expect("twin dataset");
+        let d = diagnose(&Geometry::paper(), &data, &Options::default()).expect("diagnosis");
+        let text = crate::report::summary_text(&d);
+        (d, text)
+    }
+
     /// Clearance with elastic deformation where the roof load often sits near the links' neutral
     /// point (a case of `--blind-effect-sizes wide`, seed 1): 60 of 400 rows have pins with more
     /// than one side in equilibrium, and their jumps of up to 8 mm, fitted as if the model knew
@@ -419,15 +430,12 @@ mod tests {
     /// rows at the noise, the noise floor and the clearance right.
     #[test]
     fn rows_of_uncertain_pin_side_do_not_drag_the_fit() {
-        let mut src = TwinSource::new(Geometry::paper(), 400);
         let truth = Truth {
             clearance_mm: Some([1.7007431344815163, 1.7134028746398704]),
             elastic_mm_per_mn: Some([0.09617185058251437, 0.13660774230470793, 1.0516492830845654]),
             ..Truth::NONE
         };
-        let data = src.dataset(&truth, Noise::PRECISE, 17742911016552802689).expect("twin dataset");
-        let d = diagnose(&Geometry::paper(), &data, &Options::default()).expect("diagnosis");
-        let text = crate::report::summary_text(&d);
+        let (d, text) = diagnose_twin(TwinDesign::default(), &truth, 17742911016552802689);
         assert_eq!(d.verdict, vec!["clearance", "elastic"], "{text}");
         assert!(d.indeterminate_pin_lines.len() > 40, "{text}");
         let [h, _] = d.shrink.heldout_rms_after_one_pin_equilibrium.expect("rows with one side");
@@ -449,16 +457,13 @@ mod tests {
     /// and those rows within 1.1 x the noise.
     #[test]
     fn an_unknown_centre_of_gravity_does_not_mislead_the_pin_sides() {
-        let mut src = TwinSource::new(Geometry::paper(), 400);
-        src.design.cg_spread_mm = 200.0;
         let truth = Truth {
             beta_e_mpa: Some(1660.150095625431),
             clearance_mm: Some([1.574000274494147, 1.52907828547288]),
             ..Truth::NONE
         };
-        let data = src.dataset(&truth, Noise::PRECISE, 17947512400850422218).expect("twin dataset");
-        let d = diagnose(&Geometry::paper(), &data, &Options::default()).expect("diagnosis");
-        let text = crate::report::summary_text(&d);
+        let (d, text) =
+            diagnose_twin(TwinDesign { cg_spread_mm: 200.0, ..TwinDesign::default() }, &truth, 17947512400850422218);
         assert_eq!(d.verdict, vec!["compression", "clearance"], "{text}");
         let param = |e: &str, p: &str| d.effects.iter().find(|x| x.name == e).and_then(|x| x.params.get(p).copied());
         let beta = param("compression", "beta_e_mpa").expect("beta");
@@ -513,15 +518,12 @@ mod tests {
     /// noise.
     #[test]
     fn rows_of_uncertain_pin_side_are_off_by_their_stated_spread() {
-        let mut src = TwinSource::new(Geometry::paper(), 400);
         let truth = Truth {
             clearance_mm: Some([1.9238457038858034, 1.9237902274678325]),
             elastic_mm_per_mn: Some([0.21416911872899105, 0.30421749819458954, 2.34196179865491]),
             ..Truth::NONE
         };
-        let data = src.dataset(&truth, Noise::PRECISE, 16184226688143867045).expect("twin dataset");
-        let d = diagnose(&Geometry::paper(), &data, &Options::default()).expect("diagnosis");
-        let text = crate::report::summary_text(&d);
+        let (d, text) = diagnose_twin(TwinDesign::default(), &truth, 16184226688143867045);
         assert_eq!(d.verdict, vec!["clearance", "elastic"], "{text}");
         let sigma = Noise::PRECISE.sigma_h_mm;
         assert!(d.shrink.heldout_rms_h_mm_after > 3.0 * sigma, "{text}");
