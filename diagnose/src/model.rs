@@ -1231,7 +1231,7 @@ mod tests {
             assert!((sigma[k] - expect).abs() < 1e-6 * expect, "link {k}: {} vs {expect}", sigma[k]);
             assert!(sigma[k] >= dw.abs() && sigma[k] > 1.0e3, "link {k}: {sigma:?}");
         }
-        // The centre of gravity's part, kept from the rigid pose, moves by well under 1 % over
+        // The centre of gravity's part, kept from the rigid pose, moves by under 1 % over
         // the millimetres the effects move a pose (here both columns 3 mm shorter, links 2 mm).
         let cg = shield_cg_link_sigma_n(&g, &pose, f1, f2).unwrap();
         let gp = Geometry::new(perturb(g.params(), [-2.0, -2.0, 0.0, 0.0])).unwrap();
