@@ -174,8 +174,9 @@ fn reference_noise(dof: Option<u32>, rng: &mut Rng) -> f64 {
     match dof {
         None => z,
         Some(k) => {
-            let nu = f64::from(k.max(MIN_NOISE_DOF));
-            let chi2: f64 = (0..k.max(MIN_NOISE_DOF)).map(|_| rng.normal().powi(2)).sum();
+            let k = k.max(MIN_NOISE_DOF);
+            let nu = f64::from(k);
+            let chi2: f64 = (0..k).map(|_| rng.normal().powi(2)).sum();
             z / (chi2 / nu).sqrt() * ((nu - 2.0) / nu).sqrt()
         }
     }
