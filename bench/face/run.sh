@@ -283,7 +283,7 @@ listen = "127.0.0.1:8080"
 path = "$OUT/face-history.sqlite"
 [zenoh]
 mode = "router"
-listen = ["tls/10.77.1.1:$BRIDGE_PORT", "tls/10.77.2.1:$BRIDGE_PORT"]
+listen = ["quic/10.77.1.1:$BRIDGE_PORT", "quic/10.77.2.1:$BRIDGE_PORT"]
 [zenoh.tls]
 ca = "$OUT/tls/ca.pem"
 cert = "$OUT/tls/surface.pem"
@@ -310,7 +310,7 @@ instance = "pc$i"
 rate_hz = 0.0
 [zenoh]
 mode = "client"
-connect = ["tls/10.77.$i.1:$BRIDGE_PORT"]
+connect = ["quic/10.77.$i.1:$BRIDGE_PORT"]
 [zenoh.tls]
 ca = "$OUT/tls/ca.pem"
 cert = "$OUT/tls/pc$i.pem"

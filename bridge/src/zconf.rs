@@ -148,7 +148,7 @@ mod tests {
         ZenohSection {
             mode: ZenohMode::Router,
             connect: vec![],
-            listen: vec!["tls/127.0.0.1:7447".into()],
+            listen: vec!["quic/127.0.0.1:7447".into()],
             lease_ms: 1000,
             tls: Some(TlsFiles { ca: "ca.pem".into(), cert: "s.pem".into(), key: "s.key".into() }),
             access: Some(Access { commanders: vec!["surface".into()], pcs: vec!["pc1".into(), "pc2".into()] }),

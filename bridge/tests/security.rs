@@ -1,7 +1,8 @@
-//! The face network's security, with real Zenoh sessions over loopback TLS: the surface's router
-//! (the configuration `shieldpose face` uses, from `zconf`), a support PC's client, the surface's
-//! commanding identity, and three intruders: no certificate, a certificate of another CA, and a
-//! genuine PC certificate used against another PC.
+//! The face network's security, with real Zenoh sessions over loopback QUIC (TLS 1.3, mutual
+//! certificates): the surface's router (the configuration `shieldpose face` uses, from `zconf`),
+//! a support PC's client, the surface's commanding identity, and three intruders: no
+//! certificate, a certificate of another CA, and a genuine PC certificate used against another
+//! PC.
 //!
 //! What must hold: the PC's data reaches the surface and the surface's target reaches the PC;
 //! no intruder reads anything or commands anything (the PC receives no target from them and they
@@ -30,8 +31,9 @@ fn certs(dir: &Path, extra: &[&str]) {
     assert!(status.success(), "gen-certs.sh failed");
 }
 
+/// A UDP port free now on loopback (QUIC's transport).
 fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+    std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
 fn tls(dir: &Path, name: &str) -> Option<TlsFiles> {
@@ -112,8 +114,8 @@ fn only_the_surface_commands_and_only_the_face_reads() {
     let other_ca = dir.join("other");
     certs(&other_ca, &[]);
     let port = free_port();
-    let endpoint = format!("tls/127.0.0.1:{port}");
-    let endpoint_localhost = format!("tls/localhost:{port}");
+    let endpoint = format!("quic/127.0.0.1:{port}");
+    let endpoint_localhost = format!("quic/localhost:{port}");
 
     let router = ZenohSection {
         mode: ZenohMode::Router,
@@ -160,7 +162,7 @@ fn only_the_surface_commands_and_only_the_face_reads() {
             if tokens.recv_timeout(Duration::from_millis(500)).ok().flatten().is_some() {
                 break;
             }
-            assert!(start.elapsed() < Duration::from_secs(10), "{who} never saw pc1's token over TLS");
+            assert!(start.elapsed() < Duration::from_secs(10), "{who} never saw pc1's token over QUIC");
         }
     }
     std::thread::sleep(Duration::from_millis(500));

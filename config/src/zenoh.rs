@@ -1,10 +1,15 @@
 //! The `[zenoh]` section shared by `shieldpose bridge` (support PC, client) and `shieldpose face`
 //! (surface, router): endpoints, link lease, TLS files and, on the router, who may do what.
 //!
-//! Security is the default: endpoints must be `tls/...` and the CA, certificate and key must be
-//! given (mutual TLS: both sides prove their identity with a certificate of the face's CA).
-//! `insecure = true` allows plain `tcp/...` without certificates, for a demo on one machine only;
-//! access control needs certificates and is then off.
+//! Security is the default: endpoints must be `quic/...` (Zenoh's QUIC link, TLS 1.3) and the CA,
+//! certificate and key must be given (mutual TLS: both sides prove their identity with a
+//! certificate of the face's CA). `insecure = true` allows plain `tcp/...` without certificates,
+//! for a demo on one machine only; access control needs certificates and is then off.
+//!
+//! `tls/...` (Zenoh's TLS-over-TCP link) is refused with its reason: in zenoh 1.10.2 that link
+//! reads and writes one rustls stream from two tasks at once, which the stream does not allow
+//! (eclipse-zenoh/zenoh#2557, open); it aborted a test run of ours on a corrupted allocation. QUIC
+//! carries the same certificates and keeps each direction on a stream of its own.
 
 use crate::ConfigError;
 use serde::Deserialize;
@@ -59,9 +64,9 @@ pub struct Access {
 pub struct ZenohSection {
     /// Zenoh mode.
     pub mode: ZenohMode,
-    /// Endpoints to connect to (e.g. `tls/surface.face.local:7447`).
+    /// Endpoints to connect to (e.g. `quic/surface.face.local:7447`).
     pub connect: Vec<String>,
-    /// Endpoints to listen on (e.g. `tls/0.0.0.0:7447`).
+    /// Endpoints to listen on (e.g. `quic/0.0.0.0:7447`).
     pub listen: Vec<String>,
     /// Link lease in milliseconds: a peer that goes silent (cable cut, host dead) is dropped after
     /// this, and with it its liveliness token (a killed process's socket closes at once).
@@ -150,27 +155,41 @@ impl ZenohSection {
         for (key, list) in [("connect", &raw.connect), ("listen", &raw.listen)] {
             for endpoint in list {
                 let Some((proto, addr)) = endpoint.split_once('/') else {
-                    return Err(invalid(key, format!("`{endpoint}`: expected `tls/<host>:<port>`")));
+                    return Err(invalid(key, format!("`{endpoint}`: expected `quic/<host>:<port>`")));
                 };
                 let addr = addr.split('#').next().unwrap_or(addr);
                 if !addr.rsplit_once(':').is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok()) {
                     return Err(invalid(key, format!("`{endpoint}`: expected `<host>:<port>` after `{proto}/`")));
                 }
                 match proto {
-                    "tls" => {}
+                    "quic" if raw.tls.is_some() => {}
+                    "quic" => {
+                        return Err(invalid(
+                            key,
+                            format!("`{endpoint}`: QUIC is TLS 1.3 and needs [zenoh.tls] ca, cert and key"),
+                        ));
+                    }
                     "tcp" if raw.insecure => {}
                     "tcp" => {
                         return Err(invalid(
                             key,
                             format!(
-                                "`{endpoint}`: plain TCP carries commands unauthenticated; use `tls/` (or set insecure = true for a demo on one machine)"
+                                "`{endpoint}`: plain TCP carries commands unauthenticated; use `quic/` (or set insecure = true for a demo on one machine)"
+                            ),
+                        ));
+                    }
+                    "tls" => {
+                        return Err(invalid(
+                            key,
+                            format!(
+                                "`{endpoint}`: Zenoh's TLS-over-TCP link is not built in: in zenoh 1.10.2 it is unsound under concurrent traffic (eclipse-zenoh/zenoh#2557); use `quic/` with the same host, port and certificates (UDP instead of TCP)"
                             ),
                         ));
                     }
                     other => {
                         return Err(invalid(
                             key,
-                            format!("`{endpoint}`: protocol `{other}` is not built in (tls, tcp)"),
+                            format!("`{endpoint}`: protocol `{other}` is not built in (quic, tcp)"),
                         ));
                     }
                 }
@@ -264,38 +283,54 @@ mod tests {
 
     #[test]
     fn tls_files_must_exist_and_routers_must_say_who_commands() {
-        let e =
-            parse("connect = [\"tls/s:7447\"]\n[tls]\nca = \"nope.pem\"\ncert = \"x\"\nkey = \"y\"", ZenohMode::Client)
-                .unwrap_err()
-                .to_string();
+        let e = parse(
+            "connect = [\"quic/s:7447\"]\n[tls]\nca = \"nope.pem\"\ncert = \"x\"\nkey = \"y\"",
+            ZenohMode::Client,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("zenoh.tls.ca") && e.contains("nope.pem") && e.contains("cannot read"), "{e}");
-        let e = parse("connect = [\"tls/s:7447\"]", ZenohMode::Client).unwrap_err().to_string();
-        assert!(e.contains("zenoh.tls") && e.contains("mutual TLS"), "{e}");
+        let e = parse("connect = [\"quic/s:7447\"]", ZenohMode::Client).unwrap_err().to_string();
+        assert!(e.contains("zenoh.connect") && e.contains("needs [zenoh.tls]"), "{e}");
+        let e = parse("connect = [\"tcp/s:7447\"]\ninsecure = false", ZenohMode::Client).unwrap_err().to_string();
+        assert!(e.contains("zenoh.connect") && e.contains("use `quic/`"), "{e}");
         // Cargo.toml stands in for readable PEM files here (only readability is checked at load).
         let tls = "[tls]\nca = \"Cargo.toml\"\ncert = \"Cargo.toml\"\nkey = \"Cargo.toml\"";
-        let e = parse(&format!("listen = [\"tls/0.0.0.0:7447\"]\n{tls}"), ZenohMode::Router).unwrap_err().to_string();
+        let e = parse(&format!("listen = [\"quic/0.0.0.0:7447\"]\n{tls}"), ZenohMode::Router).unwrap_err().to_string();
         assert!(e.contains("zenoh.access"), "{e}");
         let s = parse(
             &format!(
-                "listen = [\"tls/0.0.0.0:7447\"]\n{tls}\n[access]\ncommanders = [\"surface\"]\npcs = [\"pc1\", \"pc2\"]"
+                "listen = [\"quic/0.0.0.0:7447\"]\n{tls}\n[access]\ncommanders = [\"surface\"]\npcs = [\"pc1\", \"pc2\"]"
             ),
             ZenohMode::Router,
         )
         .unwrap();
         assert_eq!(s.access.unwrap().pcs, ["pc1", "pc2"]);
         let e =
-            parse(&format!("listen = [\"tls/0.0.0.0:7447\"]\n{tls}\n[access]\npcs = [\"pc/1\"]"), ZenohMode::Router)
+            parse(&format!("listen = [\"quic/0.0.0.0:7447\"]\n{tls}\n[access]\npcs = [\"pc/1\"]"), ZenohMode::Router)
                 .unwrap_err()
                 .to_string();
         assert!(e.contains("not allowed"), "{e}");
+    }
+
+    /// Zenoh's TLS-over-TCP link is refused by name, with the upstream bug and the replacement,
+    /// even with every certificate given (module docs).
+    #[test]
+    fn the_tls_link_is_refused_with_its_reason() {
+        let tls = "[tls]\nca = \"Cargo.toml\"\ncert = \"Cargo.toml\"\nkey = \"Cargo.toml\"";
+        let e = parse(&format!("connect = [\"tls/s:7447\"]\n{tls}"), ZenohMode::Client).unwrap_err().to_string();
+        assert!(e.contains("zenoh.connect") && e.contains("zenoh#2557") && e.contains("use `quic/`"), "{e}");
+        let s = parse(&format!("connect = [\"quic/s:7447\"]\n{tls}"), ZenohMode::Client).unwrap();
+        assert_eq!(s.connect, ["quic/s:7447"]);
     }
 
     #[test]
     fn malformed_endpoints_and_modes_are_named() {
         for (text, key) in [
             ("connect = [\"tls:7447\"]\ninsecure = true", "zenoh.connect"),
-            ("connect = [\"tls/host\"]\ninsecure = true", "zenoh.connect"),
+            ("connect = [\"quic/host\"]\ninsecure = true", "zenoh.connect"),
             ("connect = [\"quic/h:1\"]\ninsecure = true", "zenoh.connect"),
+            ("connect = [\"ws/h:1\"]\ninsecure = true", "zenoh.connect"),
             ("mode = \"server\"\ninsecure = true", "zenoh.mode"),
             ("insecure = true", "zenoh.connect"),
             ("connect = [\"tcp/h:1\"]\ninsecure = true\nlease_ms = 5", "zenoh.lease_ms"),

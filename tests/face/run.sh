@@ -30,8 +30,8 @@ LIMIT_S=3
 CUT_PC=pc2
 CUT_LIMIT_S=$LIMIT_S
 # The link stays silent this long from the cut: well past the lease on both ends, so that the
-# bridge's own Zenoh client has dropped the session too and its reconnect attempts (TCP SYNs)
-# vanish into the silence; the restore meets one of them under way.
+# bridge's own Zenoh client has dropped the session too and its reconnect attempts (QUIC
+# handshakes) vanish into the silence; the restore meets one of them under way.
 CUT_HOLD_S=6
 # Link back: the bridge's Zenoh client reconnects by itself (retry period 0.5 s doubling up to
 # 4 s, bridge/src/zconf.rs); the PC must be online with fresh attitudes within this.
@@ -231,7 +231,7 @@ mkdir -p "$OUT/surface"
 python3 "$HERE/toml_set.py" "$REPO/config/examples/surface.toml" "$OUT/surface/surface.toml" \
     "face.name=\"$FACE_NAME\"" "web.listen=\"$WEB\"" \
     "store.path=\"$OUT/surface/face-history.sqlite\"" \
-    'zenoh.listen=["tls/10.77.1.1:7447", "tls/10.77.2.1:7447"]' \
+    'zenoh.listen=["quic/10.77.1.1:7447", "quic/10.77.2.1:7447"]' \
     "zenoh.tls.ca=\"$OUT/certs/ca.pem\"" "zenoh.tls.cert=\"$OUT/certs/surface.pem\"" \
     "zenoh.tls.key=\"$OUT/certs/surface.key\"" \
     'zenoh.access.pcs=["pc1", "pc2"]' 'zenoh.access.commanders=["surface"]' || die "surface.toml"
@@ -239,7 +239,7 @@ i=0
 for pc in pc1 pc2; do
     i=$((i + 1))
     python3 "$HERE/toml_set.py" "$REPO/config/examples/bridge.toml" "$OUT/$pc/bridge.toml" \
-        "bridge.face=\"$FACE_NAME\"" "bridge.pc=\"$pc\"" "zenoh.connect=[\"tls/10.77.$i.1:7447\"]" \
+        "bridge.face=\"$FACE_NAME\"" "bridge.pc=\"$pc\"" "zenoh.connect=[\"quic/10.77.$i.1:7447\"]" \
         "zenoh.tls.ca=\"$OUT/certs/ca.pem\"" "zenoh.tls.cert=\"$OUT/certs/$pc.pem\"" \
         "zenoh.tls.key=\"$OUT/certs/$pc.key\"" || die "$pc bridge.toml"
 done
@@ -251,7 +251,7 @@ for _ in $(seq 100); do
     sleep 0.1
 done
 ((up)) || { tail -n 30 "$OUT/logs/surface-face.log" >&2; die "shieldpose face did not serve http://$WEB/ (out/logs/surface-face.log)"; }
-say "shieldpose face serving http://$WEB/ in the surface namespace, Zenoh router on tls/10.77.1.1:7447 and tls/10.77.2.1:7447"
+say "shieldpose face serving http://$WEB/ in the surface namespace, Zenoh router on quic/10.77.1.1:7447 and quic/10.77.2.1:7447"
 for pc in pc1 pc2; do start_bridge "$pc"; done
 say "shieldpose bridge started in pc1 and pc2 (they wait for shieldposed)"
 
@@ -347,7 +347,7 @@ targets_at() { sed 's/\x1b\[[0-9;]*m//g' "$OUT/logs/$1-bridge.log" | grep -cE 't
 
 CERTS=$OUT/certs
 n0=$(targets_at pc2)
-probe nocert pc2 --connect tls/10.77.2.1:7447 --ca "$CERTS/ca.pem" --seconds 2 --send-target pc2:13:2300
+probe nocert pc2 --connect quic/10.77.2.1:7447 --ca "$CERTS/ca.pem" --seconds 2 --send-target pc2:13:2300
 sum=$(probe_summary nocert)
 if [[ $sum == connected=false* || $sum == *" samples=0 "* ]]; then
     result PASS unauthenticated-read "no client certificate, from pc2's network: $sum"
@@ -356,9 +356,9 @@ else
 fi
 # A genuine PC certificate may publish its own streams only: pc1 reading pc2, commanding pc2
 # (two probes: a probe's own put comes back to its own subscriber locally).
-probe pc1-read pc1 --connect tls/10.77.1.1:7447 --ca "$CERTS/ca.pem" --cert "$CERTS/pc1.pem" \
+probe pc1-read pc1 --connect quic/10.77.1.1:7447 --ca "$CERTS/ca.pem" --cert "$CERTS/pc1.pem" \
     --key "$CERTS/pc1.key" --seconds 2
-probe pc1-command pc1 --connect tls/10.77.1.1:7447 --ca "$CERTS/ca.pem" --cert "$CERTS/pc1.pem" \
+probe pc1-command pc1 --connect quic/10.77.1.1:7447 --ca "$CERTS/ca.pem" --cert "$CERTS/pc1.pem" \
     --key "$CERTS/pc1.key" --seconds 0.5 --send-target pc2:13:2300
 sum=$(probe_summary pc1-read)
 if [[ $sum == connected=true* && $sum != *"/pc2/"* ]]; then
@@ -374,7 +374,7 @@ else
     result FAIL unauthenticated-command "$((n1 - n0)) target(s) reached pc2's bridge from a peer not allowed to command (out/logs/pc2-bridge.log)"
 fi
 # Positive controls: the surface identity reads the whole face and its target arrives.
-probe surface pc2 --connect tls/10.77.2.1:7447 --ca "$CERTS/ca.pem" --cert "$CERTS/surface.pem" \
+probe surface pc2 --connect quic/10.77.2.1:7447 --ca "$CERTS/ca.pem" --cert "$CERTS/surface.pem" \
     --key "$CERTS/surface.key" --seconds 2
 sum=$(probe_summary surface)
 if [[ $sum == *"panel1/pc1/attitude"* && $sum == *"panel1/pc2/attitude"* ]]; then
@@ -412,8 +412,8 @@ T_CUT=$EPOCHREALTIME
 if cut_link "$CUT_PC"; then
     say "$CUT_PC's link cut: nftables drops every packet arriving on the surface's sp-$CUT_PC and $CUT_PC's sp-surf"
     linkcut cut "$T_CUT" "$CUT_LIMIT_S" "$((CUT_LIMIT_S + 7 > CUT_HOLD_S ? CUT_LIMIT_S + 7 : CUT_HOLD_S))" --hold "$CUT_HOLD_S"
-    ip netns exec "${NETNS_PREFIX}$CUT_PC" ss -tnoi >"$OUT/logs/cut-ss-$CUT_PC.txt" 2>&1 || true
-    ip netns exec "${NETNS_PREFIX}surface" ss -tnoi >"$OUT/logs/cut-ss-surface.txt" 2>&1 || true
+    ip netns exec "${NETNS_PREFIX}$CUT_PC" ss -tunoi >"$OUT/logs/cut-ss-$CUT_PC.txt" 2>&1 || true
+    ip netns exec "${NETNS_PREFIX}surface" ss -tunoi >"$OUT/logs/cut-ss-surface.txt" 2>&1 || true
     dropped=$(cut_dropped "$CUT_PC")
     T_RESTORE=$EPOCHREALTIME
     if restore_link "$CUT_PC"; then

@@ -3,7 +3,7 @@
 
     toml_set.py EXAMPLE.toml OUT.toml section.key=VALUE ...
 
-VALUE is TOML text (`'"pc1"'`, `'["tls/10.77.1.1:7447"]'`, `10.0`). The key's line in its
+VALUE is TOML text (`'"pc1"'`, `'["quic/10.77.1.1:7447"]'`, `10.0`). The key's line in its
 section (`[section]`; `key` alone for the top level) is replaced, also when it is commented out
 in the example (`# key = ...`); a key the section does not mention is added at the section's
 end, and a section the file does not have is appended. The result is read back with tomllib and

@@ -52,7 +52,7 @@ pub struct FaceTargetArgs {
     config: PathBuf,
     /// Router endpoint to connect to (default: the config's first listen endpoint, with an
     /// unspecified address such as 0.0.0.0 replaced by localhost).
-    #[arg(long, value_name = "tls/HOST:PORT")]
+    #[arg(long, value_name = "quic/HOST:PORT")]
     connect: Option<String>,
     /// The support PC that runs the support's control loop.
     #[arg(long, value_name = "NAME")]
@@ -180,7 +180,7 @@ pub fn run_face_target(a: FaceTargetArgs) -> Result<(), Failure> {
 #[derive(Debug, clap::Args)]
 pub struct FaceProbeArgs {
     /// Router endpoint.
-    #[arg(long, value_name = "tls/HOST:PORT")]
+    #[arg(long, value_name = "quic/HOST:PORT")]
     connect: String,
     /// Face name.
     #[arg(long)]
