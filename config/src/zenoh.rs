@@ -125,6 +125,35 @@ pub fn check_name(name: &str) -> Result<(), String> {
     Ok(())
 }
 
+/// Checks one Zenoh endpoint, `<proto>/<host>:<port>` (a `#metadata` tail allowed): `quic/`
+/// where the certificates are given (`with_tls`), plain `tcp/` only where `insecure` is asked
+/// for, and Zenoh's `tls/` link never, with its reason (module docs). Used for the config files
+/// and for the endpoints the face tools take on their command line.
+///
+/// # Errors
+/// What is wrong with it, naming the endpoint.
+pub fn check_endpoint(endpoint: &str, with_tls: bool, insecure: bool) -> Result<(), String> {
+    let Some((proto, addr)) = endpoint.split_once('/') else {
+        return Err(format!("`{endpoint}`: expected `quic/<host>:<port>`"));
+    };
+    let addr = addr.split('#').next().unwrap_or(addr);
+    if !addr.rsplit_once(':').is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok()) {
+        return Err(format!("`{endpoint}`: expected `<host>:<port>` after `{proto}/`"));
+    }
+    match proto {
+        "quic" if with_tls => Ok(()),
+        "quic" => Err(format!("`{endpoint}`: QUIC is TLS 1.3 and needs [zenoh.tls] ca, cert and key")),
+        "tcp" if insecure => Ok(()),
+        "tcp" => Err(format!(
+            "`{endpoint}`: plain TCP carries commands unauthenticated; use `quic/` (or set insecure = true for a demo on one machine)"
+        )),
+        "tls" => Err(format!(
+            "`{endpoint}`: Zenoh's TLS-over-TCP link is not built in: in zenoh 1.10.2 it is unsound under concurrent traffic (eclipse-zenoh/zenoh#2557); use `quic/` with the same host, port and certificates (UDP instead of TCP)"
+        )),
+        other => Err(format!("`{endpoint}`: protocol `{other}` is not built in (quic, tcp)")),
+    }
+}
+
 impl ZenohSection {
     /// Validates `raw` (from file `origin`, relative paths against `base_dir`); `default_mode` is
     /// the role of the tool that reads it. TLS files must exist and be readable now, so that a
@@ -154,45 +183,7 @@ impl ZenohSection {
         };
         for (key, list) in [("connect", &raw.connect), ("listen", &raw.listen)] {
             for endpoint in list {
-                let Some((proto, addr)) = endpoint.split_once('/') else {
-                    return Err(invalid(key, format!("`{endpoint}`: expected `quic/<host>:<port>`")));
-                };
-                let addr = addr.split('#').next().unwrap_or(addr);
-                if !addr.rsplit_once(':').is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok()) {
-                    return Err(invalid(key, format!("`{endpoint}`: expected `<host>:<port>` after `{proto}/`")));
-                }
-                match proto {
-                    "quic" if raw.tls.is_some() => {}
-                    "quic" => {
-                        return Err(invalid(
-                            key,
-                            format!("`{endpoint}`: QUIC is TLS 1.3 and needs [zenoh.tls] ca, cert and key"),
-                        ));
-                    }
-                    "tcp" if raw.insecure => {}
-                    "tcp" => {
-                        return Err(invalid(
-                            key,
-                            format!(
-                                "`{endpoint}`: plain TCP carries commands unauthenticated; use `quic/` (or set insecure = true for a demo on one machine)"
-                            ),
-                        ));
-                    }
-                    "tls" => {
-                        return Err(invalid(
-                            key,
-                            format!(
-                                "`{endpoint}`: Zenoh's TLS-over-TCP link is not built in: in zenoh 1.10.2 it is unsound under concurrent traffic (eclipse-zenoh/zenoh#2557); use `quic/` with the same host, port and certificates (UDP instead of TCP)"
-                            ),
-                        ));
-                    }
-                    other => {
-                        return Err(invalid(
-                            key,
-                            format!("`{endpoint}`: protocol `{other}` is not built in (quic, tcp)"),
-                        ));
-                    }
-                }
+                check_endpoint(endpoint, raw.tls.is_some(), raw.insecure).map_err(|r| invalid(key, r))?;
             }
         }
         match mode {

@@ -8,7 +8,7 @@ use anyhow::{Context as _, anyhow};
 use shieldpose_bridge::keys::{self, Stream};
 use shieldpose_bridge::wire::{self, Stamp};
 use shieldpose_config::surface::SurfaceConfig;
-use shieldpose_config::zenoh::{TlsFiles, ZenohMode, ZenohSection};
+use shieldpose_config::zenoh::{TlsFiles, ZenohMode, ZenohSection, check_endpoint};
 use shieldpose_shm_types::{LAYOUT_VERSION, TargetCommand, TargetSource};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -135,6 +135,8 @@ pub fn run_face_target(a: FaceTargetArgs) -> Result<(), Failure> {
         Some(e) => e,
         None => local_endpoint(&cfg)?,
     };
+    let tls = cfg.zenoh.tls.is_some();
+    check_endpoint(&endpoint, tls, !tls).map_err(|e| anyhow!("--connect {e}"))?;
     let section = client_section(endpoint, cfg.zenoh.tls.clone());
     let session = open(&section, &cfg.face)?;
     let wait = Duration::from_secs_f64(a.wait.clamp(0.0, 600.0));
@@ -207,6 +209,8 @@ pub struct FaceProbeArgs {
 pub fn run_face_probe(a: FaceProbeArgs) -> Result<(), Failure> {
     init_tracing("error");
     keys::validate_name(&a.face).map_err(|e| anyhow!("--face {e}"))?;
+    // A probe may connect without any certificate (that is what it tests), over any built-in link.
+    check_endpoint(&a.connect, true, true).map_err(|e| anyhow!("--connect {e}"))?;
     let target = match &a.send_target {
         None => None,
         Some(spec) => {
