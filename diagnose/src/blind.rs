@@ -9,7 +9,7 @@
 use crate::DiagnoseError;
 use crate::input::{Dataset, Observation};
 use crate::model::Effect;
-use crate::select::{Diagnosis, LINK_COMPLIANCE, Options, diagnose};
+use crate::select::{Diagnosis, LARGE_PIN_WEIGHT, LINK_COMPLIANCE, Options, diagnose};
 use crate::synth::{Noise, Rng, RowDesign, Truth, generate};
 use serde::Serialize;
 use shieldpose_kinematics::Geometry;
@@ -186,7 +186,13 @@ pub struct BlindCase {
     pub link_compliance_ratio: Option<f64>,
     /// Whether the true beta_e lies in the fit's 95 % interval (when true and named).
     pub beta_in_ci95: Option<bool>,
-    /// Whether the true clearance (mean of both classes) lies in the fit's 95 % interval.
+    /// Whether the true clearance lies in the fit's 95 % interval, as the mix of the two pin
+    /// classes the fitted value stands for on this data: `w c139 + (1 - w) c100`, `w` the
+    /// diagnosis's `large_pin_weight`. The interval is the statistical one of that mix; how far
+    /// the mix is from the classes' mean is in [`Self::clearance_rel_error`], which the target
+    /// judges. Against the mean, intervals of about 1 % miss a mix that the draws put a few per
+    /// cent away (the classes are drawn 15 % apart at most), so coverage would measure the
+    /// draws, not the interval.
     pub clearance_in_ci95: Option<bool>,
     /// Of the dataset's supports, how many had both true sensor offsets inside their fit's 95 %
     /// intervals, as (inside, supports). Counted per support, not per dataset: with K supports the
@@ -349,7 +355,10 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
     let link_compliance_ratio =
         truth.elastic_mm_per_mn.and_then(|l| param("elastic", LINK_COMPLIANCE).map(|v| v / (0.5 * (l[0] + l[1]))));
     let beta_in_ci95 = truth.beta_e_mpa.and_then(|b| inside("compression", "beta_e_mpa", b));
-    let clearance_in_ci95 = truth.clearance_mm.and_then(|c| inside("clearance", "clearance_mm", 0.5 * (c[0] + c[1])));
+    let clearance_in_ci95 = truth.clearance_mm.and_then(|[c100, c139]| {
+        let w = param("clearance", LARGE_PIN_WEIGHT)?;
+        inside("clearance", "clearance_mm", w * c139 + (1.0 - w) * c100)
+    });
     let offsets_in_ci95 = if truth.support_offsets_mm.is_empty() {
         truth.offsets_mm.and_then(|o| {
             let both =

@@ -3,7 +3,9 @@
 
 use crate::list_ids;
 use crate::model::Effect;
-use crate::select::{Band, CANOPY_COMPLIANCE, Diagnosis, GroupStats, SupportOffsets};
+use crate::select::{
+    Band, CANOPY_COMPLIANCE, Diagnosis, GroupStats, LARGE_PIN_WEIGHT, PIN_CLASS_CORRELATION, SupportOffsets,
+};
 use crate::svg::{Scatter, Series};
 use core::fmt::Write;
 
@@ -35,6 +37,18 @@ fn fmt_params(d: &Diagnosis, name: &str) -> String {
             continue;
         }
         if *k == "compliance_ratio" || *k == CANOPY_COMPLIANCE {
+            continue;
+        }
+        if *k == PIN_CLASS_CORRELATION {
+            continue;
+        }
+        if *k == LARGE_PIN_WEIGHT {
+            let r = e.params.get(PIN_CLASS_CORRELATION).copied().unwrap_or(f64::NAN);
+            let _ = write!(
+                s,
+                "{k} = {v:.2} (clearance_mm is one clearance for all pins: on this data the 140 mm pins A, C weigh {v:.2} in it, the 101 mm pins B, D, E {:.2}, their signatures correlating at {r:.3}); ",
+                1.0 - v
+            );
             continue;
         }
         let ci = e.ci95.get(k).copied().unwrap_or([None, None]);

@@ -36,7 +36,7 @@
 use crate::DiagnoseError;
 use crate::fit::{FitResult, Weights, fit};
 use crate::input::{Dataset, SkippedRow};
-use crate::model::{Effect, RowModel, Sensitivity, Theta, possible_sides, predict, prepare, second_order};
+use crate::model::{Effect, RowModel, Sensitivity, Theta, combine, possible_sides, predict, prepare, second_order};
 use serde::Serialize;
 use shieldpose_kinematics::{ColumnSpec, Geometry};
 use std::collections::BTreeMap;
@@ -394,7 +394,7 @@ pub struct Diagnosis {
     pub where_: Where,
     /// Number of withheld blocks.
     pub folds: usize,
-    /// The order the blocks were cut in ([`blocks`]): `"t_s"` where every row of every support
+    /// The order the blocks were cut in (`blocks`): `"t_s"` where every row of every support
     /// has a time, `"file"` where none has, `"t_s where a support's rows all have it, else file"`
     /// between.
     pub block_order: &'static str,
@@ -720,7 +720,13 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         let selected = chosen & e.bit() != 0;
         let src = &full_fits[(chosen | e.bit()) as usize];
         let alone = &full_fits[e.bit() as usize];
-        let (params, ci95) = physical_params(&cols, e, src);
+        let (mut params, ci95) = physical_params(&cols, e, src);
+        if e == Effect::Clearance
+            && let Some((share, correlation)) = large_pin_weight(&rows, &w)
+        {
+            params.insert(LARGE_PIN_WEIGHT, share);
+            params.insert(PIN_CLASS_CORRELATION, correlation);
+        }
         let (rh, rp) = heldout_rms(&heldout[e.bit() as usize]);
         let conf = confounded.get(&e).cloned().unwrap_or_default();
         effects.push(EffectReport {
@@ -1055,6 +1061,41 @@ fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
     (p, ci)
 }
 
+/// Name in [`EffectReport::params`] of the clearance's [`large_pin_weight`] (no interval).
+pub const LARGE_PIN_WEIGHT: &str = "large_pin_weight";
+/// Name in [`EffectReport::params`] of the correlation of the two pin classes' signatures
+/// ([`large_pin_weight`]; no interval).
+pub const PIN_CLASS_CORRELATION: &str = "pin_class_correlation";
+
+/// What the one fitted clearance is made of, on this data: the weight `w` of the 140 mm pins'
+/// clearance (A and C, the rear link, Table 4) in it, `1 - w` that of the 101 mm pins (B and D,
+/// the front link, and E). The model gives every pin the same clearance `c`; if the two classes
+/// differ (`c_140`, `c_101`), the weighted least squares fit of `c` to their signatures is
+/// `w c_140 + (1 - w) c_101` with `w = sum (a + b) a / sum (a + b)^2`, `a` and `b` a row's change
+/// of height and pitch per mm of the 140 mm and of the 101 mm pins' clearance (first order, at
+/// the rows' pin sides), each channel over its standard deviation. The two signatures are nearly
+/// proportional over a workspace (their correlation, `sum a b / sqrt(sum a^2 sum b^2)`, the
+/// second value), so the data do not separate the classes; this says which mix the interval of
+/// `clearance_mm` is for. `None` without rows whose pins carry load.
+pub fn large_pin_weight(rows: &[RowModel], w: &Weights) -> Option<(f64, f64)> {
+    let (mut num, mut den, mut aa, mut bb, mut ab) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for r in rows {
+        let pe = r.pin_e_local_n;
+        let norm = pe[0].hypot(pe[1]);
+        let dir = if norm > 0.0 { [pe[0] / norm, pe[1] / norm] } else { [0.0, 0.0] };
+        let a = combine(r, [0.0; 2], [-r.link_sign[0], 0.0, 0.0, 0.0], [0.0; 2]);
+        let b = combine(r, [0.0; 2], [0.0, -r.link_sign[1], -0.5 * dir[0], -0.5 * dir[1]], [0.0; 2]);
+        let sigma = w.sigma(r);
+        for k in 0..2 {
+            let (ak, bk) = (a[k] / sigma[k], b[k] / sigma[k]);
+            num += (ak + bk) * ak;
+            den += (ak + bk).powi(2);
+            (aa, bb, ab) = (aa + ak * ak, bb + bk * bk, ab + ak * bk);
+        }
+    }
+    (den > 0.0 && aa > 0.0 && bb > 0.0).then(|| (num / den, ab / (aa * bb).sqrt()))
+}
+
 /// Each support's sensor offsets in fit `f` with their 95 % intervals, labelled by `labels`
 /// (the supports in group order); empty for the fit of one support.
 fn support_offsets(f: &FitResult, labels: &[String]) -> Vec<SupportOffsets> {
@@ -1236,6 +1277,26 @@ mod tests {
         let c = param(&d, "clearance", "clearance_mm");
         assert!((c / 1.0 - 1.0).abs() < 0.35, "clearance {c}");
         assert!(d.shrink.heldout_rms_h_mm_after < 1.5 * 0.3, "{:?}", d.shrink);
+    }
+
+    /// Clearance of two classes 0.6 mm apart (101 mm pins 0.8 mm, 140 mm pins 1.4 mm): the one
+    /// fitted clearance is the mix `large_pin_weight` states, inside its interval, and the text
+    /// says what the mix is and how alike the classes' signatures are.
+    #[test]
+    fn the_fitted_clearance_is_the_stated_mix_of_the_pin_classes() {
+        let (c100, c139) = (0.8, 1.4);
+        let truth = Truth { clearance_mm: Some([c100, c139]), ..Truth::NONE };
+        let d = run(&truth, &RowDesign::default(), Noise::PRECISE, 400, 8);
+        assert_eq!(d.verdict, vec!["clearance"], "{}", crate::report::summary_text(&d));
+        let e = d.effects.iter().find(|e| e.name == "clearance").expect("every candidate is reported");
+        let w = e.params[LARGE_PIN_WEIGHT];
+        assert!((0.05..0.95).contains(&w), "weight {w}");
+        assert!(e.params[PIN_CLASS_CORRELATION] > 0.9, "{:?}", e.params);
+        let [lo, hi] = e.ci95["clearance_mm"].map(|b| b.expect("a bounded interval"));
+        let mix = w * c139 + (1.0 - w) * c100;
+        assert!(lo <= mix && mix <= hi, "mix {mix} outside {lo} .. {hi}");
+        let text = crate::report::summary_text(&d);
+        assert!(text.contains(&format!("the 140 mm pins A, C weigh {w:.2}")), "{text}");
     }
 
     /// Clearance alone: the elastic compliances, pushed negative by the fit, sit at their bound

@@ -50,7 +50,9 @@
 //! - **clearance**, `clearance_mm = [c100, c139]`: diametral clearance, hole minus pin, of the
 //!   101/100 mm class (twin pins B, D, E get `c100`) and of the 140/139 mm class (pins A, C get
 //!   `c139`). The two classes are drawn within +-15 % of a common value. The diagnosis fits one
-//!   clearance for both classes; it is compared with the mean `(c100 + c139)/2`.
+//!   clearance for both classes; its error is taken against the mean `(c100 + c139)/2`, its
+//!   interval against the mix it states it stands for (`large_pin_weight`,
+//!   [`crate::blind::BlindCase::clearance_in_ci95`]).
 //! - **elastic**: the twin's steel sections ([`ElasticParams::steel`]) with every cross-section and
 //!   second moment of area divided by a compliance multiplier `m` drawn in
 //!   [`TwinDesign::elastic_multiplier`] (0.6..1.6 around the plausible steel sections: already at
