@@ -296,7 +296,7 @@ EOF
     PID[face]=$!
     PIDS+=($!)
     for _ in $(seq 100); do
-        [ "$(ip netns exec "${NETNS_PREFIX:-}surface" ss -Hltn "sport = :$BRIDGE_PORT" | wc -l)" -ge 2 ] && break
+        [ "$(ip netns exec "${NETNS_PREFIX:-}surface" ss -Hlun "sport = :$BRIDGE_PORT" | wc -l)" -ge 2 ] && break
         sleep 0.1
     done
     for i in 1 2; do

@@ -190,9 +190,9 @@ pub struct BlindCase {
     /// classes the fitted value stands for on this data: `w c139 + (1 - w) c100`, `w` the
     /// diagnosis's `large_pin_weight`. The interval is the statistical one of that mix; how far
     /// the mix is from the classes' mean is in [`Self::clearance_rel_error`], which the target
-    /// judges. Against the mean, intervals of about 1 % miss a mix that the draws put a few per
-    /// cent away (the classes are drawn 15 % apart at most), so coverage would measure the
-    /// draws, not the interval.
+    /// judges. Against the mean, the precise reference's intervals (about +-1.5 %) miss a mix
+    /// that the draws put a few per cent away (each class within 15 % of a common value), so
+    /// coverage would measure the draws, not the interval.
     pub clearance_in_ci95: Option<bool>,
     /// Of the dataset's supports, how many had both true sensor offsets inside their fit's 95 %
     /// intervals, as (inside, supports). Counted per support, not per dataset: with K supports the

@@ -43,9 +43,13 @@
 //!   statics' force uncertainty, `erf(N / (sqrt 2 sigma))` ([`model::expected_sign`];
 //!   [`model::link_force_sigma_n`] propagates the uncertainty of the pressure readings, the
 //!   self-weights and the shield's centre of gravity through the statics, row by row (the
-//!   configured masses are plausible values, not weighed ones): a force within its uncertainty of zero leaves
-//!   the pin's side unknown); at E the canopy sinks along its pin force: `dE = -(c/2) P_E / |P_E|`. The sign
-//!   follows the load; the size does not.
+//!   configured masses are plausible values, not weighed ones): a force within its uncertainty
+//!   of zero leaves the pin's side unknown); at E the canopy sinks along its pin force:
+//!   `dE = -(c/2) P_E / |P_E|`. The sign follows the load; the size does not. One `c` for all
+//!   five pins: of Table 4's two classes (140 mm pins A, C; 101 mm pins B, D, E) the data fix
+//!   one mix, reported beside it as `large_pin_weight` (the 140 mm pins' weight in `c`) with the
+//!   correlation of the two classes' signatures (`pin_class_correlation`;
+//!   [`select::large_pin_weight`]).
 //! - `elastic` (parameters: link compliance lambda and shield end compliance kappa, mm/MN, the
 //!   canopy's flexural compliance `phi = 1 GN m^2 / EI`, and `psi` for the unmeasured roof
 //!   contact): the links shorten under their axial force, `dL_AC = -lambda N_AC`,

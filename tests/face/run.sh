@@ -412,8 +412,8 @@ T_CUT=$EPOCHREALTIME
 if cut_link "$CUT_PC"; then
     say "$CUT_PC's link cut: nftables drops every packet arriving on the surface's sp-$CUT_PC and $CUT_PC's sp-surf"
     linkcut cut "$T_CUT" "$CUT_LIMIT_S" "$((CUT_LIMIT_S + 7 > CUT_HOLD_S ? CUT_LIMIT_S + 7 : CUT_HOLD_S))" --hold "$CUT_HOLD_S"
-    ip netns exec "${NETNS_PREFIX}$CUT_PC" ss -tunoi >"$OUT/logs/cut-ss-$CUT_PC.txt" 2>&1 || true
-    ip netns exec "${NETNS_PREFIX}surface" ss -tunoi >"$OUT/logs/cut-ss-surface.txt" 2>&1 || true
+    ip netns exec "${NETNS_PREFIX}$CUT_PC" ss -tuanoi >"$OUT/logs/cut-ss-$CUT_PC.txt" 2>&1 || true
+    ip netns exec "${NETNS_PREFIX}surface" ss -tuanoi >"$OUT/logs/cut-ss-surface.txt" 2>&1 || true
     dropped=$(cut_dropped "$CUT_PC")
     T_RESTORE=$EPOCHREALTIME
     if restore_link "$CUT_PC"; then
