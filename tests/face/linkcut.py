@@ -41,6 +41,25 @@ def get(url: str):
         return json.loads(r.read())
 
 
+def unlike_published(face: dict, expect: dict, pc: str) -> list:
+    """What keeps `pc`'s supports on /api/face (`face`) from showing the published values of
+    published.json (`expect`): missing, offline or stale supports and values off by more than the
+    page's tolerances, one short text each; empty when every one of them shows its value."""
+    sup = {s["support_id"]: s for s in face["supports"] if s["pc"] == pc}
+    bad = []
+    for i in sorted(int(i) for i, s in expect.items() if s["pc"] == pc):
+        s, w = sup.get(i), expect[str(i)]
+        if s is None:
+            bad.append(f"{i} missing")
+        elif s["state"] in ("offline", "stale"):
+            bad.append(f"{i} {s['state']}")
+        elif (abs(s["height_mm"] - w["height_mm"]) > TOL_HEIGHT_MM + REPR_EPS
+              or abs(s["pitch_deg"] - w["pitch_deg"]) > TOL_PITCH_DEG + REPR_EPS):
+            bad.append(f"{i} height {s['height_mm']:.4f} pitch {s['pitch_deg']:.5f}"
+                       f" (published {w['height_mm']:.4f} {w['pitch_deg']:.5f})")
+    return bad
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--url", required=True, help="the surface, e.g. http://10.77.1.1:8080")
@@ -119,21 +138,10 @@ def main() -> int:
                     online_at = t
                 if (online_at is not None and (me.get("last_attitude_ns") or 0) > since_ns
                         and me.get("stale") is False):
-                    sup = {s["support_id"]: s for s in face["supports"] if s["pc"] == a.pc}
-                    bad = []
-                    for i in mine:
-                        s, w = sup.get(i), expect[str(i)]
-                        if s is None:
-                            bad.append(f"{i} missing")
-                        elif s["state"] in ("offline", "stale"):
-                            bad.append(f"{i} {s['state']}")
-                        elif (abs(s["height_mm"] - w["height_mm"]) > TOL_HEIGHT_MM + REPR_EPS
-                              or abs(s["pitch_deg"] - w["pitch_deg"]) > TOL_PITCH_DEG + REPR_EPS):
-                            bad.append(f"{i} height {s['height_mm']:.4f} pitch {s['pitch_deg']:.5f}"
-                                       f" (published {w['height_mm']:.4f} {w['pitch_deg']:.5f})")
+                    bad = unlike_published(face, expect, a.pc)
                     if not bad:
                         attitude_at = t
-                        states = sorted({s["state"] for s in sup.values()})
+                        states = sorted({s["state"] for s in face["supports"] if s["pc"] == a.pc})
                         supports_detail = (f"its {len(mine)} supports {'/'.join(states)} with the "
                                            f"published values")
                         break

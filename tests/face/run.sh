@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # End-to-end test of the face across real network boundaries: two support PCs and the surface
 # as network namespaces (tests/face/netns.sh), each PC with its own /dev/shm and /tmp, daemons
-# replaying generated candump logs, bridges over Zenoh/TLS to the surface's face service, and
-# Debian's headless Chromium (playwright-core) reading the surface page inside the surface
-# namespace; last, pc2's link is cut silently (nftables drops every packet on both ends) and
-# restored. See tests/face/README.md.
+# replaying generated candump logs, bridges over Zenoh (QUIC, mutual TLS) to the surface's face
+# service, and Debian's headless Chromium (playwright-core) reading the surface page inside the
+# surface namespace; then pc2's link is cut silently (nftables drops every packet on both ends)
+# and restored, and last the surface's face process is killed and started again. See
+# tests/face/README.md.
 #
 # Usage: bash tests/face/run.sh [--no-build] [--keep-out]
 #   --no-build  do not run cargo build; use target/release/shieldposed and shieldpose as they are
@@ -36,6 +37,9 @@ CUT_HOLD_S=6
 # Link back: the bridge's Zenoh client reconnects by itself (retry period 0.5 s doubling up to
 # 4 s, bridge/src/zconf.rs); the PC must be online with fresh attitudes within this.
 RECONNECT_LIMIT_S=15
+# The surface's face process killed and started again: both PCs online with fresh attitudes
+# within this (the lease, the router's start, the bridges' retry period).
+RESTART_LIMIT_S=15
 
 NO_BUILD=0
 while (($#)); do
@@ -438,6 +442,25 @@ else
     result FAIL cut "could not install the nftables drop at both ends of $CUT_PC's link"
     restore_link "$CUT_PC" || true
 fi
+
+# ---- surface restart: the face process dies and comes back ---------------------------------
+# SIGKILL, as a crash or a power loss of the surface: no session is closed, so each bridge's
+# Zenoh client learns of it from the link lease (QUIC sends nothing for a dead process) and then
+# reconnects by itself once the new router listens. The bridges are left alone.
+FACE_BRIDGES="${PIDS[pc1-bridge]:-none} ${PIDS[pc2-bridge]:-none}"
+T_FACE_KILL=$EPOCHREALTIME
+stop surface-face KILL
+start surface-face surface "$SP" face --config "$OUT/surface/surface.toml"
+say "killed the surface's face process (SIGKILL) and started it again; the bridges left alone"
+"${NETNS[@]}" exec surface python3 "$HERE/restart.py" --url "$URL" --pcs pc1,pc2 --since "$T_FACE_KILL" \
+    --limit "$RESTART_LIMIT_S" --max 30 --expect "$OUT/published.json" >"$OUT/restart.txt" \
+    2>>"$OUT/logs/restart.stderr" || true
+grep -v '^TIMING ' "$OUT/restart.txt" || true
+grep '^TIMING ' "$OUT/restart.txt" | sed 's/^/face: /' || true
+count_results "$OUT/restart.txt"
+[[ "${PIDS[pc1-bridge]:-none} ${PIDS[pc2-bridge]:-none}" == "$FACE_BRIDGES" ]] &&
+    kill -0 ${FACE_BRIDGES} 2>/dev/null ||
+    result FAIL surface-restart-bridges "the bridges ($FACE_BRIDGES) should run throughout the surface's restart"
 
 # ---- end ---------------------------------------------------------------------------------
 for n in "${!PIDS[@]}"; do stop "$n"; done
