@@ -445,8 +445,8 @@ fi
 
 # ---- surface restart: the face process dies and comes back ---------------------------------
 # SIGKILL, as a crash or a power loss of the surface: no session is closed, so each bridge's
-# Zenoh client learns of it from the link lease (QUIC sends nothing for a dead process) and then
-# reconnects by itself once the new router listens. The bridges are left alone.
+# Zenoh client learns of it by itself (at the latest from the link lease: QUIC sends nothing for
+# a dead process) and reconnects once the new router listens. The bridges are left alone.
 FACE_BRIDGES="${PIDS[pc1-bridge]:-none} ${PIDS[pc2-bridge]:-none}"
 T_FACE_KILL=$EPOCHREALTIME
 stop surface-face KILL
