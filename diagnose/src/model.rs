@@ -811,22 +811,32 @@ pub fn column_changes(cols: &ColumnSpec, row: &RowModel, th: &Theta) -> [f64; 2]
     ds
 }
 
+/// The link/hinge changes dg (L_AC, L_BD, E_a, E_b mm) of one millimetre of diametral clearance
+/// on `row`: each link shortened by it on the side its expected force sign pushes the pins
+/// (`-sgn N`, [`RowModel::link_sign`]), the canopy's hinge E moved by half of it along the pin
+/// force on the canopy (`-P_E / (2 |P_E|)`). The first entry is the 140 mm pins' (A, C: the rear
+/// link), the others the 101 mm pins' (B, D: the front link; E).
+pub fn clearance_dg_per_mm(row: &RowModel) -> [f64; 4] {
+    let pe = row.pin_e_local_n;
+    let pe_norm = pe[0].hypot(pe[1]);
+    let dir = if pe_norm > 0.0 { [pe[0] / pe_norm, pe[1] / pe_norm] } else { [0.0, 0.0] };
+    [-row.link_sign[0], -row.link_sign[1], -0.5 * dir[0], -0.5 * dir[1]]
+}
+
 /// The link/hinge changes dg and the direct change of [`perturbations`]: the clearance and the
 /// elastic effect, which leave the column lengths alone.
 pub fn geometry_changes(row: &RowModel, th: &Theta) -> ([f64; 4], [f64; 2]) {
     let canopy = row.canopy_under(th);
     let (c, lambda, kappa) = (th[1], th[2], th[3]);
     let per_mn = 1e-6;
-    let pe = row.pin_e_local_n;
-    let pe_norm = pe[0].hypot(pe[1]);
-    let dir = if pe_norm > 0.0 { [pe[0] / pe_norm, pe[1] / pe_norm] } else { [0.0, 0.0] };
+    let cl = clearance_dg_per_mm(row);
     let t = row.shield_t_local;
     let bend = kappa * per_mn * shield_bending_load_n(row);
     let dg = [
-        -c * row.link_sign[0] - lambda * per_mn * row.link_n[0],
-        -c * row.link_sign[1] - lambda * per_mn * row.link_n[1],
-        -0.5 * c * dir[0] + bend * t[0],
-        -0.5 * c * dir[1] + bend * t[1] - canopy.hinge_down_mm,
+        c * cl[0] - lambda * per_mn * row.link_n[0],
+        c * cl[1] - lambda * per_mn * row.link_n[1],
+        c * cl[2] + bend * t[0],
+        c * cl[3] + bend * t[1] - canopy.hinge_down_mm,
     ];
     (dg, [canopy.tip_dh_mm, 0.0])
 }

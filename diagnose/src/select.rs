@@ -36,7 +36,9 @@
 use crate::DiagnoseError;
 use crate::fit::{FitResult, Weights, fit};
 use crate::input::{Dataset, SkippedRow};
-use crate::model::{Effect, RowModel, Sensitivity, Theta, combine, possible_sides, predict, prepare, second_order};
+use crate::model::{
+    Effect, RowModel, Sensitivity, Theta, clearance_dg_per_mm, combine, possible_sides, predict, prepare, second_order,
+};
 use serde::Serialize;
 use shieldpose_kinematics::{ColumnSpec, Geometry};
 use std::collections::BTreeMap;
@@ -1072,19 +1074,18 @@ pub const PIN_CLASS_CORRELATION: &str = "pin_class_correlation";
 /// the front link, and E). The model gives every pin the same clearance `c`; if the two classes
 /// differ (`c_140`, `c_101`), the weighted least squares fit of `c` to their signatures is
 /// `w c_140 + (1 - w) c_101` with `w = sum (a + b) a / sum (a + b)^2`, `a` and `b` a row's change
-/// of height and pitch per mm of the 140 mm and of the 101 mm pins' clearance (first order, at
-/// the rows' pin sides), each channel over its standard deviation. The two signatures are nearly
+/// of height and pitch per mm of the 140 mm and of the 101 mm pins' clearance
+/// ([`clearance_dg_per_mm`], first order, at the rows' pin sides), each channel over its standard
+/// deviation. The two signatures are nearly
 /// proportional over a workspace (their correlation, `sum a b / sqrt(sum a^2 sum b^2)`, the
 /// second value), so the data do not separate the classes; this says which mix the interval of
 /// `clearance_mm` is for. `None` without rows whose pins carry load.
 pub fn large_pin_weight(rows: &[RowModel], w: &Weights) -> Option<(f64, f64)> {
     let (mut num, mut den, mut aa, mut bb, mut ab) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for r in rows {
-        let pe = r.pin_e_local_n;
-        let norm = pe[0].hypot(pe[1]);
-        let dir = if norm > 0.0 { [pe[0] / norm, pe[1] / norm] } else { [0.0, 0.0] };
-        let a = combine(r, [0.0; 2], [-r.link_sign[0], 0.0, 0.0, 0.0], [0.0; 2]);
-        let b = combine(r, [0.0; 2], [0.0, -r.link_sign[1], -0.5 * dir[0], -0.5 * dir[1]], [0.0; 2]);
+        let cl = clearance_dg_per_mm(r);
+        let a = combine(r, [0.0; 2], [cl[0], 0.0, 0.0, 0.0], [0.0; 2]);
+        let b = combine(r, [0.0; 2], [0.0, cl[1], cl[2], cl[3]], [0.0; 2]);
         let sigma = w.sigma(r);
         for k in 0..2 {
             let (ak, bk) = (a[k] / sigma[k], b[k] / sigma[k]);
