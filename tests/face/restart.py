@@ -75,23 +75,22 @@ def main() -> int:
         ok = ok and passed
         print(f"{'PASS' if passed else 'FAIL'} {name} {text}")
 
-    def worst(at: dict):
-        return max(at[p] - a.since for p in pcs_wanted) if len(at) == len(pcs_wanted) else None
+    def check(name: str, timing: str, at: dict, missing, what: str, tail: str = ""):
+        """One check over every PC: passed when each reached `at` within --limit; the time of
+        the last one goes to the TIMING line, `missing(p)` says how a PC that did not stood."""
+        s = max(at[p] - a.since for p in pcs_wanted) if len(at) == len(pcs_wanted) else None
+        each = ", ".join(f"{p} {at[p] - a.since:.2f} s" if p in at else f"{p} {missing(p)}"
+                         for p in pcs_wanted)
+        result(s is not None and s <= a.limit, name, f"{what}{each} (limit {a.limit:g} s{tail})")
+        print(f"TIMING {timing}={'none' if s is None else f'{s:.3f}'}")
 
-    s = worst(online_at)
-    each = ", ".join(f"{p} {online_at[p] - a.since:.2f} s" if p in online_at else
-                     f"{p} online={last.get(p, {}).get('online')}" for p in pcs_wanted)
-    result(s is not None and s <= a.limit, "surface-restart",
-           f"the surface's face process killed and started again, the bridges left alone: "
-           f"/api/pcs showed every PC online again after {each} (limit {a.limit:g} s; {polled})")
-    print(f"TIMING restart_online_s={'none' if s is None else f'{s:.3f}'}")
-    sa = worst(attitude_at)
-    each = ", ".join(f"{p} {attitude_at[p] - a.since:.2f} s" if p in attitude_at else
-                     f"{p} {detail.get(p, 'no fresh attitude')}" for p in pcs_wanted)
-    result(sa is not None and sa <= a.limit, "surface-restart-attitudes",
-           f"attitudes sent after the kill, stale=false, every support with the published values: "
-           f"{each} (limit {a.limit:g} s)")
-    print(f"TIMING restart_attitude_s={'none' if sa is None else f'{sa:.3f}'}")
+    check("surface-restart", "restart_online_s", online_at,
+          lambda p: f"online={last.get(p, {}).get('online')}",
+          "the surface's face process killed and started again, the bridges left alone: "
+          "/api/pcs showed every PC online again after ", f"; {polled}")
+    check("surface-restart-attitudes", "restart_attitude_s", attitude_at,
+          lambda p: detail.get(p, "no fresh attitude"),
+          "attitudes sent after the kill, stale=false, every support with the published values: ")
     return 0 if ok else 1
 
 
