@@ -92,7 +92,9 @@
 //! by more than a materiality margin ([`select::SelectionRule`]). The elastic compliances are
 //! bounded at zero in the fit (no material has a negative one; a free fit would bend a weakly
 //! determined compliance negative to soak up another part's mismatch); fits with a negative
-//! compression compliance or clearance are not eligible. Where two effects are confounded
+//! compression compliance or clearance are not eligible, nor a compression whose bulk modulus is
+//! confidently stiffer than any column's fluid ([`select::MAX_BULK_MODULUS_MPA`]: it is then a
+//! sliver of another load-dependent effect, not oil). Where two effects are confounded
 //! (their free parameters correlate above 0.95 in the joint fit, a parameter held at its bound
 //! not counted, or two different subsets are equally good)
 //! the diagnosis says so and names the data that would separate them. Before the selection, a

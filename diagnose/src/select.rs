@@ -8,13 +8,23 @@
 //! noise floor), and `B` the eligible subset with the smallest total. A subset S is *as good as
 //! the best* when `D = sum_i (chi2_i(S) - chi2_i(B)) <= max(z SE, f sum_i chi2_i(B))`, where `SE`
 //! is the standard error of that paired sum (`sqrt(n) sd(chi2_i(S) - chi2_i(B))`, z = 2) and
-//! `f` (2 %) a materiality margin: an effect is not named for shaving a sliver off the error
+//! `f` (0.5 %) a materiality margin: an effect is not named for shaving a sliver off the error
 //! that model mismatch could also explain. Among the subsets as good as the best the verdict is
 //! the one with the fewest effects, then the lowest withheld error. So an
 //! effect is named only when leaving it out costs more than noise on rows the fit never saw.
 //!
-//! Eligible subsets have physical signs in their fit on all rows: compliance ratio (1/beta_e) and
-//! clearance positive, at least one elastic compliance positive (the fit itself holds the elastic
+//! Why 0.5 %, not the 2 % it was until 2026-12-15: at the field noise over 1200 rows, 2 % of the
+//! withheld chi^2 (about 48) is up to three times what twice the standard error asks (16-19 on
+//! the datasets checked), so elastic parts the withheld rows showed beyond noise were left out:
+//! one twin dataset of 120 and seven of the diagnosis's own generator's 120. The cost, on the
+//! twin with masses 30 % off the file's at the field noise: one dataset of 40 names a sensor
+//! offset of -0.4 mm that the mass error's pattern explains (34 of 2386 withheld chi^2, where
+//! 2 % would have kept it out); no other verdict of the twin's blind runs (precise and field
+//! seeds 1-3, wide effect sizes seeds 1-2, and the stress cases) changed.
+//!
+//! Eligible subsets are physical in their fit on all rows: compliance ratio (1/beta_e) positive
+//! and not confidently stiffer than any column's fluid ([`MAX_BULK_MODULUS_MPA`]), clearance
+//! positive, at least one elastic compliance positive (the fit itself holds the elastic
 //! compliances at zero rather than let them go negative, [`crate::fit::fit`]).
 //!
 //! # Noise floor
@@ -67,7 +77,7 @@ pub const MISREAD_MAX_SHARE: f64 = 0.05;
 pub struct SelectionRule {
     /// Multiple of the paired standard error an improvement must exceed (2).
     pub se_factor: f64,
-    /// Fraction of the best withheld chi^2 an improvement must exceed (0.02).
+    /// Fraction of the best withheld chi^2 an improvement must exceed (0.005).
     pub material_fraction: f64,
     /// Parameter correlation above which two effects are reported as confounded (0.95).
     pub correlation_limit: f64,
@@ -75,7 +85,7 @@ pub struct SelectionRule {
 
 impl Default for SelectionRule {
     fn default() -> Self {
-        SelectionRule { se_factor: 2.0, material_fraction: 0.02, correlation_limit: 0.95 }
+        SelectionRule { se_factor: 2.0, material_fraction: 0.005, correlation_limit: 0.95 }
     }
 }
 
@@ -175,7 +185,8 @@ pub struct EffectReport {
     /// correlating above the limit with another effect's, and a well-conditioned fit, or every
     /// parameter held at its physical bound: the data rule the effect out).
     pub identifiable: bool,
-    /// Whether its fit has physical signs.
+    /// Whether its fit is physical: signs, and a bulk modulus no stiffer than a column's fluid
+    /// could be ([`MAX_BULK_MODULUS_MPA`]).
     pub physical: bool,
     /// Names in `params` held at their physical bound of zero: left free, the fit would have
     /// made them negative (see [`crate::fit::fit`]); they have no interval.
@@ -571,7 +582,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             let bic = |f: &FitResult| f.sse + f.active.len() as f64 * m.ln();
             let base = fits
                 .iter()
-                .filter(|f| physical(f) && f.condition < 1e8)
+                .filter(|f| physical(&cols, f) && f.condition < 1e8)
                 .min_by(|a, b| bic(a).total_cmp(&bic(b)))
                 .map_or_else(|| Theta::zeros(groups), |f| f.theta.clone());
             second_order(g, &mut rows, &base);
@@ -620,7 +631,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         (r[0] / sigmas[i][0]).powi(2) + (r[1] / sigmas[i][1]).powi(2)
     };
     let total: Vec<f64> = (0..16).map(|m| (0..n).map(|i| chi2(m, i)).sum()).collect();
-    let eligible: Vec<bool> = full_fits.iter().map(physical).collect();
+    let eligible: Vec<bool> = full_fits.iter().map(|f| physical(&cols, f)).collect();
     let best = (0..16).filter(|&m| eligible[m]).min_by(|&a, &b| total[a].total_cmp(&total[b])).unwrap_or(0);
     let mut models = Vec::with_capacity(16);
     let mut as_good = Vec::new();
@@ -741,7 +752,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             identifiable: conf.is_empty()
                 && ((alone.active.is_empty() && !alone.at_bound.is_empty())
                     || (alone.covariance.is_some() && alone.condition < 1e10)),
-            physical: physical_effect(e, src),
+            physical: physical_effect(cols.bulk_modulus_mpa, e, src),
             at_bound: src
                 .at_bound
                 .iter()
@@ -950,19 +961,35 @@ fn heldout_rms(res: &[[f64; 2]]) -> (f64, f64) {
     ((a / n).sqrt(), (b / n).sqrt())
 }
 
-/// Whether effect `e`'s parameters in fit `f` have physical signs.
-fn physical_effect(e: Effect, f: &FitResult) -> bool {
+/// Stiffest effective bulk modulus (MPa) the `compression` effect may fit and still be the
+/// columns' oil: about twice water's (2.2 GPa at room temperature, 2.4 GPa at 40 MPa), the
+/// stiffest fluid a column holds. The paper gives 1.4-2 GPa for hydraulic oil and 1.82 GPa for a
+/// 5 % emulsion (Sec. 6); an effective bulk modulus also takes in the give of the cylinder and
+/// its hoses and lies lower still. A fit confidently stiffer than this (its whole 95 % interval
+/// above it) explains a few percent of the compression real oil would make: not oil compression
+/// but a sliver of another load-dependent effect, such as the links' elastic give.
+pub const MAX_BULK_MODULUS_MPA: f64 = 5000.0;
+
+/// Whether effect `e`'s parameters in fit `f` are physical: positive compliance ratio
+/// (1 / beta_e) whose interval reaches [`MAX_BULK_MODULUS_MPA`] or softer, positive clearance,
+/// at least one positive elastic compliance. `bulk_modulus_mpa` is the column file's beta_e,
+/// the compliance ratio's reference.
+fn physical_effect(bulk_modulus_mpa: f64, e: Effect, f: &FitResult) -> bool {
     let th = &f.theta;
     match e {
-        Effect::Compression => th[0] > 0.0,
+        Effect::Compression => {
+            let reach = th[0] + f.sigma(0).map_or(0.0, |s| Z95 * s);
+            th[0] > 0.0 && reach * MAX_BULK_MODULUS_MPA >= bulk_modulus_mpa
+        }
         Effect::Clearance => th[1] > 0.0,
         Effect::Elastic => (2..5).any(|i| th[i] > 0.0),
         Effect::SensorOffset => true,
     }
 }
 
-fn physical(f: &FitResult) -> bool {
-    Effect::in_mask(f.mask).all(|e| physical_effect(e, f))
+/// Whether every effect of fit `f` is physical ([`physical_effect`]).
+fn physical(cols: &ColumnSpec, f: &FitResult) -> bool {
+    Effect::in_mask(f.mask).all(|e| physical_effect(cols.bulk_modulus_mpa, e, f))
 }
 
 /// Name in [`EffectReport::params`] of the link compliance `lambda` (theta 2, mm/MN).
@@ -1214,6 +1241,36 @@ mod tests {
         let flat: Vec<f64> = x.iter().map(|_| 0.3f64.powi(2) * rng.normal().powi(2)).collect();
         let (s, g) = variance_model(&flat, &x, 1.0, 0.02);
         assert!((s / 0.3 - 1.0).abs() < 0.1 && g < 0.03, "{s} {g}");
+    }
+
+    /// A compression fit is physical only where its bulk modulus could be a column's fluid: the
+    /// column file's 1.82 GPa and the twin's stiffest 3.5 GPa are, 44 GPa (the compliance ratio
+    /// 0.04 one of the diagnosis's own elastic + sensor-offset datasets fitted at the field
+    /// noise, where compression then read as well as elastic) is not, unless its interval reaches
+    /// back to 5 GPa; a negative compliance never is.
+    #[test]
+    fn a_compression_stiffer_than_any_fluid_is_not_physical() {
+        let b0 = ColumnSpec::paper().bulk_modulus_mpa;
+        let fit_at = |ratio: f64, sigma: f64| {
+            let mut theta = Theta::zeros(1);
+            theta[0] = ratio;
+            FitResult {
+                mask: Effect::Compression.bit(),
+                theta,
+                active: vec![0],
+                at_bound: Vec::new(),
+                covariance: Some(nalgebra::DMatrix::from_element(1, 1, sigma * sigma)),
+                condition: 1.0,
+                sse: 0.0,
+                converged: true,
+            }
+        };
+        let ok = |ratio: f64, sigma: f64| physical_effect(b0, Effect::Compression, &fit_at(ratio, sigma));
+        assert!(ok(1.0, 0.01), "1.82 GPa");
+        assert!(ok(b0 / 3500.0, 0.01), "3.5 GPa");
+        assert!(!ok(0.0415, 0.01), "44 GPa");
+        assert!(ok(0.2, 0.1), "9 GPa whose interval reaches 4.6 GPa");
+        assert!(!ok(-0.1, 0.5), "negative compliance");
     }
 
     fn run(truth: &Truth, design: &RowDesign, noise: Noise, rows: usize, seed: u64) -> Diagnosis {
