@@ -204,6 +204,10 @@ pub struct BlindCase {
     /// twin's heavy-tailed noise, [`crate::twin_source::TwinDesign::noise_dof`], some rows are
     /// as far off as a blunder).
     pub misreads: usize,
+    /// The effects the diagnosis named as not ruled out, each moving the verdict's parameters
+    /// ([`Diagnosis::not_ruled_out`]). One in the truth is a warning that was due (the verdict
+    /// missed it); one that is not is a caution that cost nothing but a line.
+    pub not_ruled_out: Vec<&'static str>,
 }
 
 /// Summary of a blind check.
@@ -393,6 +397,7 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
         clearance_rel_error,
         offset_abs_error_mm,
         misreads: d.misread_lines.len(),
+        not_ruled_out: d.not_ruled_out.iter().map(|x| x.effect).collect(),
     }
 }
 
@@ -566,6 +571,15 @@ impl BlindReport {
             let hi = ratios.iter().copied().fold(0.0, f64::max);
             let _ = writeln!(s, "link compliance fitted / true      {lo:.2} .. {hi:.2} (information, no 1:1 map)");
         }
+        let warned: Vec<&BlindCase> = self.cases.iter().filter(|c| !c.not_ruled_out.is_empty()).collect();
+        let due =
+            warned.iter().filter(|c| c.not_ruled_out.iter().any(|e| c.truth_label.split('+').any(|t| t == *e))).count();
+        let _ = writeln!(
+            s,
+            "effect not ruled out that moves the verdict's parameters  {} of {} datasets, {due} of them an effect of the truth the verdict missed (information)",
+            warned.len(),
+            self.cases.len()
+        );
         let _ = writeln!(
             s,
             "\nper case (truth -> verdict, withheld h RMS / noise (rows with one pin equilibrium; all rows / noise and pin-side spread), parameter errors)"
@@ -583,6 +597,9 @@ impl BlindReport {
             }
             if let Some(v) = c.link_compliance_ratio {
                 let _ = write!(e, " lambda ratio {v:.2}");
+            }
+            if !c.not_ruled_out.is_empty() {
+                let _ = write!(e, " ({} not ruled out)", c.not_ruled_out.join(", "));
             }
             let _ = writeln!(
                 s,

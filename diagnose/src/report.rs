@@ -191,6 +191,33 @@ pub fn summary_text(d: &Diagnosis) -> String {
         let _ = writeln!(s, "  ! cannot tell {} from {} with this data: {}", a.effects[0], a.effects[1], a.reason);
         let _ = writeln!(s, "      to separate them: {}", a.separate_by);
     }
+    for x in &d.not_ruled_out {
+        let shifts: Vec<String> = x
+            .shifts
+            .iter()
+            // As in the effect lines: the bulk modulus and the canopy's EI, not their compliances.
+            .filter(|p| p.name != "compliance_ratio" && p.name != CANOPY_COMPLIANCE)
+            .map(|p| {
+                format!(
+                    "{} = {:.3} (here {:.3}, 95 % CI {:.3} .. {:.3})",
+                    p.name, p.with_effect, p.verdict, p.ci95[0], p.ci95[1]
+                )
+            })
+            .collect();
+        if shifts.is_empty() {
+            continue;
+        }
+        let _ = writeln!(
+            s,
+            "  ? {} is not ruled out: {} explains the withheld rows about as well (chi^2 {:.1} against the verdict's {:.1};\n      an effect is named for more than {:.1}), and reads {}:\n      these parameters are known only to the span between the two readings",
+            x.effect,
+            x.model,
+            x.heldout_chi2,
+            x.verdict_heldout_chi2,
+            x.tolerance_chi2,
+            shifts.join("; ")
+        );
+    }
     if !d.indeterminate_pin_lines.is_empty() {
         let lines: Vec<String> = d.indeterminate_pin_lines.iter().take(8).map(usize::to_string).collect();
         let widest = d.points.iter().map(|p| 2.0 * p.pin_spread[0]).fold(0.0, f64::max);

@@ -252,6 +252,112 @@ pub struct Ambiguity {
     pub separate_by: &'static str,
 }
 
+/// An effect the verdict leaves out that the withheld rows do not rule out, and on which the
+/// verdict's parameters hang: the verdict with it explains the withheld rows as well as the
+/// verdict does (within the selection's tolerance), so the fewest-effects rule leaves it out, but
+/// its fit reads some of the verdict's parameters outside their 95 % intervals, by more than
+/// [`MATERIAL_SHIFT`] of their values (0.1 mm for an offset). Those intervals
+/// assume the verdict's model; the data fix such a parameter only to the span between the two
+/// readings. Where the effect is small and its signature near another's (a small elastic part
+/// beside a small clearance under a 2 mm reference), leaving it out biases the other effect's
+/// parameter, and this says by how much.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NotRuledOut {
+    /// The effect left out.
+    pub effect: &'static str,
+    /// The verdict with it (`clearance+elastic`).
+    pub model: String,
+    /// Its withheld chi^2.
+    pub heldout_chi2: f64,
+    /// The verdict's withheld chi^2.
+    pub verdict_heldout_chi2: f64,
+    /// How much lower than the verdict's the best withheld chi^2 would have to be to displace it
+    /// (the verdict's [`ModelScore::tolerance_chi2`]).
+    pub tolerance_chi2: f64,
+    /// The verdict's parameters it reads outside their intervals.
+    pub shifts: Vec<ParamShift>,
+}
+
+/// One parameter of the verdict as the verdict's fit and a not-ruled-out model's fit read it
+/// ([`NotRuledOut`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ParamShift {
+    /// The parameter's name in [`EffectReport::params`].
+    pub name: &'static str,
+    /// The verdict's value.
+    pub verdict: f64,
+    /// The verdict's 95 % interval.
+    pub ci95: [f64; 2],
+    /// The value with the left-out effect.
+    pub with_effect: f64,
+}
+
+/// Least change of a parameter that [`Diagnosis::not_ruled_out`] reports beside leaving its
+/// interval: 5 % of its value, 0.1 mm of a sensor offset (a fifth of the 0.5 mm that matters for
+/// correcting a sensor). Smaller shifts change no reading an engineer acts on: on precise data
+/// a bulk modulus known to 0.1 % moves out of its interval by 0.4-1.8 % under another model
+/// that fits as well, where the shift worth saying was a clearance read 23 % high.
+pub const MATERIAL_SHIFT: f64 = 0.05;
+/// Least change (mm) of a sensor offset that [`Diagnosis::not_ruled_out`] reports.
+pub const MATERIAL_OFFSET_SHIFT_MM: f64 = 0.1;
+
+/// Whether the change of parameter `name` from `verdict` to `with_effect` is material
+/// ([`MATERIAL_SHIFT`], [`MATERIAL_OFFSET_SHIFT_MM`]).
+fn material_shift(name: &str, verdict: f64, with_effect: f64) -> bool {
+    let change = (with_effect - verdict).abs();
+    if name.ends_with("_offset_mm") {
+        change > MATERIAL_OFFSET_SHIFT_MM
+    } else {
+        change > MATERIAL_SHIFT * verdict.abs()
+    }
+}
+
+/// [`Diagnosis::not_ruled_out`]: for each effect outside `chosen` whose addition is among the
+/// subsets `as_good` as the best, the chosen effects' parameters that its fit on all rows reads
+/// outside their 95 % intervals in the chosen fit and by a material amount ([`material_shift`];
+/// an alternative that moves none is not listed).
+fn not_ruled_out(
+    cols: &ColumnSpec,
+    chosen: u8,
+    as_good: &[u8],
+    full_fits: &[FitResult],
+    models: &[ModelScore],
+) -> Vec<NotRuledOut> {
+    let base = &full_fits[chosen as usize];
+    let mut out = Vec::new();
+    for extra in Effect::ALL.into_iter().filter(|e| chosen & e.bit() == 0) {
+        let alt = chosen | extra.bit();
+        if !as_good.contains(&alt) {
+            continue;
+        }
+        let mut shifts = Vec::new();
+        for e in Effect::in_mask(chosen) {
+            let (v0, ci) = physical_params(cols, e, base);
+            let (v1, _) = physical_params(cols, e, &full_fits[alt as usize]);
+            for (name, &verdict) in &v0 {
+                let (Some([Some(lo), Some(hi)]), Some(&with_effect)) = (ci.get(name), v1.get(name)) else { continue };
+                if with_effect.is_finite()
+                    && !(*lo..=*hi).contains(&with_effect)
+                    && material_shift(name, verdict, with_effect)
+                {
+                    shifts.push(ParamShift { name, verdict, ci95: [*lo, *hi], with_effect });
+                }
+            }
+        }
+        if !shifts.is_empty() {
+            out.push(NotRuledOut {
+                effect: extra.name(),
+                model: Effect::mask_label(alt),
+                heldout_chi2: models[alt as usize].heldout_chi2,
+                verdict_heldout_chi2: models[chosen as usize].heldout_chi2,
+                tolerance_chi2: models[chosen as usize].tolerance_chi2,
+                shifts,
+            });
+        }
+    }
+    out
+}
+
 /// Residual statistics of a group of rows.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GroupStats {
@@ -402,6 +508,9 @@ pub struct Diagnosis {
     pub models: Vec<ModelScore>,
     /// Effects this data cannot tell apart.
     pub ambiguities: Vec<Ambiguity>,
+    /// Effects left out of the verdict that the withheld rows do not rule out and that would read
+    /// the verdict's parameters outside their intervals ([`NotRuledOut`]).
+    pub not_ruled_out: Vec<NotRuledOut>,
     /// Where the residual lies.
     #[serde(rename = "where")]
     pub where_: Where,
@@ -727,6 +836,8 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         }
     }
 
+    let not_ruled_out = not_ruled_out(&cols, chosen, &as_good, &full_fits, &models);
+
     // Effect reports.
     let mut effects = Vec::with_capacity(4);
     for e in Effect::ALL {
@@ -833,6 +944,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         effects,
         models,
         ambiguities,
+        not_ruled_out,
         where_,
         folds: k,
         block_order,
@@ -1271,6 +1383,29 @@ mod tests {
         assert!(!ok(0.0415, 0.01), "44 GPa");
         assert!(ok(0.2, 0.1), "9 GPa whose interval reaches 4.6 GPa");
         assert!(!ok(-0.1, 0.5), "negative compliance");
+    }
+
+    /// A small clearance with a small elastic part under a 2 mm reference: the withheld rows do
+    /// not rule the elastic part out, so the verdict is clearance alone, whose interval then misses
+    /// the truth (the clearance takes up the elastic part). The diagnosis says so: elastic is not
+    /// ruled out, and with it the clearance reads within 0.05 mm of the truth.
+    #[test]
+    fn an_effect_not_ruled_out_that_moves_the_parameters_is_named() {
+        let truth = Truth { clearance_mm: Some([0.53, 0.53]), elastic_mm_per_mn: Some([0.7, 0.7, 1.8]), ..Truth::NONE };
+        let d = run(&truth, &RowDesign::default(), Noise::FIELD, 1200, 1);
+        assert_eq!(d.verdict, vec!["clearance"]);
+        let c = d.effects.iter().find(|e| e.name == "clearance").unwrap();
+        let [lo, hi] = c.ci95["clearance_mm"];
+        assert!(!(lo.unwrap()..=hi.unwrap()).contains(&0.53), "{:?}", c.ci95);
+        let [x] = d.not_ruled_out.as_slice() else { panic!("{:?}", d.not_ruled_out) };
+        assert_eq!((x.effect, x.model.as_str()), ("elastic", "clearance+elastic"));
+        let shift = x.shifts.iter().find(|p| p.name == "clearance_mm").unwrap();
+        assert!((shift.with_effect - 0.53).abs() < 0.05, "{shift:?}");
+        assert!(
+            x.heldout_chi2 < x.verdict_heldout_chi2 && x.verdict_heldout_chi2 - x.heldout_chi2 < x.tolerance_chi2,
+            "{x:?}"
+        );
+        assert!(crate::report::summary_text(&d).contains("elastic is not ruled out"));
     }
 
     fn run(truth: &Truth, design: &RowDesign, noise: Noise, rows: usize, seed: u64) -> Diagnosis {
