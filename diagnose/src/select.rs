@@ -16,7 +16,8 @@
 //! Why 0.5 %, not the 2 % it was until 2026-12-15: at the field noise over 1200 rows, 2 % of the
 //! withheld chi^2 (about 48) is up to three times what twice the standard error asks (16-19 on
 //! the datasets checked), so elastic parts the withheld rows showed beyond noise were left out:
-//! one twin dataset of 120 and seven of the diagnosis's own generator's 120. The cost, on the
+//! in one of the twin's 120 field datasets and seven of the diagnosis's own generator's 120
+//! (field seeds 1-3 each). The cost, on the
 //! twin with masses 30 % off the file's at the field noise: one dataset of 40 names a sensor
 //! offset of -0.4 mm that the mass error's pattern explains (34 of 2386 withheld chi^2, where
 //! 2 % would have kept it out); no other verdict of the twin's blind runs (precise and field
