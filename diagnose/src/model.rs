@@ -25,7 +25,8 @@ use shieldpose_kinematics::{ColumnSpec, Geometry, GeometryParams, Matrix2, Pose,
 pub enum Effect {
     /// Column oil compression under load (parameter: effective bulk modulus).
     Compression,
-    /// Radial pin clearance, direction from the pin forces (parameter: diametral clearance).
+    /// Radial pin clearance, direction from the pin forces (parameter: the diametral clearance,
+    /// hole minus pin; reported also as the radial one, half of it).
     Clearance,
     /// Compliance of the links and bending of the shield (two compliances) and bending of
     /// the canopy beam (one flexural compliance, see [`canopy_bending`]).

@@ -4,7 +4,8 @@
 use crate::list_ids;
 use crate::model::Effect;
 use crate::select::{
-    Band, CANOPY_COMPLIANCE, Diagnosis, GroupStats, LARGE_PIN_WEIGHT, PIN_CLASS_CORRELATION, SupportOffsets,
+    Band, CANOPY_COMPLIANCE, DIAMETRAL_CLEARANCE, Diagnosis, GroupStats, LARGE_PIN_WEIGHT, PIN_CLASS_CORRELATION,
+    RADIAL_CLEARANCE, SupportOffsets,
 };
 use crate::svg::{Scatter, Series};
 use core::fmt::Write;
@@ -39,7 +40,7 @@ fn fmt_params(d: &Diagnosis, name: &str) -> String {
         if *k == "compliance_ratio" || *k == CANOPY_COMPLIANCE {
             continue;
         }
-        if *k == PIN_CLASS_CORRELATION {
+        if *k == PIN_CLASS_CORRELATION || *k == RADIAL_CLEARANCE {
             continue;
         }
         if *k == LARGE_PIN_WEIGHT {
@@ -53,7 +54,11 @@ fn fmt_params(d: &Diagnosis, name: &str) -> String {
         }
         let ci = e.ci95.get(k).copied().unwrap_or([None, None]);
         let b = |x: Option<f64>| x.map_or("open".to_string(), |x| format!("{x:.3}"));
-        let _ = write!(s, "{k} = {v:.3} (95 % CI {} .. {}); ", b(ci[0]), b(ci[1]));
+        let radial = match e.params.get(RADIAL_CLEARANCE) {
+            Some(r) if *k == DIAMETRAL_CLEARANCE => format!(", diametral: hole minus pin; {RADIAL_CLEARANCE} = {r:.3}"),
+            _ => String::new(),
+        };
+        let _ = write!(s, "{k} = {v:.3} (95 % CI {} .. {}{radial}); ", b(ci[0]), b(ci[1]));
     }
     s.trim_end_matches("; ").to_string()
 }
@@ -196,7 +201,7 @@ pub fn summary_text(d: &Diagnosis) -> String {
             .shifts
             .iter()
             // As in the effect lines: the bulk modulus and the canopy's EI, not their compliances.
-            .filter(|p| p.name != "compliance_ratio" && p.name != CANOPY_COMPLIANCE)
+            .filter(|p| p.name != "compliance_ratio" && p.name != CANOPY_COMPLIANCE && p.name != RADIAL_CLEARANCE)
             .map(|p| {
                 format!(
                     "{} = {:.3} (here {:.3}, 95 % CI {:.3} .. {:.3})",

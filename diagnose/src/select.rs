@@ -1105,6 +1105,14 @@ fn physical(cols: &ColumnSpec, f: &FitResult) -> bool {
     Effect::in_mask(f.mask).all(|e| physical_effect(cols.bulk_modulus_mpa, e, f))
 }
 
+/// Name in [`EffectReport::params`] of the diametral pin clearance (theta 1, mm): hole minus pin,
+/// as Table 4 lists it (101/100 and 140/139 mm: 1 mm). Each pin then sits `c / 2` off its
+/// hole's centre, toward the force it carries.
+pub const DIAMETRAL_CLEARANCE: &str = "clearance_mm";
+/// Name in [`EffectReport::params`] of the radial pin clearance (mm): hole radius minus pin
+/// radius, half of [`DIAMETRAL_CLEARANCE`] (Table 4's holes: 0.5 mm), the issue's "radial
+/// clearance of the pin classes" as the clearance-joint literature defines it.
+pub const RADIAL_CLEARANCE: &str = "radial_clearance_mm";
 /// Name in [`EffectReport::params`] of the link compliance `lambda` (theta 2, mm/MN).
 pub(crate) const LINK_COMPLIANCE: &str = "link_compliance_mm_per_mn";
 /// Name in [`EffectReport::params`] of the shield end compliance `kappa` (theta 3, mm/MN).
@@ -1160,7 +1168,14 @@ fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
             );
             ci.insert("compliance_ratio", ci95(x, s));
         }
-        Effect::Clearance => lin("clearance_mm", 1, &mut p, &mut ci),
+        Effect::Clearance => {
+            // The diametral clearance (hole minus pin, as Table 4 gives it: 101/100 mm is 1 mm)
+            // and the radial one (hole radius minus pin radius, half of it), which the issue and
+            // the clearance-joint literature name: both, so that neither convention is misread.
+            lin(DIAMETRAL_CLEARANCE, 1, &mut p, &mut ci);
+            p.insert(RADIAL_CLEARANCE, 0.5 * th[1]);
+            ci.insert(RADIAL_CLEARANCE, ci95(th[1], f.sigma(1)).map(|b| b.map(|v| 0.5 * v)));
+        }
         Effect::Elastic => {
             // lambda, kappa and the canopy flexural compliance phi = EI_ref / EI; EI in GN m^2
             // (1 GN m^2 = 1e15 N mm^2).
@@ -1491,6 +1506,10 @@ mod tests {
         assert!(lo <= mix && mix <= hi, "mix {mix} outside {lo} .. {hi}");
         let text = crate::report::summary_text(&d);
         assert!(text.contains(&format!("the 140 mm pins A, C weigh {w:.2}")), "{text}");
+        // The radial clearance is half the diametral one, its interval too.
+        assert_eq!(e.params[RADIAL_CLEARANCE], 0.5 * e.params[DIAMETRAL_CLEARANCE]);
+        assert_eq!(e.ci95[RADIAL_CLEARANCE], [Some(0.5 * lo), Some(0.5 * hi)]);
+        assert!(text.contains("diametral: hole minus pin; radial_clearance_mm"), "{text}");
     }
 
     /// Clearance alone: the elastic compliances, pushed negative by the fit, sit at their bound
