@@ -21,7 +21,9 @@ fn effect_sentence(name: &str) -> &'static str {
         "elastic" => {
             "the canopy bends under the roof load and the links and the shield-canopy hinge deform elastically under the pin forces"
         }
-        "sensor_offset" => "the column length sensors read with a constant offset",
+        "sensor_offset" => {
+            "the column length sensors read with a constant offset (the reading minus the true length: subtract it to correct)"
+        }
         _ => "",
     }
 }

@@ -211,7 +211,7 @@ pub struct SupportOffsets {
     pub support: String,
     /// Front length sensor's offset (mm, reading minus true length).
     pub front_offset_mm: f64,
-    /// Rear length sensor's offset (mm).
+    /// Rear length sensor's offset (mm, reading minus true length).
     pub rear_offset_mm: f64,
     /// 95 % interval of `front_offset_mm` (`null` bounds without a covariance).
     pub front_ci95: [Option<f64>; 2],
@@ -1202,7 +1202,8 @@ fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
         }
         Effect::SensorOffset => {
             // One support: its two offsets. Several: the mean of each over the supports (each
-            // support's own in `by_support`, [`support_offsets`]).
+            // support's own in `by_support`, [`support_offsets`]). An offset is the sensor's
+            // reading minus the true length.
             let g = th.groups();
             for (k, name) in ["front_offset_mm", "rear_offset_mm"].into_iter().enumerate() {
                 let terms: Vec<(usize, f64)> = (0..g).map(|j| (Theta::own(j, 1 + k), 1.0 / g as f64)).collect();
