@@ -9,7 +9,7 @@
 use crate::DiagnoseError;
 use crate::input::{Dataset, Observation};
 use crate::model::Effect;
-use crate::select::{Diagnosis, LARGE_PIN_WEIGHT, LINK_COMPLIANCE, Options, diagnose};
+use crate::select::{DIAMETRAL_CLEARANCE, Diagnosis, LARGE_PIN_WEIGHT, LINK_COMPLIANCE, Options, diagnose};
 use crate::synth::{Noise, Rng, RowDesign, Truth, generate};
 use serde::Serialize;
 use shieldpose_kinematics::Geometry;
@@ -337,7 +337,7 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
     let beta_rel_error = truth.beta_e_mpa.and_then(|b| param("compression", "beta_e_mpa").map(|v| (v - b).abs() / b));
     let clearance_rel_error = truth.clearance_mm.and_then(|c| {
         let c = 0.5 * (c[0] + c[1]);
-        param("clearance", "clearance_mm").map(|v| (v - c).abs() / c)
+        param("clearance", DIAMETRAL_CLEARANCE).map(|v| (v - c).abs() / c)
     });
     // Of several supports, each one's fitted offsets against its own (the supports are `1, 2, ...`).
     let each_support = |o: &[f64; 2], k: usize| {
@@ -361,7 +361,7 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
     let beta_in_ci95 = truth.beta_e_mpa.and_then(|b| inside("compression", "beta_e_mpa", b));
     let clearance_in_ci95 = truth.clearance_mm.and_then(|[c100, c139]| {
         let w = param("clearance", LARGE_PIN_WEIGHT)?;
-        inside("clearance", "clearance_mm", w * c139 + (1.0 - w) * c100)
+        inside("clearance", DIAMETRAL_CLEARANCE, w * c139 + (1.0 - w) * c100)
     });
     let offsets_in_ci95 = if truth.support_offsets_mm.is_empty() {
         truth.offsets_mm.and_then(|o| {

@@ -28,6 +28,12 @@ fn effect_sentence(name: &str) -> &'static str {
     }
 }
 
+/// Parameters the summary shows under another name: the compliance ratio as the bulk modulus,
+/// the canopy's flexural compliance as its EI, the radial clearance beside the diametral one.
+fn shown_as_another(name: &str) -> bool {
+    name == "compliance_ratio" || name == CANOPY_COMPLIANCE || name == RADIAL_CLEARANCE
+}
+
 fn fmt_params(d: &Diagnosis, name: &str) -> String {
     let Some(e) = d.effects.iter().find(|e| e.name == name) else { return String::new() };
     let mut s = String::new();
@@ -39,10 +45,8 @@ fn fmt_params(d: &Diagnosis, name: &str) -> String {
             let _ = write!(s, "{k} = 0 (held at its physical bound; the fit would make it negative); ");
             continue;
         }
-        if *k == "compliance_ratio" || *k == CANOPY_COMPLIANCE {
-            continue;
-        }
-        if *k == PIN_CLASS_CORRELATION || *k == RADIAL_CLEARANCE {
+        // The classes' correlation is told in the large pins' weight's sentence.
+        if shown_as_another(k) || *k == PIN_CLASS_CORRELATION {
             continue;
         }
         if *k == LARGE_PIN_WEIGHT {
@@ -202,8 +206,7 @@ pub fn summary_text(d: &Diagnosis) -> String {
         let shifts: Vec<String> = x
             .shifts
             .iter()
-            // As in the effect lines: the bulk modulus and the canopy's EI, not their compliances.
-            .filter(|p| p.name != "compliance_ratio" && p.name != CANOPY_COMPLIANCE && p.name != RADIAL_CLEARANCE)
+            .filter(|p| !shown_as_another(p.name))
             .map(|p| {
                 format!(
                     "{} = {:.3} (here {:.3}, 95 % CI {:.3} .. {:.3})",

@@ -1174,7 +1174,8 @@ fn physical_params(cols: &ColumnSpec, e: Effect, f: &FitResult) -> Params {
             // the clearance-joint literature name: both, so that neither convention is misread.
             lin(DIAMETRAL_CLEARANCE, 1, &mut p, &mut ci);
             p.insert(RADIAL_CLEARANCE, 0.5 * th[1]);
-            ci.insert(RADIAL_CLEARANCE, ci95(th[1], f.sigma(1)).map(|b| b.map(|v| 0.5 * v)));
+            let half = ci[DIAMETRAL_CLEARANCE].map(|b| b.map(|v| 0.5 * v));
+            ci.insert(RADIAL_CLEARANCE, half);
         }
         Effect::Elastic => {
             // lambda, kappa and the canopy flexural compliance phi = EI_ref / EI; EI in GN m^2

@@ -367,7 +367,7 @@ fn place_roof(pose: &shieldpose_kinematics::Pose, load_n: f64, stiffness: f64, c
 mod tests {
     use super::*;
     use crate::blind::{blind_check, blind_check_observed};
-    use crate::select::{Options, diagnose};
+    use crate::select::{DIAMETRAL_CLEARANCE, Options, diagnose};
 
     fn verdict_of(src: &mut TwinSource, effects: &[Effect], seed: u64) -> (Truth, crate::Diagnosis) {
         let g = src.geometry;
@@ -444,7 +444,8 @@ mod tests {
         let [h, _] = d.shrink.heldout_rms_after_one_pin_equilibrium.expect("rows with one side");
         assert!(h < 1.1 * Noise::PRECISE.sigma_h_mm, "{h}\n{text}");
         assert!((d.noise.sigma_h_mm / Noise::PRECISE.sigma_h_mm - 1.0).abs() < 0.15, "{text}");
-        let c = d.effects.iter().find(|e| e.name == "clearance").and_then(|e| e.params.get("clearance_mm").copied());
+        let c =
+            d.effects.iter().find(|e| e.name == "clearance").and_then(|e| e.params.get(DIAMETRAL_CLEARANCE).copied());
         let mean = 0.5 * (1.7007431344815163 + 1.7134028746398704);
         assert!(c.is_some_and(|c| (c / mean - 1.0).abs() < 0.05), "{c:?}\n{text}");
     }
@@ -471,7 +472,7 @@ mod tests {
         let param = |e: &str, p: &str| d.effects.iter().find(|x| x.name == e).and_then(|x| x.params.get(p).copied());
         let beta = param("compression", "beta_e_mpa").expect("beta");
         assert!((beta / 1660.150095625431 - 1.0).abs() < 0.02, "{beta}\n{text}");
-        let c = param("clearance", "clearance_mm").expect("clearance");
+        let c = param("clearance", DIAMETRAL_CLEARANCE).expect("clearance");
         let mean = 0.5 * (1.574000274494147 + 1.52907828547288);
         assert!((c / mean - 1.0).abs() < 0.02, "{c}\n{text}");
         let [h, _] = d.shrink.heldout_rms_after_one_pin_equilibrium.unwrap_or([d.shrink.heldout_rms_h_mm_after, 0.0]);
@@ -625,7 +626,7 @@ mod tests {
             }
             if let Some([c100, c139]) = truth.clearance_mm {
                 let c = 0.5 * (c100 + c139);
-                assert!((param("clearance", "clearance_mm") - c).abs() < 0.25 * c, "{truth:?}");
+                assert!((param("clearance", DIAMETRAL_CLEARANCE) - c).abs() < 0.25 * c, "{truth:?}");
             }
             if let Some([o1, o2]) = truth.offsets_mm {
                 assert!((param("sensor_offset", "front_offset_mm") - o1).abs() < 0.5, "{truth:?}");
