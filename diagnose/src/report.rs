@@ -202,6 +202,24 @@ pub fn summary_text(d: &Diagnosis) -> String {
         let _ = writeln!(s, "  ! cannot tell {} from {} with this data: {}", a.effects[0], a.effects[1], a.reason);
         let _ = writeln!(s, "      to separate them: {}", a.separate_by);
     }
+    for u in &d.unseen {
+        let named = d.verdict.contains(&u.effect);
+        let _ = writeln!(
+            s,
+            "  ~ {} {} at a typical size ({}): it would add chi^2 {:.1} beyond constant sensor offsets,\n      where an effect must add about {:.0} to be named{}.\n      Rows that would show it: {}",
+            if named { "these rows barely show" } else { "these rows cannot show" },
+            u.effect,
+            u.typical,
+            u.chi2_beyond_offsets,
+            u.needed_chi2,
+            if named {
+                "; it is named because it is larger here or fits better, but an offset explains much the same"
+            } else {
+                ", so not naming it says nothing about it"
+            },
+            u.shown_by
+        );
+    }
     for x in &d.not_ruled_out {
         let shifts: Vec<String> = x
             .shifts

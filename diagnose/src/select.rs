@@ -253,6 +253,24 @@ pub struct Ambiguity {
     pub separate_by: &'static str,
 }
 
+/// An effect these rows cannot show at a typical size ([`unseen_effects`]): its signature, beyond
+/// what constant sensor offsets explain, is below what the selection needs to name an effect.
+/// Not naming it then says nothing about whether the support has it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Unseen {
+    /// The effect.
+    pub effect: &'static str,
+    /// The typical size it was tried at, in words ([`TYPICAL_SIZES`]).
+    pub typical: &'static str,
+    /// Chi^2 (over all rows, in units of their noise floor) that the effect at that size adds
+    /// beyond the best constant sensor offsets of each support.
+    pub chi2_beyond_offsets: f64,
+    /// The chi^2 an effect must add to be named ([`needed_chi2`]).
+    pub needed_chi2: f64,
+    /// Which rows would show it.
+    pub shown_by: &'static str,
+}
+
 /// An effect the verdict leaves out that the withheld rows do not rule out, and on which the
 /// verdict's parameters hang: the verdict with it explains the withheld rows as well as the
 /// verdict does (within the selection's tolerance), so the fewest-effects rule leaves it out, but
@@ -512,6 +530,8 @@ pub struct Diagnosis {
     /// Effects left out of the verdict that the withheld rows do not rule out and that would read
     /// the verdict's parameters outside their intervals ([`NotRuledOut`]).
     pub not_ruled_out: Vec<NotRuledOut>,
+    /// Effects these rows cannot show at a typical size, whatever the support has ([`Unseen`]).
+    pub unseen: Vec<Unseen>,
     /// Where the residual lies.
     #[serde(rename = "where")]
     pub where_: Where,
@@ -767,8 +787,10 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             condition: full_fits[m].condition,
         });
     }
-    // Fewest effects first; among those the lowest withheld error (not the fewest parameters,
-    // which would favour the one-parameter effects over the two-parameter ones).
+    // Fewest effects first; among those the lowest withheld error, not the fewest parameters:
+    // tried on 2026-12-15, that read 3 more of 40 precise twin datasets without unloaded rows
+    // right (a clearance an offset explains as well) but 4 of 120 field datasets of the
+    // diagnosis's own generator wrong (elastic, four parameters, lost its ties to clearance).
     let chosen = as_good
         .iter()
         .copied()
@@ -838,6 +860,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
     }
 
     let not_ruled_out = not_ruled_out(&cols, chosen, &as_good, &full_fits, &models);
+    let unseen = unseen_effects(&cols, &rows, &sigmas, groups, &opts.rule);
 
     // Effect reports.
     let mut effects = Vec::with_capacity(4);
@@ -946,6 +969,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         models,
         ambiguities,
         not_ruled_out,
+        unseen,
         where_,
         folds: k,
         block_order,
@@ -1277,6 +1301,116 @@ fn support_offsets(f: &FitResult, labels: &[String]) -> Vec<SupportOffsets> {
         .collect()
 }
 
+/// The typical sizes at which [`unseen_effects`] tries each load- or pose-dependent effect
+/// ([`TypicalSize`]): compression at the configured fluid's bulk modulus (`x = 1`, the paper's 1820
+/// MPa for a 5 % emulsion), clearance at Table 4's 1 mm, and the elastic parts at the order of a
+/// 5200 kN support's steel: link compliance 0.16 mm/MN (a link of about 1 m, 990 and 1125 mm here,
+/// with a section of about 30 000 mm^2, `L / (E A)` at E = 206 GPa), shield end compliance 1.4
+/// mm/MN (its 1175 mm C-E as a cantilever of EI about 0.4 GN m^2, `L^3 / (3 EI)`), canopy at the
+/// reference EI of 1 GN m^2 (`phi = 1`). Sensor offsets are not tried: a constant shift shows on
+/// any rows.
+pub const TYPICAL_SIZES: [TypicalSize; 3] = [
+    TypicalSize {
+        effect: Effect::Compression,
+        entries: &[(0, 1.0)],
+        words: "the configured bulk modulus, 1820 MPa for the paper's emulsion",
+    },
+    TypicalSize { effect: Effect::Clearance, entries: &[(1, 1.0)], words: "clearance 1 mm, Table 4" },
+    TypicalSize {
+        effect: Effect::Elastic,
+        entries: &[(2, 0.16), (3, 1.4), (4, 1.0)],
+        words: "steel links, shield and canopy of a 5200 kN support",
+    },
+];
+
+/// One effect at a typical size, for [`unseen_effects`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TypicalSize {
+    /// The effect.
+    pub effect: Effect,
+    /// Its entries of [`Theta`] and their values.
+    pub entries: &'static [(usize, f64)],
+    /// The size in words, for the summary.
+    pub words: &'static str,
+}
+
+/// The chi^2 an effect must add to the withheld rows to be named by `rule`: more than
+/// `z` standard errors of the paired difference (about `2 sqrt(D)` for a signature of chi^2 `D`
+/// on unit-variance residuals, so `D > 4 z^2`) and the materiality margin of a withheld chi^2
+/// of about 2 per row (two channels at their noise floor).
+pub fn needed_chi2(rule: &SelectionRule, rows: usize) -> f64 {
+    (4.0 * rule.se_factor * rule.se_factor).max(rule.material_fraction * 2.0 * rows as f64)
+}
+
+/// The effects that these rows cannot show at a typical size ([`TYPICAL_SIZES`]): each effect's
+/// predicted (height, pitch) change on every row, weighted by the row's noise floor, less its
+/// least-squares projection onto the sensor offsets of each support (a constant shift of the
+/// column lengths, which any verdict may add), is below [`needed_chi2`]. Rows all near zero load
+/// show neither compression nor elastic deformation; rows all under roof load, whose link forces
+/// never reverse, show a clearance only as the constant shift an offset also gives.
+pub fn unseen_effects(
+    cols: &ColumnSpec,
+    rows: &[RowModel],
+    sigmas: &[[f64; 2]],
+    groups: usize,
+    rule: &SelectionRule,
+) -> Vec<Unseen> {
+    let n = rows.len();
+    let weighted = |th: &Theta| -> Vec<f64> {
+        rows.iter()
+            .zip(sigmas)
+            .flat_map(|(r, s)| {
+                let d = predict(cols, r, th);
+                [d[0] / s[0], d[1] / s[1]]
+            })
+            .collect()
+    };
+    let mut columns = Vec::with_capacity(2 * groups);
+    for gr in 0..groups.max(1) {
+        for k in 1..=2 {
+            let mut th = Theta::zeros(groups);
+            th[Theta::own(gr, k)] = 1.0;
+            columns.push(weighted(&th));
+        }
+    }
+    let a = nalgebra::DMatrix::from_fn(2 * n, columns.len(), |i, j| columns[j][i]);
+    let svd = a.clone().svd(true, true);
+    let needed = needed_chi2(rule, n);
+    let mut out = Vec::new();
+    for TypicalSize { effect, entries, words: typical } in TYPICAL_SIZES {
+        let mut th = Theta::zeros(groups);
+        for &(i, v) in entries {
+            th[i] = v;
+        }
+        let sig = nalgebra::DVector::from_vec(weighted(&th));
+        let Ok(coef) = svd.solve(&sig, 1e-12) else { continue };
+        let beyond = (&sig - &a * coef).norm_squared();
+        if beyond < needed {
+            out.push(Unseen {
+                effect: effect.name(),
+                typical,
+                chi2_beyond_offsets: beyond,
+                needed_chi2: needed,
+                shown_by: shown_by(effect),
+            });
+        }
+    }
+    out
+}
+
+/// Which rows would show `e` where [`unseen_effects`] finds these cannot.
+fn shown_by(e: Effect) -> &'static str {
+    match e {
+        Effect::Compression | Effect::Elastic => {
+            "rows under roof load over a wide range of column pressures (set against the roof and loaded), beside rows near zero load"
+        }
+        Effect::Clearance => {
+            "rows with the support lowered from the roof (self-weight only) beside rows under roof load: the link forces reverse and the pins change sides, which no offset does"
+        }
+        Effect::SensorOffset => "any rows",
+    }
+}
+
 /// What data separates two effects.
 pub fn separate_by(a: Effect, b: Effect) -> &'static str {
     use Effect::*;
@@ -1292,7 +1426,7 @@ pub fn separate_by(a: Effect, b: Effect) -> &'static str {
             "vary the load over a wide range at fixed height, down to nearly unloaded: clearance is taken up at once and then stays, deformation grows with the load"
         }
         (Clearance, SensorOffset) => {
-            "rows with the load moved along the canopy (tip to heel) and at several heights: the pin forces turn, clearance follows them, an offset does not"
+            "rows with the support lowered from the roof (self-weight only) beside rows under roof load, and with the load moved along the canopy (tip to heel): the pin forces turn or reverse, clearance follows them, an offset does not"
         }
         (Elastic, SensorOffset) => {
             "vary the load at fixed height: deformation follows the load, a sensor offset does not"
@@ -1401,6 +1535,29 @@ mod tests {
         assert!(!ok(0.0415, 0.01), "44 GPa");
         assert!(ok(0.2, 0.1), "9 GPa whose interval reaches 4.6 GPa");
         assert!(!ok(-0.1, 0.5), "negative compliance");
+    }
+
+    /// Rows all at a light load (100-250 kN, a support barely set) cannot show the elastic
+    /// deformation of steel sections of its size (chi^2 about 7 beyond the offsets, where 16 is
+    /// needed): the diagnosis says so, instead of letting "not named" read as "not there". Rows
+    /// over the whole load range show every effect at its typical size.
+    #[test]
+    fn effects_the_rows_cannot_show_are_named() {
+        let truth = Truth { elastic_mm_per_mn: Some([0.16, 0.16, 1.4]), ..Truth::NONE };
+        let unloaded = RowDesign { roof_load_kn: (100.0, 250.0), ..RowDesign::default() };
+        let d = run(&truth, &unloaded, Noise::PRECISE, 300, 5);
+        let names: Vec<&str> = d.unseen.iter().map(|u| u.effect).collect();
+        assert!(names.contains(&"elastic"), "{:?}", d.unseen);
+        let u = d.unseen.iter().find(|u| u.effect == "elastic").unwrap();
+        assert!(u.chi2_beyond_offsets < u.needed_chi2 && u.needed_chi2 >= 16.0, "{u:?}");
+        let text = crate::report::summary_text(&d);
+        assert!(text.contains("these rows cannot show elastic"), "{text}");
+        assert!(text.contains("rows under roof load"), "{text}");
+
+        let d = run(&truth, &RowDesign::default(), Noise::PRECISE, 300, 5);
+        assert!(d.unseen.is_empty(), "{:?}", d.unseen);
+        assert_eq!(needed_chi2(&SelectionRule::default(), 400), 16.0);
+        assert_eq!(needed_chi2(&SelectionRule::default(), 4000), 40.0);
     }
 
     /// A small clearance with a small elastic part under a 2 mm reference: the withheld rows do
