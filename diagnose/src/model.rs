@@ -255,8 +255,12 @@ pub struct RowModel {
 /// Spacing of the roof contact lengths of [`RowModel::canopy_by_contact`] (mm).
 pub const CONTACT_GRID_STEP_MM: f64 = 250.0;
 /// Number of tabulated roof contact lengths: 2250 mm shorter than tip-to-E (a load on the
-/// overhang and the front of the span) to 1250 mm longer (onto the heel behind E).
-pub const CONTACT_NODES: usize = 15;
+/// overhang and the front of the span) to 2250 mm longer (onto the heel behind E). The contact
+/// is an effective one, the length over which the model's linear pressure spreads the load: on
+/// twin datasets whose true contact reached 500-1000 mm beyond E, fits ran past the 1250 mm the
+/// table ended at until 2026-12-15 and, held there, took the rest with a link compliance ten
+/// times the twin's and a false sensor offset (6 of 40 datasets; 0 of 40 with the longer table).
+pub const CONTACT_NODES: usize = 19;
 /// The node whose contact ends at the shield pin E.
 pub const CONTACT_NODE_AT_HINGE: usize = 9;
 

@@ -20,11 +20,13 @@
 //!   load drawn from [`TwinDesign::roof_load_kn`]. The twin then finds its own equilibrium with
 //!   its effects, so the real load (and its position along the canopy, which follows from the pitch
 //!   and the contact) comes out of the twin, not from the draw;
-//! - a share [`TwinDesign::free_share`] of the rows is taken with the support lowered from the
-//!   roof (self-weight only, pressures of a fraction of a MPa), as a survey that sets, loads and
-//!   lowers the support at several heights would log;
-//! - roof-loaded rows whose column pressures leave 0.5..45 MPa (a column that would have to pull, or beyond
-//!   the relief valve) are discarded and redrawn.
+//! - a share [`TwinDesign::free_share`] of the rows (by quota, spread evenly through the
+//!   dataset) is taken with the support lowered from the roof (self-weight only, pressures of a
+//!   fraction of a MPa), as a survey that sets, loads and lowers the support at several heights
+//!   would log;
+//! - roof-loaded rows whose column pressures leave 0.5..45 MPa (a column that would have to pull,
+//!   or beyond the relief valve) are redrawn as roof-loaded rows; where the design's bands leave
+//!   too few feasible, the dataset is an error that says so (not a dataset of free rows).
 //!
 //! The twin's own masses differ from the configured ones by up to +-[`TwinDesign::mass_spread`]
 //! (canopy and shield, drawn per dataset), as a real support's would, and with
@@ -299,10 +301,23 @@ impl DatasetSource for TwinSource {
         let contact_mm = rng.range(d.contact_length_mm.0, d.contact_length_mm.1);
         let mut rows = Vec::with_capacity(self.rows);
         let mut tries = 0usize;
+        // Which rows are off the roof is fixed by quota, not drawn per try: a loaded draw the
+        // columns cannot carry (one would have to pull, or pass the relief valve) is redrawn as
+        // a loaded one, so the dataset holds `free_share` of free rows whatever share of the
+        // loaded draws is feasible (drawn per try, four in five rejected loaded draws had made
+        // 46 % of the default datasets' rows free, not 15 %).
+        let free_rows = (d.free_share.clamp(0.0, 1.0) * self.rows as f64).round() as usize;
+        let is_free = |k: usize| free_rows > 0 && (k * free_rows) / self.rows != ((k + 1) * free_rows) / self.rows;
+        let mut loaded_tries = 0usize;
         while rows.len() < self.rows {
             tries += 1;
-            if tries > 20 * self.rows + 100 {
-                return Err(gen_err(format!("only {} of {} rows solved", rows.len(), self.rows)));
+            if tries > 50 * self.rows + 100 {
+                let loaded = rows.len() - (0..rows.len()).filter(|&k| is_free(k)).count();
+                return Err(gen_err(format!(
+                    "only {} of {} rows solved ({loaded} under roof load in {loaded_tries} loaded draws: the design's contact and load bands put the load where a column would have to pull or pass its relief valve)",
+                    rows.len(),
+                    self.rows
+                )));
             }
             let h = rng.range(d.height_mm.0, d.height_mm.1);
             let pitch = rng.range(d.pitch_deg.0, d.pitch_deg.1);
@@ -312,7 +327,8 @@ impl DatasetSource for TwinSource {
             let (k_lo, k_hi) = d.roof_stiffness_n_per_mm;
             let stiffness = k_lo * (k_hi / k_lo).powf(rng.uniform());
             let contact_length = contact_mm + d.contact_spread_mm * rng.range(-1.0, 1.0);
-            let free = rng.uniform() < d.free_share;
+            let free = is_free(rows.len());
+            loaded_tries += usize::from(!free);
             let roof = if free {
                 None
             } else {
@@ -411,6 +427,25 @@ mod tests {
         assert!(lo >= d.offset_mm.0 && hi <= d.offset_mm.1);
         let (lo, hi) = span(&wide, &offset);
         assert!(lo < d.offset_mm.0 && hi > d.offset_mm.1, "{lo} {hi}");
+    }
+
+    /// The share of rows off the roof is the design's, however many loaded draws the columns
+    /// cannot carry (drawn per try, it had been 46 % instead of 15 %), and a contact band that
+    /// leaves no loaded row feasible is an error, not a dataset of free rows.
+    #[test]
+    fn the_rows_off_the_roof_are_the_designs_share() {
+        let free_rows = |design: TwinDesign| {
+            let mut src = TwinSource::new(Geometry::paper(), 200);
+            src.design = design;
+            let data = src.dataset(&Truth::NONE, Noise::PRECISE, 3).map(|d| d.rows)?;
+            // Off the roof: both pressures of self-weight alone (a roof-loaded row carries 300 kN or more).
+            Ok::<_, DiagnoseError>(data.iter().filter(|r| r.p_front_mpa < 1.2 && r.p_rear_mpa < 1.2).count())
+        };
+        let d = TwinDesign { pressure_noise_mpa: 0.0, ..TwinDesign::default() };
+        assert_eq!(free_rows(d).unwrap(), 30);
+        assert_eq!(free_rows(TwinDesign { free_share: 0.0, ..d }).unwrap(), 0);
+        let err = free_rows(TwinDesign { contact_length_mm: (600.0, 700.0), ..d }).unwrap_err().to_string();
+        assert!(err.contains("a column would have to pull"), "{err}");
     }
 
     /// A twin dataset of 400 precise rows with the hidden `truth`, made from `seed` by a twin of

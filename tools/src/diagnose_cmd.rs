@@ -76,6 +76,17 @@ fn parse_blind_noise(s: &str) -> Result<BlindNoise, String> {
     }))
 }
 
+/// Parses a band `LO..HI` of two finite numbers with `LO <= HI`.
+fn parse_band(s: &str) -> Result<(f64, f64), String> {
+    let (lo, hi) = s.split_once("..").ok_or_else(|| format!("`{s}`: expected LO..HI, e.g. 3300..4300"))?;
+    let num = |t: &str| t.trim().parse::<f64>().ok().filter(|v| v.is_finite());
+    match (num(lo), num(hi)) {
+        (Some(lo), Some(hi)) if lo <= hi => Ok((lo, hi)),
+        (Some(lo), Some(hi)) => Err(format!("`{s}`: the band's low end {lo} is above its high end {hi}")),
+        _ => Err(format!("`{s}`: expected two numbers LO..HI, e.g. 3300..4300")),
+    }
+}
+
 /// Default rows per support of a blind dataset at `noise` for support `g`
 /// ([`DiagnoseArgs::blind_rows`]): as many as give the sensor offsets the Cramer-Rao bound
 /// ([`Noise::offset_bound_per_row_mm`], at the middle of the twin's height band) that
@@ -148,6 +159,23 @@ pub struct DiagnoseArgs {
     /// ones the diagnosis is told: the shield's moves the link forces by about 8 kN per 100 mm.
     #[arg(long, value_name = "MM", default_value_t = 0.0, requires = "blind_check")]
     blind_cg_spread: f64,
+    /// Twin only: share of each dataset's rows taken with the support lowered from the roof
+    /// (self-weight only) [default: 0.15, a survey that sets, loads and lowers the support at
+    /// several heights]. 0 is the stress case of rows all under roof load: the link forces never
+    /// reverse, and a clearance looks much like a pair of sensor offsets.
+    #[arg(long, value_name = "F", requires = "blind_check")]
+    blind_free_share: Option<f64>,
+    /// Twin only: band of each dataset's roof contact length along the canopy from its tip, in mm
+    /// as LO..HI [default: 3300..4300; the canopy is 3787 mm from tip to the shield pin]. The
+    /// load's resultant lies near the middle of the contact; a band whose load would make a
+    /// column pull leaves too few rows under roof load, which is an error.
+    #[arg(long, value_name = "LO..HI", value_parser = parse_band, requires = "blind_check")]
+    blind_contact: Option<(f64, f64)>,
+    /// Twin only: noise of the pressure readings, MPa, one standard deviation [default: 0.05]. A
+    /// 60 MPa transducer of 0.5 % accuracy reads to about 0.3 MPa; the diagnosis takes the
+    /// readings as good to 0.05 MPa (`model::PRESSURE_SIGMA_MPA`).
+    #[arg(long, value_name = "MPA", requires = "blind_check")]
+    blind_pressure_noise: Option<f64>,
     /// Twin only: how large the hidden effects are drawn: `default`, or `wide` for the stress
     /// case of a reference whose effects are sized otherwise (bulk modulus 800..3500 MPa,
     /// clearance 0.3..3.5 mm, offsets 0.3..8 mm, sections 2.5 x stiffer to 2.5 x softer).
@@ -203,11 +231,29 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
         if a.blind_supports == 0 {
             return Err(anyhow!("--blind-supports needs at least one support").into());
         }
-        if !(0.0..=1500.0).contains(&a.blind_contact_spread) {
+        let contact = a.blind_contact.unwrap_or(TwinDesign::default().contact_length_mm);
+        if !(500.0 <= contact.0 && contact.1 <= 6000.0) {
             return Err(anyhow!(
-                "--blind-contact-spread {} mm is outside 0..=1500 mm (the twin's contact band starts at {} mm)",
+                "--blind-contact {}..{} mm is outside 500..6000 mm (a roof touching the canopy from its tip, which is 3787 mm long to the shield pin on the paper's support)",
+                contact.0,
+                contact.1
+            )
+            .into());
+        }
+        if !(0.0..=1500.0).contains(&a.blind_contact_spread) || a.blind_contact_spread >= contact.0 {
+            return Err(anyhow!(
+                "--blind-contact-spread {} mm is outside 0..=1500 mm or reaches the contact band's start, {} mm",
                 a.blind_contact_spread,
-                TwinDesign::default().contact_length_mm.0
+                contact.0
+            )
+            .into());
+        }
+        if let Some(share) = a.blind_free_share.filter(|f| !(0.0..=1.0).contains(f)) {
+            return Err(anyhow!("--blind-free-share {share} is outside 0..=1 (a share of the rows)").into());
+        }
+        if let Some(mpa) = a.blind_pressure_noise.filter(|p| !(0.0..=2.0).contains(p)) {
+            return Err(anyhow!(
+                "--blind-pressure-noise {mpa} MPa is outside 0..=2 MPa (one standard deviation of a pressure reading)"
             )
             .into());
         }
@@ -234,10 +280,13 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                 || a.blind_mass_spread.is_some()
                 || a.blind_cg_spread != 0.0
                 || a.blind_effect_sizes != EffectSizes::Default
-                || a.blind_noise_dof.is_some())
+                || a.blind_noise_dof.is_some()
+                || a.blind_free_share.is_some()
+                || a.blind_contact.is_some()
+                || a.blind_pressure_noise.is_some())
         {
             return Err(anyhow!(
-                "--blind-contact-spread, --blind-mass-spread, --blind-cg-spread, --blind-effect-sizes and --blind-noise-dof change the twin; the synthetic source has none of them"
+                "--blind-contact, --blind-contact-spread, --blind-free-share, --blind-pressure-noise, --blind-mass-spread, --blind-cg-spread, --blind-effect-sizes and --blind-noise-dof change the twin; the synthetic source has none of them"
             )
             .into());
         }
@@ -256,6 +305,15 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
             BlindSource::Synthetic => String::new(),
             BlindSource::Twin => {
                 let mut s = format!(", twin masses up to {:.0} % off the geometry file's", 100.0 * mass_spread);
+                if let Some((lo, hi)) = a.blind_contact {
+                    s += &format!(", roof contact {lo}..{hi} mm from the tip");
+                }
+                if let Some(share) = a.blind_free_share {
+                    s += &format!(", {:.0} % of the rows off the roof", 100.0 * share);
+                }
+                if let Some(mpa) = a.blind_pressure_noise {
+                    s += &format!(", pressure noise {mpa} MPa");
+                }
                 if a.blind_contact_spread > 0.0 {
                     s += &format!(", roof contact changing per row by up to +-{} mm", a.blind_contact_spread);
                 }
@@ -332,6 +390,13 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                 BlindSource::Twin => {
                     twin = TwinSource::new(g, per_support);
                     twin.design.contact_spread_mm = a.blind_contact_spread;
+                    twin.design.contact_length_mm = contact;
+                    if let Some(share) = a.blind_free_share {
+                        twin.design.free_share = share;
+                    }
+                    if let Some(mpa) = a.blind_pressure_noise {
+                        twin.design.pressure_noise_mpa = mpa;
+                    }
                     twin.design.mass_spread = mass_spread;
                     twin.design.cg_spread_mm = a.blind_cg_spread;
                     twin.design.noise_dof = a.blind_noise_dof;
@@ -416,6 +481,22 @@ mod tests {
             ("1/9", "pitch noise (deg) 9 is outside"),
         ] {
             let e = parse_blind_noise(bad).unwrap_err();
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+    }
+
+    /// `--blind-contact` takes `LO..HI` and says what is wrong with anything else.
+    #[test]
+    fn a_band_parses_low_and_high() {
+        assert_eq!(parse_band("3300..4300"), Ok((3300.0, 4300.0)));
+        assert_eq!(parse_band(" 4300 .. 4800 "), Ok((4300.0, 4800.0)));
+        for (bad, says) in [
+            ("4300", "expected LO..HI"),
+            ("a..4300", "expected two numbers"),
+            ("4800..4300", "low end 4800 is above its high end 4300"),
+            ("inf..4300", "expected two numbers"),
+        ] {
+            let e = parse_band(bad).unwrap_err();
             assert!(e.contains(says), "{bad}: {e}");
         }
     }
