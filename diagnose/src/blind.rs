@@ -147,6 +147,42 @@ pub const SCENARIOS: [&[Effect]; 10] = [
     &[Effect::Elastic, Effect::SensorOffset],
 ];
 
+/// Every subset of the four effects, none to all (`--blind-scenarios every-subset`): beyond
+/// [`SCENARIOS`], compression with elastic deformation (which the pairs leave out, and
+/// which the data confound most, both growing with the load), the triples and all four.
+pub const EVERY_SUBSET: [&[Effect]; 16] = [
+    &[],
+    &[Effect::Compression],
+    &[Effect::Clearance],
+    &[Effect::Elastic],
+    &[Effect::SensorOffset],
+    &[Effect::Compression, Effect::Clearance],
+    &[Effect::Compression, Effect::Elastic],
+    &[Effect::Compression, Effect::SensorOffset],
+    &[Effect::Clearance, Effect::Elastic],
+    &[Effect::Clearance, Effect::SensorOffset],
+    &[Effect::Elastic, Effect::SensorOffset],
+    &[Effect::Compression, Effect::Clearance, Effect::Elastic],
+    &[Effect::Compression, Effect::Clearance, Effect::SensorOffset],
+    &[Effect::Compression, Effect::Elastic, Effect::SensorOffset],
+    &[Effect::Clearance, Effect::Elastic, Effect::SensorOffset],
+    &[Effect::Compression, Effect::Clearance, Effect::Elastic, Effect::SensorOffset],
+];
+
+/// What a blind check runs: how many datasets, at which reference noise, from which seed, each
+/// with a hidden truth drawn uniformly from `scenarios`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlindRun<'a> {
+    /// Number of datasets.
+    pub datasets: usize,
+    /// The reference's noise.
+    pub noise: Noise,
+    /// Seed of the run (truths and datasets).
+    pub seed: u64,
+    /// The hidden scenarios to draw from ([`SCENARIOS`] or [`EVERY_SUBSET`]).
+    pub scenarios: &'a [&'a [Effect]],
+}
+
 /// One diagnosed dataset.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BlindCase {
@@ -274,7 +310,7 @@ pub fn blind_check(
     noise: Noise,
     seed: u64,
 ) -> BlindReport {
-    blind_check_observed(source, g, opts, n, noise, seed, &mut |_| {})
+    blind_check_observed(source, g, opts, &BlindRun { datasets: n, noise, seed, scenarios: &SCENARIOS }, &mut |_| {})
 }
 
 /// One blind dataset as it is handed to the diagnosis, for [`blind_check_observed`]'s observer.
@@ -290,22 +326,21 @@ pub struct BlindDataset<'a> {
     pub data: &'a Dataset,
 }
 
-/// [`blind_check`], handing every dataset to `observe` before it is diagnosed. Why: a case that
+/// [`blind_check`] of `run`'s scenarios, handing every dataset to `observe` before it is diagnosed. Why: a case that
 /// misses can then be kept (as CSV with its truth) and diagnosed again on its own, with a report.
 pub fn blind_check_observed(
     source: &mut dyn DatasetSource,
     g: &Geometry,
     opts: &Options,
-    n: usize,
-    noise: Noise,
-    seed: u64,
+    run: &BlindRun<'_>,
     observe: &mut dyn FnMut(BlindDataset<'_>),
 ) -> BlindReport {
+    let BlindRun { datasets: n, noise, seed, scenarios } = *run;
     let mut rng = Rng::new(seed);
     let mut cases = Vec::with_capacity(n);
     let mut failures = Vec::new();
     for k in 0..n {
-        let scenario = SCENARIOS[rng.index(SCENARIOS.len())];
+        let scenario = scenarios[rng.index(scenarios.len())];
         let truth = source.draw_truth(scenario, &mut rng);
         let ds_seed = rng.next_u64();
         let result = source.dataset(&truth, noise, ds_seed).and_then(|d| {
@@ -640,6 +675,16 @@ fn abbreviate(label: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `EVERY_SUBSET` holds each of the 16 subsets once, and the scenarios are among them.
+    #[test]
+    fn every_subset_is_every_subset() {
+        let mask = |sc: &[Effect]| sc.iter().fold(0u8, |m, e| m | e.bit());
+        let mut masks: Vec<u8> = EVERY_SUBSET.iter().map(|sc| mask(sc)).collect();
+        masks.sort_unstable();
+        assert_eq!(masks, (0..16).collect::<Vec<u8>>());
+        assert!(SCENARIOS.iter().all(|sc| masks.contains(&mask(sc))));
+    }
 
     /// Several supports of one type: the rows of each are interleaved as in a face log, numbered
     /// as their CSV would be, and read back from that CSV the same; each support has its own

@@ -382,7 +382,7 @@ fn place_roof(pose: &shieldpose_kinematics::Pose, load_n: f64, stiffness: f64, c
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::blind::{blind_check, blind_check_observed};
+    use crate::blind::{BlindRun, SCENARIOS, blind_check, blind_check_observed};
     use crate::select::{DIAMETRAL_CLEARANCE, Options, diagnose};
 
     fn verdict_of(src: &mut TwinSource, effects: &[Effect], seed: u64) -> (Truth, crate::Diagnosis) {
@@ -678,10 +678,10 @@ mod tests {
         // rows, written as CSV and read back, give the same verdict and withheld RMS, to the bit.
         let mut seen = Vec::new();
         let mut again = TwinSource::new(Geometry::paper(), 120);
-        let observed =
-            blind_check_observed(&mut again, &Geometry::paper(), &Options::default(), 2, Noise::FIELD, 3, &mut |b| {
-                seen.push((b.index, b.seed, b.truth.clone(), crate::synth::to_csv(&b.data.rows)))
-            });
+        let run = BlindRun { datasets: 2, noise: Noise::FIELD, seed: 3, scenarios: &SCENARIOS };
+        let observed = blind_check_observed(&mut again, &Geometry::paper(), &Options::default(), &run, &mut |b| {
+            seen.push((b.index, b.seed, b.truth.clone(), crate::synth::to_csv(&b.data.rows)))
+        });
         assert_eq!(observed, r);
         assert_eq!(seen.len(), 2);
         for ((k, seed, truth, csv), case) in seen.iter().zip(&r.cases) {

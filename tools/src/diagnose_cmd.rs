@@ -7,7 +7,10 @@
 use crate::{Common, Failure};
 use anyhow::{Context, anyhow};
 use shieldpose_config::SupportConfig;
-use shieldpose_diagnose::blind::{BlindDataset, DatasetSource, MultiSupport, SyntheticSource, blind_check_observed};
+use shieldpose_diagnose::blind::{
+    BlindDataset, BlindRun, DatasetSource, EVERY_SUBSET, MultiSupport, SCENARIOS, SyntheticSource, blind_check_observed,
+};
+use shieldpose_diagnose::model::Effect;
 use shieldpose_diagnose::synth::{Noise, RowDesign, to_csv};
 use shieldpose_diagnose::twin_source::{MIN_NOISE_DOF, TwinDesign, TwinSource};
 use shieldpose_diagnose::{Options, diagnose, parse_csv, report};
@@ -23,6 +26,17 @@ pub enum BlindSource {
     /// The diagnosis's own synthetic generator (exact effect models, own masses): NOT an
     /// independent check.
     Synthetic,
+}
+
+/// Which hidden truths a blind check draws from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Scenarios {
+    /// None, each single effect and five pairs (the issue's "some pairs";
+    /// `blind::SCENARIOS`).
+    Issue,
+    /// Every subset of the four effects: adds compression with elastic deformation, the four
+    /// triples and all four (`blind::EVERY_SUBSET`).
+    EverySubset,
 }
 
 /// How large the twin's hidden effects are drawn in a blind check.
@@ -188,6 +202,10 @@ pub struct DiagnoseArgs {
     /// where a normal gives one in 16 000).
     #[arg(long, value_name = "NU", requires = "blind_check")]
     blind_noise_dof: Option<u32>,
+    /// Hidden truths of the blind datasets: `issue` (none, each effect, five pairs) or
+    /// `every-subset` (all 16 subsets of the four effects, up to all four at once).
+    #[arg(long, value_enum, default_value = "issue", requires = "blind_check")]
+    blind_scenarios: Scenarios,
     /// Supports per blind dataset: K datasets of the same hidden physics, each support with its
     /// own sensor offsets where the truth has them, interleaved as in a face log (the
     /// `support` column 1..K), the rows (K times the default, or `--blind-rows`) split among
@@ -340,6 +358,10 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                 s
             }
         };
+        let stress = match a.blind_scenarios {
+            Scenarios::Issue => stress,
+            Scenarios::EverySubset => stress + ", hidden truths from every subset of the four effects",
+        };
         let mut reports = Vec::new();
         let mut met = true;
         for noise in noises {
@@ -415,7 +437,12 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                 multi = MultiSupport::new(src, a.blind_supports);
                 src = &mut multi;
             }
-            let r = blind_check_observed(src, &g, &opts, n, noise, a.seed, &mut observe);
+            let scenarios: &[&[Effect]] = match a.blind_scenarios {
+                Scenarios::Issue => &SCENARIOS,
+                Scenarios::EverySubset => &EVERY_SUBSET,
+            };
+            let run = BlindRun { datasets: n, noise, seed: a.seed, scenarios };
+            let r = blind_check_observed(src, &g, &opts, &run, &mut observe);
             if progress {
                 eprint!("\r\x1b[K");
             }
