@@ -133,23 +133,9 @@ impl DatasetSource for MultiSupport<'_> {
     }
 }
 
-/// The hidden scenarios: none, each single effect, and five pairs.
-pub const SCENARIOS: [&[Effect]; 10] = [
-    &[],
-    &[Effect::Compression],
-    &[Effect::Clearance],
-    &[Effect::Elastic],
-    &[Effect::SensorOffset],
-    &[Effect::Compression, Effect::Clearance],
-    &[Effect::Compression, Effect::SensorOffset],
-    &[Effect::Clearance, Effect::Elastic],
-    &[Effect::Clearance, Effect::SensorOffset],
-    &[Effect::Elastic, Effect::SensorOffset],
-];
-
-/// Every subset of the four effects, none to all (`--blind-scenarios every-subset`): beyond
-/// [`SCENARIOS`], compression with elastic deformation (which the pairs leave out, and
-/// which the data confound most, both growing with the load), the triples and all four.
+/// Every subset of the four effects, none to all (`--blind-scenarios every-subset`): beyond the
+/// issue's [`SCENARIOS`], compression with elastic deformation (which the pairs leave out,
+/// and which the data confound most, both growing with the load), the triples and all four.
 pub const EVERY_SUBSET: [&[Effect]; 16] = [
     &[],
     &[Effect::Compression],
@@ -167,6 +153,21 @@ pub const EVERY_SUBSET: [&[Effect]; 16] = [
     &[Effect::Compression, Effect::Elastic, Effect::SensorOffset],
     &[Effect::Clearance, Effect::Elastic, Effect::SensorOffset],
     &[Effect::Compression, Effect::Clearance, Effect::Elastic, Effect::SensorOffset],
+];
+
+/// The hidden scenarios of the blind check: none, each single effect, and five pairs
+/// (all but compression with elastic), in [`EVERY_SUBSET`]'s order.
+pub const SCENARIOS: [&[Effect]; 10] = [
+    EVERY_SUBSET[0],
+    EVERY_SUBSET[1],
+    EVERY_SUBSET[2],
+    EVERY_SUBSET[3],
+    EVERY_SUBSET[4],
+    EVERY_SUBSET[5],
+    EVERY_SUBSET[7],
+    EVERY_SUBSET[8],
+    EVERY_SUBSET[9],
+    EVERY_SUBSET[10],
 ];
 
 /// What a blind check runs: how many datasets, at which reference noise, from which seed, each
@@ -326,8 +327,9 @@ pub struct BlindDataset<'a> {
     pub data: &'a Dataset,
 }
 
-/// [`blind_check`] of `run`'s scenarios, handing every dataset to `observe` before it is diagnosed. Why: a case that
-/// misses can then be kept (as CSV with its truth) and diagnosed again on its own, with a report.
+/// [`blind_check`] of `run`'s scenarios, handing every dataset to `observe` before it is
+/// diagnosed. Why: a case that misses can then be kept (as CSV with its truth) and diagnosed again
+/// on its own, with a report.
 pub fn blind_check_observed(
     source: &mut dyn DatasetSource,
     g: &Geometry,
