@@ -342,7 +342,9 @@ fn not_ruled_out(
     full_fits: &[FitResult],
     models: &[ModelScore],
 ) -> Vec<NotRuledOut> {
-    let base = &full_fits[chosen as usize];
+    // The verdict's own parameters and intervals, read once for every alternative.
+    let verdict_params: Vec<(Effect, Params)> =
+        Effect::in_mask(chosen).map(|e| (e, physical_params(cols, e, &full_fits[chosen as usize]))).collect();
     let mut out = Vec::new();
     for extra in Effect::ALL.into_iter().filter(|e| chosen & e.bit() == 0) {
         let alt = chosen | extra.bit();
@@ -350,10 +352,9 @@ fn not_ruled_out(
             continue;
         }
         let mut shifts = Vec::new();
-        for e in Effect::in_mask(chosen) {
-            let (v0, ci) = physical_params(cols, e, base);
-            let (v1, _) = physical_params(cols, e, &full_fits[alt as usize]);
-            for (name, &verdict) in &v0 {
+        for (e, (v0, ci)) in &verdict_params {
+            let (v1, _) = physical_params(cols, *e, &full_fits[alt as usize]);
+            for (name, &verdict) in v0 {
                 let (Some([Some(lo), Some(hi)]), Some(&with_effect)) = (ci.get(name), v1.get(name)) else { continue };
                 if with_effect.is_finite()
                     && !(*lo..=*hi).contains(&with_effect)
