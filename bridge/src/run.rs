@@ -4,9 +4,11 @@
 //! attitude, statistics or alarm sample) with a 20 ms tick, so a target from the surface waits at
 //! most one tick before it reaches the control loop. Per wake it drains every waiting sample:
 //!
-//! - attitudes: sent when the sample's own `monotonic_ns` reaches the next due time of the
-//!   configured rate (a fixed grid, so 10 Hz from a 100 Hz daemon is exactly every tenth cycle
-//!   and does not drift), encoded straight from shared memory ([`crate::wire`]);
+//! - attitudes: the newest waiting sample, sent when its own `monotonic_ns` reaches the next due
+//!   time of the configured rate (a fixed grid, so 10 Hz from a 100 Hz daemon is exactly every
+//!   tenth cycle and does not drift), encoded straight from shared memory ([`crate::wire`]);
+//!   older ones waiting beside it are superseded, and the service's history sample, which the
+//!   daemon published before the bridge subscribed, is not carried ([`AttitudeGate`]);
 //! - statistics: every sample (or decimated the same way);
 //! - alarms: every record, with congestion control `Block`, priority real-time and no batching;
 //!   the bridge keeps the set of active alarms and sends it again whenever a subscriber appears
@@ -78,6 +80,12 @@ pub struct BridgeSummary {
     pub attitudes_in: u64,
     /// Attitude samples sent to Zenoh.
     pub attitudes_sent: u64,
+    /// Attitude samples not sent because a newer one was waiting beside them (the bridge fell
+    /// behind the daemon).
+    pub attitudes_superseded: u64,
+    /// Attitude samples not sent because the daemon published them before the bridge subscribed
+    /// (the service's history: at most one per run).
+    pub attitudes_from_history: u64,
     /// Statistics samples sent.
     pub stats_sent: u64,
     /// Alarm records sent (replays of active alarms included).
@@ -137,6 +145,50 @@ impl Decimator {
                 true
             }
         }
+    }
+}
+
+/// Which of the daemon's attitude samples go out: the rate's [`Decimator`], and before it the
+/// service's history.
+///
+/// Why: iceoryx2 hands a new subscriber the daemon's last sample (`ipc.history = 1`), published
+/// before the bridge subscribed. Carried at the first wake it would reach the surface up to one
+/// daemon period old (101-103 ms at the face benchmark's 10 Hz, `bench/face/README.md`) and, by
+/// taking the rate's slot, hold back the fresh sample behind it. So the first sample offered is
+/// dropped if it was published before the subscription (both clocks are this host's
+/// `CLOCK_REALTIME`); only that one is ever compared, so a clock step later cannot stop the
+/// stream. The surface gets its first attitude one period after the bridge subscribes at most.
+#[derive(Debug, Clone, Copy)]
+pub struct AttitudeGate {
+    rate: Decimator,
+    subscribed_wall_ns: Option<u64>,
+}
+
+/// What [`AttitudeGate::offer`] decided for a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Offer {
+    /// Send it.
+    Send,
+    /// Not due on the rate's grid.
+    NotDue,
+    /// Published before the bridge subscribed: the service's history.
+    History,
+}
+
+impl AttitudeGate {
+    /// A gate for a subscriber created at `subscribed_wall_ns` (unix ns) that sends at most one
+    /// sample per `min_interval` (zero: every sample).
+    pub fn new(min_interval: Duration, subscribed_wall_ns: u64) -> Self {
+        AttitudeGate { rate: Decimator::new(min_interval), subscribed_wall_ns: Some(subscribed_wall_ns) }
+    }
+
+    /// Whether the sample published at `wall_clock_ns` (unix ns) and stamped `monotonic_ns`
+    /// goes out. Offer only the newest of the samples waiting at a wake.
+    pub fn offer(&mut self, wall_clock_ns: u64, monotonic_ns: u64) -> Offer {
+        if self.subscribed_wall_ns.take().is_some_and(|t| wall_clock_ns < t) {
+            return Offer::History;
+        }
+        if self.rate.take(monotonic_ns) { Offer::Send } else { Offer::NotDue }
     }
 }
 
@@ -313,6 +365,7 @@ pub fn run(cfg: &BridgeConfig) -> Result<BridgeSummary, BridgeError> {
         return Ok(summary);
     };
     let (attitude, _) = conn::attitude_subscriber(&services, 16)?;
+    let mut attitude_gate = AttitudeGate::new(cfg.attitude.min_interval, wall_ns());
     let listener = conn::listener(&services)?;
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
@@ -321,7 +374,6 @@ pub fn run(cfg: &BridgeConfig) -> Result<BridgeSummary, BridgeError> {
     let _guard = waitset.attach_notification(&listener).map_err(conn::ipc("attaching the listener"))?;
     let mut stats = open_stats(&node, &names);
     let mut alarms = open_alarms(&node, &names);
-    let mut attitude_rate = Decimator::new(cfg.attitude.min_interval);
     let mut stats_rate = Decimator::new(cfg.stats.min_interval);
     let mut target_sequence = 0u64;
     let mut active_alarms = ActiveAlarms::default();
@@ -334,13 +386,24 @@ pub fn run(cfg: &BridgeConfig) -> Result<BridgeSummary, BridgeError> {
             .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, TICK)
             .map_err(conn::ipc("waiting"))?;
         let _ = listener.try_wait(|_| {});
+        // The newest waiting sample only: each is the whole face, so an older one beside it is
+        // out of date (assigning releases it to the daemon at once).
+        let mut newest = None;
         while let Some(sample) = attitude.receive().map_err(conn::ipc("receiving an attitude sample"))? {
             summary.attitudes_in += 1;
-            if attitude_rate.take(sample.monotonic_ns) {
-                let stamp = attitude_out.stamp(session_id);
-                wire::encode_attitude(stamp, &sample, &mut attitude_out.buffer);
-                attitude_out.put(&mut summary.put_errors);
-                summary.attitudes_sent += 1;
+            summary.attitudes_superseded += u64::from(newest.is_some());
+            newest = Some(sample);
+        }
+        if let Some(sample) = newest {
+            match attitude_gate.offer(sample.wall_clock_ns, sample.monotonic_ns) {
+                Offer::Send => {
+                    let stamp = attitude_out.stamp(session_id);
+                    wire::encode_attitude(stamp, &sample, &mut attitude_out.buffer);
+                    attitude_out.put(&mut summary.put_errors);
+                    summary.attitudes_sent += 1;
+                }
+                Offer::History => summary.attitudes_from_history += 1,
+                Offer::NotDue => {}
             }
         }
         if let Some(sub) = &stats {
@@ -452,6 +515,24 @@ mod tests {
         assert_eq!(taken, 100);
         let mut every = Decimator::new(Duration::ZERO);
         assert!((0..10).all(|i| every.take(i)));
+    }
+
+    /// The first sample offered is the service's history when it was published before the
+    /// subscription, and is then not carried; after it the clock is never compared again, so
+    /// later samples go out by the rate alone, whatever their wall clock says.
+    #[test]
+    fn the_history_sample_is_not_carried_and_only_it_is_compared() {
+        let subscribed = 1_000_000_000_000u64;
+        let mut gate = AttitudeGate::new(Duration::ZERO, subscribed);
+        assert_eq!(gate.offer(subscribed - 40_000_000, 5), Offer::History);
+        assert_eq!(gate.offer(subscribed + 60_000_000, 6), Offer::Send);
+        // A clock stepped back after the subscription does not stop the stream.
+        assert_eq!(gate.offer(subscribed - 1_000_000_000, 7), Offer::Send);
+        // A first sample published after the subscription goes out, and the rate still applies.
+        let mut gate = AttitudeGate::new(Duration::from_millis(100), subscribed);
+        assert_eq!(gate.offer(subscribed + 1, 1_000_000_000), Offer::Send);
+        assert_eq!(gate.offer(subscribed + 10_000_000, 1_010_000_000), Offer::NotDue);
+        assert_eq!(gate.offer(subscribed + 100_000_000, 1_100_000_000), Offer::Send);
     }
 
     #[test]

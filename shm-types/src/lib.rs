@@ -635,7 +635,8 @@ impl Default for SupportAttitude {
 pub struct FaceAttitude {
     /// Cycle number, counting from 0 at daemon start.
     pub cycle: u64,
-    /// `CLOCK_MONOTONIC` at publish time (for intervals and latency on this host).
+    /// `CLOCK_MONOTONIC` at publish time, counted from the daemon's start (for intervals on this
+    /// host; not comparable between daemon runs or with another process's clock).
     pub monotonic_ns: u64,
     /// `CLOCK_REALTIME` at publish time, nanoseconds since the unix epoch.
     pub wall_clock_ns: u64,
@@ -1246,7 +1247,7 @@ pub struct DaemonStats {
     pub supports_in_use: u32,
     /// Statistics sample number, counting from 0.
     pub sequence: u64,
-    /// `CLOCK_MONOTONIC` at the end of the interval.
+    /// `CLOCK_MONOTONIC` at the end of the interval, counted from the daemon's start.
     pub monotonic_ns: u64,
     /// `CLOCK_REALTIME` at the end of the interval (unix ns).
     pub wall_clock_ns: u64,

@@ -38,9 +38,11 @@ pub fn run_bridge(a: BridgeArgs) -> Result<(), Failure> {
     }
     let s = shieldpose_bridge::run::run(&cfg).map_err(|e| Failure::Usage(e.into()))?;
     println!(
-        "attitudes in {} sent {} stats sent {} alarms sent {} (replays {}) put errors {} targets forwarded {} refused {}",
+        "attitudes in {} sent {} superseded {} from history {} stats sent {} alarms sent {} (replays {}) put errors {} targets forwarded {} refused {}",
         s.attitudes_in,
         s.attitudes_sent,
+        s.attitudes_superseded,
+        s.attitudes_from_history,
         s.stats_sent,
         s.alarms_sent,
         s.alarm_replays,
