@@ -241,6 +241,9 @@ pub struct BlindCase {
     /// twin's heavy-tailed noise, [`crate::twin_source::TwinDesign::noise_dof`], some rows are
     /// as far off as a blunder).
     pub misreads: usize,
+    /// Withheld blocks the diagnosis found it could only extrapolate to and left out of the
+    /// selection ([`Diagnosis::blind_blocks`]): none where the source's rows are independent.
+    pub blocks_left_out: usize,
     /// The effects the diagnosis named as not ruled out, each moving the verdict's parameters
     /// ([`Diagnosis::not_ruled_out`]). One in the truth is a warning that was due (the verdict
     /// missed it); one that is not is a caution that cost nothing but a line.
@@ -434,6 +437,7 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
         clearance_rel_error,
         offset_abs_error_mm,
         misreads: d.misread_lines.len(),
+        blocks_left_out: d.blind_blocks.iter().filter(|b| b.left_out_of_selection).count(),
         not_ruled_out: d.not_ruled_out.iter().map(|x| x.effect).collect(),
     }
 }
@@ -560,6 +564,15 @@ impl BlindReport {
             self.cases.iter().filter(|c| c.misreads > 0).count(),
             self.cases.len()
         );
+        let left_out: usize = self.cases.iter().map(|c| c.blocks_left_out).sum();
+        if left_out > 0 {
+            let _ = writeln!(
+                s,
+                "withheld blocks left out of the selection  {left_out} in {} of {} datasets (blocks the other rows could only extrapolate to; the withheld figures below count them)",
+                self.cases.iter().filter(|c| c.blocks_left_out > 0).count(),
+                self.cases.len()
+            );
+        }
         let _ = writeln!(s, "withheld h RMS after / noise, worst  {:.2}", self.max_heldout_h_over_noise);
         let _ = writeln!(
             s,

@@ -89,7 +89,10 @@
 //! ([`model::RowModel::pin_spread`]). A subset with fewer
 //! effects is preferred unless the best subset beats it on the withheld rows by more than noise:
 //! by more than twice the standard error of the paired per-row difference of withheld chi^2 and
-//! by more than a materiality margin ([`select::SelectionRule`]). The elastic compliances are
+//! by more than a materiality margin ([`select::SelectionRule`]). A block that the verdict's
+//! model, or the verdict with one more effect, fitted without it predicts to more than its
+//! noise is extrapolated to, not predicted ([`select::BlindBlock`]): it is named and left out of
+//! the selection, made once more on the others where they are at least half. The elastic compliances are
 //! bounded at zero in the fit (no material has a negative one; a free fit would bend a weakly
 //! determined compliance negative to soak up another part's mismatch); fits with a negative
 //! compression compliance or clearance are not eligible, nor a compression whose bulk modulus is

@@ -220,6 +220,26 @@ pub fn summary_text(d: &Diagnosis) -> String {
             u.shown_by
         );
     }
+    for b in &d.blind_blocks {
+        let span = match b.t_s {
+            Some([t0, t1]) => format!("t_s {t0} .. {t1}"),
+            None => format!("lines {} .. {}", b.lines[0], b.lines[1]),
+        };
+        let _ = writeln!(
+            s,
+            "  ! withheld block {} of {} ({} rows, {span}) lies beyond what the other rows pin down: {} fitted without it\n      predicts it to {:.1} x the noise, so its withheld error measures extrapolation, not fit;{}\n      rows ordered by load or height in time do this: every stretch of a survey should hold rows off the roof and under load",
+            b.block,
+            d.folds,
+            b.rows,
+            b.model,
+            b.spread_over_noise,
+            if b.left_out_of_selection {
+                " it was left out of the selection\n      (the verdict is the other blocks'), and the withheld figures below still count it"
+            } else {
+                " it is counted in the selection,\n      because the blocks left would be fewer than half"
+            }
+        );
+    }
     for x in &d.not_ruled_out {
         let shifts: Vec<String> = x
             .shifts

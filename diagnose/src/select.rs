@@ -226,13 +226,14 @@ pub struct ModelScore {
     pub model: String,
     /// Number of fitted parameters.
     pub n_params: usize,
-    /// Total withheld weighted squared residual.
+    /// Total withheld weighted squared residual over the rows the selection weighs (all rows
+    /// but those of the blocks left out of it, [`BlindBlock`]).
     pub heldout_chi2: f64,
-    /// Withheld height RMS (mm).
+    /// Withheld height RMS (mm), all rows.
     pub heldout_rms_h_mm: f64,
-    /// Withheld pitch RMS (deg).
+    /// Withheld pitch RMS (deg), all rows.
     pub heldout_rms_pitch_deg: f64,
-    /// Excess withheld chi^2 over the best eligible subset.
+    /// Excess withheld chi^2 over the best eligible subset (the rows of `heldout_chi2`).
     pub excess_chi2: f64,
     /// The tolerance it was compared with.
     pub tolerance_chi2: f64,
@@ -269,6 +270,36 @@ pub struct Unseen {
     pub needed_chi2: f64,
     /// Which rows would show it.
     pub shown_by: &'static str,
+}
+
+/// A withheld block whose rows lie beyond what the rows it was predicted from pin down: the
+/// verdict's model, or the verdict with one more effect, fitted without the block, predicts the
+/// block's rows with an uncertainty (from that fit's covariance) larger than their noise. Why: the selection reads each model's
+/// error on rows it was not fitted to; on such a block that error measures how far the models
+/// extrapolate, not how well they fit, and can name an effect too many or too few. It happens
+/// where the rows are ordered by what shows an effect: a survey that loads the support up over
+/// time puts every row off the roof into its first block, and the fits of the others, all under
+/// load, can hardly tell a clearance from sensor offsets.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BlindBlock {
+    /// The block, 1 to `folds`, in the order of `block_order`.
+    pub block: usize,
+    /// Its rows.
+    pub rows: usize,
+    /// The first and last input line among its rows.
+    pub lines: [usize; 2],
+    /// The earliest and latest `t_s` among its rows, where all have one.
+    pub t_s: Option<[f64; 2]>,
+    /// The model of the largest prediction uncertainty there: the verdict's, or the verdict
+    /// with one more effect (the models the selection weighs against it).
+    pub model: String,
+    /// RMS over the block's rows and both channels of that model's prediction uncertainty
+    /// (one standard deviation, from its fit without the block) over the rows' noise floor;
+    /// infinite where that fit's covariance does not exist.
+    pub spread_over_noise: f64,
+    /// Whether the block's rows were left out of the selection (done where the other blocks are
+    /// at least half; the verdict is then the one the other blocks' withheld rows give).
+    pub left_out_of_selection: bool,
 }
 
 /// An effect the verdict leaves out that the withheld rows do not rule out, and on which the
@@ -533,6 +564,8 @@ pub struct Diagnosis {
     pub not_ruled_out: Vec<NotRuledOut>,
     /// Effects these rows cannot show at a typical size, whatever the support has ([`Unseen`]).
     pub unseen: Vec<Unseen>,
+    /// Withheld blocks predicted by extrapolation ([`BlindBlock`]).
+    pub blind_blocks: Vec<BlindBlock>,
     /// Where the residual lies.
     #[serde(rename = "where")]
     pub where_: Where,
@@ -741,8 +774,10 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
     let k = opts.folds.max(2);
     let (fold, block_order) = blocks(data, &rows, groups, k);
     let mut heldout = vec![vec![[0.0f64; 2]; n]; 16];
+    let mut fold_fits: Vec<Vec<FitResult>> = Vec::with_capacity(k);
     for block in 0..k {
         let train: Vec<&RowModel> = rows.iter().zip(&fold).filter(|(_, b)| **b != block).map(|(r, _)| r).collect();
+        let mut fits = Vec::with_capacity(16);
         for (m, out) in heldout.iter_mut().enumerate() {
             let f = fit(&cols, &train, m as u8, w, groups);
             for i in (0..n).filter(|&i| fold[i] == block) {
@@ -754,49 +789,107 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
                     [rows[i].resid[0] - d[0], rows[i].resid[1] - d[1]]
                 };
             }
+            fits.push(f);
         }
+        fold_fits.push(fits);
     }
     let sigmas: Vec<[f64; 2]> = rows.iter().map(|r| w.sigma(r)).collect();
     let chi2 = |m: usize, i: usize| {
         let r = heldout[m][i];
         (r[0] / sigmas[i][0]).powi(2) + (r[1] / sigmas[i][1]).powi(2)
     };
-    let total: Vec<f64> = (0..16).map(|m| (0..n).map(|i| chi2(m, i)).sum()).collect();
     let eligible: Vec<bool> = full_fits.iter().map(|f| physical(&cols, f)).collect();
-    let best = (0..16).filter(|&m| eligible[m]).min_by(|&a, &b| total[a].total_cmp(&total[b])).unwrap_or(0);
-    let mut models = Vec::with_capacity(16);
-    let mut as_good = Vec::new();
-    for m in 0..16 {
-        let diffs: Vec<f64> = (0..n).map(|i| chi2(m, i) - chi2(best, i)).collect();
-        let d: f64 = diffs.iter().sum();
-        let md = d / n as f64;
-        let sd = (diffs.iter().map(|x| (x - md).powi(2)).sum::<f64>() / (n as f64 - 1.0)).sqrt();
-        let tol = (opts.rule.se_factor * sd * (n as f64).sqrt()).max(opts.rule.material_fraction * total[best]);
-        if eligible[m] && d <= tol {
-            as_good.push(m as u8);
+    // The selection over the withheld rows `scored`: each model's chi^2 on them, its excess over
+    // the best's with the tolerance, and the chosen subset.
+    let select = |scored: &[usize]| {
+        let total: Vec<f64> = (0..16).map(|m| scored.iter().map(|&i| chi2(m, i)).sum()).collect();
+        let best = (0..16).filter(|&m| eligible[m]).min_by(|&a, &b| total[a].total_cmp(&total[b])).unwrap_or(0);
+        let ns = scored.len() as f64;
+        let mut models = Vec::with_capacity(16);
+        let mut as_good = Vec::new();
+        for m in 0..16 {
+            let diffs: Vec<f64> = scored.iter().map(|&i| chi2(m, i) - chi2(best, i)).collect();
+            let d: f64 = diffs.iter().sum();
+            let md = d / ns;
+            let sd = (diffs.iter().map(|x| (x - md).powi(2)).sum::<f64>() / (ns - 1.0)).sqrt();
+            let tol = (opts.rule.se_factor * sd * ns.sqrt()).max(opts.rule.material_fraction * total[best]);
+            if eligible[m] && d <= tol {
+                as_good.push(m as u8);
+            }
+            let (rh, rp) = heldout_rms(&heldout[m]);
+            models.push(ModelScore {
+                model: Effect::mask_label(m as u8),
+                n_params: crate::fit::active_indices(m as u8, groups).len(),
+                heldout_chi2: total[m],
+                heldout_rms_h_mm: rh,
+                heldout_rms_pitch_deg: rp,
+                excess_chi2: d,
+                tolerance_chi2: tol,
+                eligible: eligible[m],
+                condition: full_fits[m].condition,
+            });
         }
-        let (rh, rp) = heldout_rms(&heldout[m]);
-        models.push(ModelScore {
-            model: Effect::mask_label(m as u8),
-            n_params: crate::fit::active_indices(m as u8, groups).len(),
-            heldout_chi2: total[m],
-            heldout_rms_h_mm: rh,
-            heldout_rms_pitch_deg: rp,
-            excess_chi2: d,
-            tolerance_chi2: tol,
-            eligible: eligible[m],
-            condition: full_fits[m].condition,
-        });
+        // Fewest effects first; among those the lowest withheld error, not the fewest parameters:
+        // tried on 2026-12-15, that read 3 more of 40 precise twin datasets without unloaded rows
+        // right (a clearance an offset explains as well) but 4 of 120 field datasets of the
+        // diagnosis's own generator wrong (elastic, four parameters, lost its ties to clearance).
+        let chosen = as_good
+            .iter()
+            .copied()
+            .min_by(|a, b| a.count_ones().cmp(&b.count_ones()).then(total[*a as usize].total_cmp(&total[*b as usize])))
+            .unwrap_or(0);
+        (total, models, as_good, chosen)
+    };
+    let every_row: Vec<usize> = (0..n).collect();
+    let (mut total, mut models, mut as_good, mut chosen) = select(&every_row);
+    // Blocks the chosen model could only extrapolate to (`BlindBlock`) are left out of the
+    // selection once, where the others are at least half the blocks: their withheld errors
+    // measure the extrapolation, not the fit.
+    let extrapolated = |chosen: u8| -> Vec<(usize, u8, f64)> {
+        let candidates: Vec<u8> = std::iter::once(chosen)
+            .chain(Effect::ALL.into_iter().map(|e| chosen | e.bit()).filter(|&m| m != chosen && eligible[m as usize]))
+            .collect();
+        (0..k)
+            .filter_map(|b| {
+                let inside: Vec<usize> = (0..n).filter(|&i| fold[i] == b).collect();
+                candidates
+                    .iter()
+                    .map(|&m| (b, m, prediction_spread(&cols, &fold_fits[b][m as usize], &rows, &sigmas, &inside)))
+                    .max_by(|x, y| x.2.total_cmp(&y.2))
+            })
+            .filter(|&(_, _, spread)| spread > 1.0)
+            .collect()
+    };
+    let mut blind = extrapolated(chosen);
+    let left_out = !blind.is_empty() && 2 * (k - blind.len()) >= k;
+    if left_out {
+        let scored: Vec<usize> = (0..n).filter(|&i| !blind.iter().any(|&(b, _, _)| fold[i] == b)).collect();
+        (total, models, as_good, chosen) = select(&scored);
+        blind = extrapolated(chosen);
     }
-    // Fewest effects first; among those the lowest withheld error, not the fewest parameters:
-    // tried on 2026-12-15, that read 3 more of 40 precise twin datasets without unloaded rows
-    // right (a clearance an offset explains as well) but 4 of 120 field datasets of the
-    // diagnosis's own generator wrong (elastic, four parameters, lost its ties to clearance).
-    let chosen = as_good
-        .iter()
-        .copied()
-        .min_by(|a, b| a.count_ones().cmp(&b.count_ones()).then(total[*a as usize].total_cmp(&total[*b as usize])))
-        .unwrap_or(0);
+    let blind_blocks: Vec<BlindBlock> = blind
+        .into_iter()
+        .map(|(b, m, spread)| {
+            let inside: Vec<usize> = (0..n).filter(|&i| fold[i] == b).collect();
+            let obs = |i: usize| &data.rows[rows[i].index];
+            let lines = inside.iter().map(|&i| obs(i).line);
+            let times: Vec<f64> = inside.iter().filter_map(|&i| obs(i).t_s).collect();
+            BlindBlock {
+                block: b + 1,
+                rows: inside.len(),
+                lines: [lines.clone().min().unwrap_or(0), lines.max().unwrap_or(0)],
+                t_s: (times.len() == inside.len() && !times.is_empty()).then(|| {
+                    [
+                        times.iter().copied().fold(f64::INFINITY, f64::min),
+                        times.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                    ]
+                }),
+                model: Effect::mask_label(m),
+                spread_over_noise: spread,
+                left_out_of_selection: left_out,
+            }
+        })
+        .collect();
 
     // Ambiguities: equally good alternatives of the same size, and correlated pairs.
     let mut ambiguities = Vec::new();
@@ -971,6 +1064,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         ambiguities,
         not_ruled_out,
         unseen,
+        blind_blocks,
         where_,
         folds: k,
         block_order,
@@ -1397,6 +1491,47 @@ pub fn unseen_effects(
         }
     }
     out
+}
+
+/// The uncertainty of `f`'s prediction at the rows `at`, over their noise floor `sigmas`: the
+/// RMS over those rows and both channels of `sqrt(J C J^T) / sigma`, `C` the covariance of `f`'s
+/// active parameters and `J` the prediction's derivatives by them (central differences, the
+/// fit's own steps). About `sqrt(p / m)` where the rows are like the `m` rows of the fit (`p`
+/// parameters); above 1 where they lie beyond what those rows pin down ([`BlindBlock`]).
+/// Zero for a fit without parameters; infinite where its covariance does not exist.
+pub fn prediction_spread(
+    cols: &ColumnSpec,
+    f: &FitResult,
+    rows: &[RowModel],
+    sigmas: &[[f64; 2]],
+    at: &[usize],
+) -> f64 {
+    if f.active.is_empty() || at.is_empty() {
+        return 0.0;
+    }
+    let Some(cov) = &f.covariance else { return f64::INFINITY };
+    let p = f.active.len();
+    let mut sum = 0.0;
+    let mut jac = vec![[0.0f64; 2]; p];
+    for &i in at {
+        for (c, &t) in f.active.iter().enumerate() {
+            let h = if t == 0 { 1e-4 } else { 1e-3 };
+            let mut th = f.theta.clone();
+            th[t] += h;
+            let up = predict(cols, &rows[i], &th);
+            th[t] -= 2.0 * h;
+            let down = predict(cols, &rows[i], &th);
+            jac[c] = [(up[0] - down[0]) / (2.0 * h), (up[1] - down[1]) / (2.0 * h)];
+        }
+        for ch in 0..2 {
+            let var: f64 = (0..p)
+                .flat_map(|a| (0..p).map(move |b| (a, b)))
+                .map(|(a, b)| jac[a][ch] * cov[(a, b)] * jac[b][ch])
+                .sum();
+            sum += var.max(0.0) / sigmas[i][ch].powi(2);
+        }
+    }
+    (sum / (2 * at.len()) as f64).sqrt()
 }
 
 /// Which rows would show `e` where [`unseen_effects`] finds these cannot.

@@ -125,6 +125,24 @@ pub struct TwinDesign {
     pub clearance_mm: (f64, f64),
     /// Band of each sensor offset's size where sensor_offset is true (mm, uniform, either sign).
     pub offset_mm: (f64, f64),
+    /// The order of the rows in time (`t_s`): as drawn, or sorted (`--blind-row-order`).
+    pub row_order: RowOrder,
+}
+
+/// The order of a twin dataset's rows in time. Why: the diagnosis withholds contiguous blocks in
+/// time order, so a survey whose rows follow its load or its height in time has blocks unlike
+/// each other ([`crate::select::BlindBlock`]); the twin's own rows are independent draws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RowOrder {
+    /// As drawn: independent rows (the default).
+    #[default]
+    Random,
+    /// By the sum of the two pressure readings: a support loaded up over time, every row off the
+    /// roof first.
+    Load,
+    /// By the reference's height: a survey going up the face.
+    Height,
 }
 
 impl TwinDesign {
@@ -159,6 +177,7 @@ impl Default for TwinDesign {
             noise_dof: None,
             elastic_multiplier: (0.6, 1.6),
             free_share: 0.15,
+            row_order: RowOrder::Random,
             beta_e_mpa: (1200.0, 2400.0),
             clearance_mm: (0.5, 2.0),
             offset_mm: (1.0, 5.0),
@@ -355,6 +374,16 @@ impl DatasetSource for TwinSource {
                 t_s: Some(rows.len() as f64),
             });
         }
+        match d.row_order {
+            RowOrder::Random => {}
+            RowOrder::Load => {
+                rows.sort_by(|a, b| (a.p_front_mpa + a.p_rear_mpa).total_cmp(&(b.p_front_mpa + b.p_rear_mpa)))
+            }
+            RowOrder::Height => rows.sort_by(|a, b| a.h_meas_mm.total_cmp(&b.h_meas_mm)),
+        }
+        for (k, r) in rows.iter_mut().enumerate() {
+            (r.line, r.t_s) = (k + 2, Some(k as f64));
+        }
         Ok(Dataset { rows, skipped: Vec::new() })
     }
 }
@@ -446,6 +475,26 @@ mod tests {
         assert_eq!(free_rows(TwinDesign { free_share: 0.0, ..d }).unwrap(), 0);
         let err = free_rows(TwinDesign { contact_length_mm: (600.0, 700.0), ..d }).unwrap_err().to_string();
         assert!(err.contains("a column would have to pull"), "{err}");
+    }
+
+    /// A survey that loads the support up over time: the twin's rows in order of their column
+    /// pressures, so the first withheld block holds every row off the roof. The fits without it,
+    /// all under load, hardly tell the clearance from the offsets and predict it to several times
+    /// the noise: the block is named and left out of the selection, and the verdict is the
+    /// truth. In the twin's own (random) order no block is named.
+    #[test]
+    fn a_block_the_others_cannot_pin_down_is_named_and_left_out() {
+        let truth = Truth { clearance_mm: Some([1.3, 1.1]), offsets_mm: Some([2.0, -1.5]), ..Truth::NONE };
+        let (random, _) = diagnose_twin(TwinDesign::default(), &truth, 3);
+        assert_eq!(random.verdict, vec!["clearance", "sensor_offset"]);
+        assert!(random.blind_blocks.is_empty(), "{:?}", random.blind_blocks);
+        let (d, text) = diagnose_twin(TwinDesign { row_order: RowOrder::Load, ..TwinDesign::default() }, &truth, 3);
+        assert_eq!(d.verdict, vec!["clearance", "sensor_offset"], "{text}");
+        let [b] = d.blind_blocks.as_slice() else { panic!("{:?}", d.blind_blocks) };
+        assert_eq!((b.block, b.rows, b.t_s), (1, 80, Some([0.0, 79.0])), "{b:?}");
+        assert!(b.spread_over_noise > 1.0 && b.left_out_of_selection, "{b:?}");
+        assert!(text.contains("withheld block 1 of 5 (80 rows, t_s 0 .. 79)"), "{text}");
+        assert!(text.contains("it was left out of the selection"), "{text}");
     }
 
     /// A twin dataset of 400 precise rows with the hidden `truth`, made from `seed` by a twin of

@@ -12,7 +12,7 @@ use shieldpose_diagnose::blind::{
 };
 use shieldpose_diagnose::model::Effect;
 use shieldpose_diagnose::synth::{Noise, RowDesign, to_csv};
-use shieldpose_diagnose::twin_source::{MIN_NOISE_DOF, TwinDesign, TwinSource};
+use shieldpose_diagnose::twin_source::{MIN_NOISE_DOF, RowOrder, TwinDesign, TwinSource};
 use shieldpose_diagnose::{Options, diagnose, parse_csv, report};
 use std::io::IsTerminal as _;
 use std::path::PathBuf;
@@ -26,6 +26,17 @@ pub enum BlindSource {
     /// The diagnosis's own synthetic generator (exact effect models, own masses): NOT an
     /// independent check.
     Synthetic,
+}
+
+/// The order of a twin dataset's rows in time (`shieldpose_diagnose::twin_source::RowOrder`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RowOrderArg {
+    /// As drawn: independent rows.
+    Random,
+    /// By the sum of the pressure readings.
+    Load,
+    /// By the reference's height.
+    Height,
 }
 
 /// Which hidden truths a blind check draws from.
@@ -190,6 +201,12 @@ pub struct DiagnoseArgs {
     /// readings as good to 0.05 MPa (`model::PRESSURE_SIGMA_MPA`).
     #[arg(long, value_name = "MPA", requires = "blind_check")]
     blind_pressure_noise: Option<f64>,
+    /// Twin only: the order of each dataset's rows in time: `random` (independent draws), `load`
+    /// (a support loaded up over time, every row off the roof first) or `height` (a survey going
+    /// up the face). The diagnosis withholds contiguous blocks in time order, so an ordered
+    /// survey's blocks are unlike each other.
+    #[arg(long, value_enum, default_value = "random", requires = "blind_check")]
+    blind_row_order: RowOrderArg,
     /// Twin only: how large the hidden effects are drawn: `default`, or `wide` for the stress
     /// case of a reference whose effects are sized otherwise (bulk modulus 800..3500 MPa,
     /// clearance 0.3..3.5 mm, offsets 0.3..8 mm, sections 2.5 x stiffer to 2.5 x softer).
@@ -301,10 +318,11 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                 || a.blind_noise_dof.is_some()
                 || a.blind_free_share.is_some()
                 || a.blind_contact.is_some()
-                || a.blind_pressure_noise.is_some())
+                || a.blind_pressure_noise.is_some()
+                || a.blind_row_order != RowOrderArg::Random)
         {
             return Err(anyhow!(
-                "--blind-contact, --blind-contact-spread, --blind-free-share, --blind-pressure-noise, --blind-mass-spread, --blind-cg-spread, --blind-effect-sizes and --blind-noise-dof change the twin; the synthetic source has none of them"
+                "--blind-contact, --blind-contact-spread, --blind-free-share, --blind-pressure-noise, --blind-row-order, --blind-mass-spread, --blind-cg-spread, --blind-effect-sizes and --blind-noise-dof change the twin; the synthetic source has none of them"
             )
             .into());
         }
@@ -331,6 +349,11 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                 }
                 if let Some(mpa) = a.blind_pressure_noise {
                     s += &format!(", pressure noise {mpa} MPa");
+                }
+                match a.blind_row_order {
+                    RowOrderArg::Random => {}
+                    RowOrderArg::Load => s += ", rows in order of load",
+                    RowOrderArg::Height => s += ", rows in order of height",
                 }
                 if a.blind_contact_spread > 0.0 {
                     s += &format!(", roof contact changing per row by up to +-{} mm", a.blind_contact_spread);
@@ -425,6 +448,11 @@ pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
                     if a.blind_effect_sizes == EffectSizes::Wide {
                         twin.design = twin.design.with_wide_effects();
                     }
+                    twin.design.row_order = match a.blind_row_order {
+                        RowOrderArg::Random => RowOrder::Random,
+                        RowOrderArg::Load => RowOrder::Load,
+                        RowOrderArg::Height => RowOrder::Height,
+                    };
                     &mut twin
                 }
                 BlindSource::Synthetic => {
