@@ -227,7 +227,7 @@ pub fn summary_text(d: &Diagnosis) -> String {
         };
         let _ = writeln!(
             s,
-            "  ! withheld block {} of {} ({} rows, {span}) lies beyond what the other rows pin down: {} fitted without it\n      predicts it to {:.1} x the noise, so its withheld error measures extrapolation, not fit;{}\n      rows ordered by load or height in time do this: every stretch of a survey should hold rows off the roof and under load",
+            "  ! withheld block {} of {} ({} rows, {span}) lies beyond what the other rows pin down: {} fitted without it\n      predicts it to {:.1} x the noise, so its withheld error measures extrapolation, not fit;{}\n      rows ordered in time by their load do this: every stretch of a survey should hold rows off the roof and under load",
             b.block,
             d.folds,
             b.rows,

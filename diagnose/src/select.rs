@@ -291,14 +291,16 @@ pub struct BlindBlock {
     /// The earliest and latest `t_s` among its rows, where all have one.
     pub t_s: Option<[f64; 2]>,
     /// The model of the largest prediction uncertainty there: the verdict's, or the verdict
-    /// with one more effect (the models the selection weighs against it).
+    /// with one more effect (the models the selection weighs against it). A block left out of
+    /// the selection by the first reading's verdict may read below 1 under the final one.
     pub model: String,
     /// RMS over the block's rows and both channels of that model's prediction uncertainty
     /// (one standard deviation, from its fit without the block) over the rows' noise floor;
     /// infinite where that fit's covariance does not exist.
     pub spread_over_noise: f64,
-    /// Whether the block's rows were left out of the selection (done where the other blocks are
-    /// at least half; the verdict is then the one the other blocks' withheld rows give).
+    /// Whether the block's rows were left out of the selection: done once, for the blocks beyond
+    /// the verdict read on all blocks, where the others are at least half; the verdict is then
+    /// the one the other blocks' withheld rows give.
     pub left_out_of_selection: bool,
 }
 
@@ -842,10 +844,11 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
     };
     let every_row: Vec<usize> = (0..n).collect();
     let (mut total, mut models, mut as_good, mut chosen) = select(&every_row);
-    // Blocks the chosen model could only extrapolate to (`BlindBlock`) are left out of the
-    // selection once, where the others are at least half the blocks: their withheld errors
-    // measure the extrapolation, not the fit.
-    let extrapolated = |chosen: u8| -> Vec<(usize, u8, f64)> {
+    // Blocks that the chosen model, or it with one more effect, could only extrapolate to
+    // (`BlindBlock`) are left out of the selection once, where the others are at least half
+    // the blocks: their withheld errors measure the extrapolation, not the fit. Each block's
+    // largest prediction spread among those models: (block, model, spread).
+    let spreads = |chosen: u8| -> Vec<(usize, u8, f64)> {
         let candidates: Vec<u8> = std::iter::once(chosen)
             .chain(Effect::ALL.into_iter().map(|e| chosen | e.bit()).filter(|&m| m != chosen && eligible[m as usize]))
             .collect();
@@ -857,16 +860,18 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
                     .map(|&m| (b, m, prediction_spread(&cols, &fold_fits[b][m as usize], &rows, &sigmas, &inside)))
                     .max_by(|x, y| x.2.total_cmp(&y.2))
             })
-            .filter(|&(_, _, spread)| spread > 1.0)
             .collect()
     };
-    let mut blind = extrapolated(chosen);
-    let left_out = !blind.is_empty() && 2 * (k - blind.len()) >= k;
-    if left_out {
-        let scored: Vec<usize> = (0..n).filter(|&i| !blind.iter().any(|&(b, _, _)| fold[i] == b)).collect();
+    let beyond: Vec<usize> = spreads(chosen).into_iter().filter(|x| x.2 > 1.0).map(|x| x.0).collect();
+    let left_out: Vec<usize> = if !beyond.is_empty() && 2 * (k - beyond.len()) >= k { beyond } else { Vec::new() };
+    if !left_out.is_empty() {
+        let scored: Vec<usize> = (0..n).filter(|&i| !left_out.contains(&fold[i])).collect();
         (total, models, as_good, chosen) = select(&scored);
-        blind = extrapolated(chosen);
     }
+    // Reported: the blocks left out and those beyond the final verdict's models, with the
+    // spreads of those models.
+    let blind: Vec<(usize, u8, f64)> =
+        spreads(chosen).into_iter().filter(|x| x.2 > 1.0 || left_out.contains(&x.0)).collect();
     let blind_blocks: Vec<BlindBlock> = blind
         .into_iter()
         .map(|(b, m, spread)| {
@@ -886,7 +891,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
                 }),
                 model: Effect::mask_label(m),
                 spread_over_noise: spread,
-                left_out_of_selection: left_out,
+                left_out_of_selection: left_out.contains(&b),
             }
         })
         .collect();
