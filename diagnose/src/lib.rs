@@ -92,8 +92,8 @@
 //! by more than a materiality margin ([`select::SelectionRule`]). A block that the verdict's
 //! model, or the verdict with one more effect, fitted without it predicts to more than its
 //! noise is extrapolated to, not predicted ([`select::BlindBlock`]): it is named and left out of
-//! the selection, made once more on the others where they are at least half. The elastic compliances are
-//! bounded at zero in the fit (no material has a negative one; a free fit would bend a weakly
+//! the selection, made once more on the others where they are at least half. The elastic
+//! compliances are bounded at zero in the fit (no material has a negative one; a free fit would bend a weakly
 //! determined compliance negative to soak up another part's mismatch); fits with a negative
 //! compression compliance or clearance are not eligible, nor a compression whose bulk modulus is
 //! confidently stiffer than any column's fluid ([`select::MAX_BULK_MODULUS_MPA`]: it is then a

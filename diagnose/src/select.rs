@@ -274,9 +274,10 @@ pub struct Unseen {
 
 /// A withheld block whose rows lie beyond what the rows it was predicted from pin down: the
 /// verdict's model, or the verdict with one more effect, fitted without the block, predicts the
-/// block's rows with an uncertainty (from that fit's covariance) larger than their noise. Why: the selection reads each model's
-/// error on rows it was not fitted to; on such a block that error measures how far the models
-/// extrapolate, not how well they fit, and can name an effect too many or too few. It happens
+/// block's rows with an uncertainty (from that fit's covariance) larger than their noise. Why:
+/// the selection reads each model's error on rows it was not fitted to; on such a block that
+/// error measures how far the models extrapolate, not how well they fit, and can name an effect
+/// too many or too few. It happens
 /// where the rows are ordered by what shows an effect: a survey that loads the support up over
 /// time puts every row off the roof into its first block, and the fits of the others, all under
 /// load, can hardly tell a clearance from sensor offsets.

@@ -374,15 +374,16 @@ impl DatasetSource for TwinSource {
                 t_s: Some(rows.len() as f64),
             });
         }
-        match d.row_order {
-            RowOrder::Random => {}
-            RowOrder::Load => {
-                rows.sort_by(|a, b| (a.p_front_mpa + a.p_rear_mpa).total_cmp(&(b.p_front_mpa + b.p_rear_mpa)))
+        let order: Option<fn(&Observation) -> f64> = match d.row_order {
+            RowOrder::Random => None,
+            RowOrder::Load => Some(|o| o.p_front_mpa + o.p_rear_mpa),
+            RowOrder::Height => Some(|o| o.h_meas_mm),
+        };
+        if let Some(key) = order {
+            rows.sort_by(|a, b| key(a).total_cmp(&key(b)));
+            for (k, r) in rows.iter_mut().enumerate() {
+                (r.line, r.t_s) = (k + 2, Some(k as f64));
             }
-            RowOrder::Height => rows.sort_by(|a, b| a.h_meas_mm.total_cmp(&b.h_meas_mm)),
-        }
-        for (k, r) in rows.iter_mut().enumerate() {
-            (r.line, r.t_s) = (k + 2, Some(k as f64));
         }
         Ok(Dataset { rows, skipped: Vec::new() })
     }
