@@ -101,6 +101,13 @@ impl FitResult {
     }
 }
 
+/// The central-difference step of `theta[i]` in fitting units: 1e-4 of the compliance ratio
+/// (index 0), 1e-3 mm or mm/MN otherwise. Shared by the fit's Jacobian and
+/// [`crate::select::prediction_spread`], so both differentiate the model alike.
+pub fn difference_step(i: usize) -> f64 {
+    if i == 0 { 1e-4 } else { 1e-3 }
+}
+
 /// The theta indices a mask fits on a dataset of `groups` supports.
 pub fn active_indices(mask: u8, groups: usize) -> Vec<usize> {
     Effect::in_mask(mask).flat_map(|e| e.indices(groups)).collect()
@@ -163,9 +170,8 @@ impl Problem<'_> {
         let parts: Vec<Parts> =
             self.rows.iter().map(|r| (column_changes(self.cols, r, &base), geometry_changes(r, &base))).collect();
         for c in 0..p.len() {
-            // Steps in fitting units: 1e-4 of the compliance ratio, 1e-3 mm or mm/MN otherwise.
             let i = self.active[c];
-            let h = if i == 0 { 1e-4 } else { 1e-3 };
+            let h = difference_step(i);
             // A support's own parameters move that support's rows only: of a whole face, the
             // others' residuals are not worked out again for each.
             let only = Theta::group_of(i).filter(|_| self.base.groups() > 1);

@@ -45,7 +45,7 @@
 //! selection more conservative.
 
 use crate::DiagnoseError;
-use crate::fit::{FitResult, Weights, fit};
+use crate::fit::{FitResult, Weights, difference_step, fit};
 use crate::input::{Dataset, SkippedRow};
 use crate::model::{
     Effect, RowModel, Sensitivity, Theta, clearance_dg_per_mm, combine, possible_sides, predict, prepare, second_order,
@@ -277,10 +277,9 @@ pub struct Unseen {
 /// block's rows with an uncertainty (from that fit's covariance) larger than their noise. Why:
 /// the selection reads each model's error on rows it was not fitted to; on such a block that
 /// error measures how far the models extrapolate, not how well they fit, and can name an effect
-/// too many or too few. It happens
-/// where the rows are ordered by what shows an effect: a survey that loads the support up over
-/// time puts every row off the roof into its first block, and the fits of the others, all under
-/// load, can hardly tell a clearance from sensor offsets.
+/// too many or too few. It happens where the rows are ordered by what shows an effect: a survey
+/// that loads the support up over time puts every row off the roof into its first block, and the
+/// fits of the others, all under load, can hardly tell a clearance from sensor offsets.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BlindBlock {
     /// The block, 1 to `folds`, in the order of `block_order`.
@@ -776,14 +775,16 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
     // Withheld blocks.
     let k = opts.folds.max(2);
     let (fold, block_order) = blocks(data, &rows, groups, k);
+    // Each block's rows.
+    let members: Vec<Vec<usize>> = (0..k).map(|b| (0..n).filter(|&i| fold[i] == b).collect()).collect();
     let mut heldout = vec![vec![[0.0f64; 2]; n]; 16];
     let mut fold_fits: Vec<Vec<FitResult>> = Vec::with_capacity(k);
-    for block in 0..k {
+    for (block, inside) in members.iter().enumerate() {
         let train: Vec<&RowModel> = rows.iter().zip(&fold).filter(|(_, b)| **b != block).map(|(r, _)| r).collect();
         let mut fits = Vec::with_capacity(16);
         for (m, out) in heldout.iter_mut().enumerate() {
             let f = fit(&cols, &train, m as u8, w, groups);
-            for i in (0..n).filter(|&i| fold[i] == block) {
+            for &i in inside {
                 // The rigid model's residual is the raw one; the others carry the correction.
                 out[i] = if m == 0 {
                     rows[i].resid_rigid
@@ -855,28 +856,28 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             .collect();
         (0..k)
             .filter_map(|b| {
-                let inside: Vec<usize> = (0..n).filter(|&i| fold[i] == b).collect();
                 candidates
                     .iter()
-                    .map(|&m| (b, m, prediction_spread(&cols, &fold_fits[b][m as usize], &rows, &sigmas, &inside)))
+                    .map(|&m| (b, m, prediction_spread(&cols, &fold_fits[b][m as usize], &rows, &sigmas, &members[b])))
                     .max_by(|x, y| x.2.total_cmp(&y.2))
             })
             .collect()
     };
-    let beyond: Vec<usize> = spreads(chosen).into_iter().filter(|x| x.2 > 1.0).map(|x| x.0).collect();
+    let mut blind = spreads(chosen);
+    let beyond: Vec<usize> = blind.iter().filter(|x| x.2 > 1.0).map(|x| x.0).collect();
     let left_out: Vec<usize> = if !beyond.is_empty() && 2 * (k - beyond.len()) >= k { beyond } else { Vec::new() };
     if !left_out.is_empty() {
         let scored: Vec<usize> = (0..n).filter(|&i| !left_out.contains(&fold[i])).collect();
         (total, models, as_good, chosen) = select(&scored);
+        blind = spreads(chosen);
     }
     // Reported: the blocks left out and those beyond the final verdict's models, with the
     // spreads of those models.
-    let blind: Vec<(usize, u8, f64)> =
-        spreads(chosen).into_iter().filter(|x| x.2 > 1.0 || left_out.contains(&x.0)).collect();
+    blind.retain(|x| x.2 > 1.0 || left_out.contains(&x.0));
     let blind_blocks: Vec<BlindBlock> = blind
         .into_iter()
         .map(|(b, m, spread)| {
-            let inside: Vec<usize> = (0..n).filter(|&i| fold[i] == b).collect();
+            let inside = &members[b];
             let obs = |i: usize| &data.rows[rows[i].index];
             let lines = inside.iter().map(|&i| obs(i).line);
             let times: Vec<f64> = inside.iter().filter_map(|&i| obs(i).t_s).collect();
@@ -1521,7 +1522,7 @@ pub fn prediction_spread(
     let mut jac = vec![[0.0f64; 2]; p];
     for &i in at {
         for (c, &t) in f.active.iter().enumerate() {
-            let h = if t == 0 { 1e-4 } else { 1e-3 };
+            let h = difference_step(t);
             let mut th = f.theta.clone();
             th[t] += h;
             let up = predict(cols, &rows[i], &th);
