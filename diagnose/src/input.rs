@@ -31,6 +31,17 @@ pub struct Observation {
     pub t_s: Option<f64>,
 }
 
+/// Puts `rows` in time order by `key`, as a survey whose rows follow their load or their height
+/// would log them: sorted, `t_s` renumbered 0, 1, ... in that order and each `line` the one a CSV
+/// of them would give (the header is line 1). Why both: the diagnosis cuts its withheld blocks in
+/// `t_s` order, so sorting the rows alone would leave its blocks as they were.
+pub fn order_in_time(rows: &mut [Observation], key: impl Fn(&Observation) -> f64) {
+    rows.sort_by(|a, b| key(a).total_cmp(&key(b)));
+    for (k, r) in rows.iter_mut().enumerate() {
+        (r.line, r.t_s) = (k + 2, Some(k as f64));
+    }
+}
+
 /// A row that was not used, and why.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SkippedRow {

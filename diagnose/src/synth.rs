@@ -22,7 +22,7 @@
 //! withheld blocks extrapolate.
 
 use crate::DiagnoseError;
-use crate::input::Observation;
+use crate::input::{Observation, order_in_time};
 use crate::model::Effect;
 use shieldpose_kinematics::{Geometry, GeometryParams, MassParams, Pose, Status};
 
@@ -121,7 +121,8 @@ pub struct RowDesign {
     pub load_from_tip_mm: (f64, f64),
     /// The generator's own masses (`None`: those of the geometry it is given).
     pub masses: Option<MassParams>,
-    /// Sort the rows by height (a survey going up the face), so withheld blocks extrapolate.
+    /// Put the rows in time order by height (a survey going up the face,
+    /// [`crate::input::order_in_time`]), so each withheld block is a height band.
     pub sorted_by_height: bool,
 }
 
@@ -258,7 +259,7 @@ pub fn design_rows(
         });
     }
     if design.sorted_by_height {
-        rows.sort_by(|a, b| a.h_meas_mm.total_cmp(&b.h_meas_mm));
+        order_in_time(&mut rows, |o| o.h_meas_mm);
     }
     Ok(rows)
 }

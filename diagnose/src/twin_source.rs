@@ -72,7 +72,7 @@
 
 use crate::DiagnoseError;
 use crate::blind::DatasetSource;
-use crate::input::{Dataset, Observation};
+use crate::input::{Dataset, Observation, order_in_time};
 use crate::model::Effect;
 use crate::synth::{Noise, Rng, Truth};
 use shieldpose_kinematics::{Geometry, GeometryParams, Status};
@@ -380,10 +380,7 @@ impl DatasetSource for TwinSource {
             RowOrder::Height => Some(|o| o.h_meas_mm),
         };
         if let Some(key) = order {
-            rows.sort_by(|a, b| key(a).total_cmp(&key(b)));
-            for (k, r) in rows.iter_mut().enumerate() {
-                (r.line, r.t_s) = (k + 2, Some(k as f64));
-            }
+            order_in_time(&mut rows, key);
         }
         Ok(Dataset { rows, skipped: Vec::new() })
     }
