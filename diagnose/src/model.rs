@@ -241,6 +241,10 @@ pub struct RowModel {
     pub roof_load_n: f64,
     /// Where it meets the canopy, measured from the tip (mm); `None` for a tiny load.
     pub load_from_tip_mm: Option<f64>,
+    /// Uncertainty of `roof_load_n` (N, one standard deviation), [`roof_load_sigma_n`]: where
+    /// the load is within a few of these of zero, `load_from_tip_mm` is a ratio of two noises
+    /// (see [`Self::placed_load_from_tip_mm`]).
+    pub roof_load_sigma_n: f64,
     /// Canopy bending of this row at unit flexural compliance (`phi = 1`, EI = 1 GN m^2), see
     /// [`canopy_bending`], for roof contacts reaching from the tip to `s_E + (j -
     /// CONTACT_NODE_AT_HINGE) CONTACT_GRID_STEP_MM` (node `j`, [`CONTACT_NODES`] of them; `s_E`
@@ -265,6 +269,16 @@ pub const CONTACT_NODES: usize = 19;
 pub const CONTACT_NODE_AT_HINGE: usize = 9;
 
 impl RowModel {
+    /// Where the roof load meets the canopy (mm from the tip) where the statics place it well:
+    /// the load at least [`LOAD_PLACED_SIGMAS`] times its uncertainty, `None` otherwise. Why:
+    /// a support lowered from the roof carries its canopy's weight on its columns, and the roof
+    /// load the statics solve for is then the pressure readings' noise less the weights'; its
+    /// position, a moment over that load, lands anywhere (metres beyond the tip or the heel).
+    /// The breakdown by load position and its plot take only these rows.
+    pub fn placed_load_from_tip_mm(&self) -> Option<f64> {
+        self.load_from_tip_mm.filter(|_| self.roof_load_n >= LOAD_PLACED_SIGMAS * self.roof_load_sigma_n)
+    }
+
     /// Canopy bending at unit compliance for a roof contact `dl_m` metres longer than tip-to-E
     /// (negative: shorter): a cubic Hermite (Catmull-Rom) interpolation of
     /// [`Self::canopy_by_contact`] with the tangents of [`Self::canopy_tangent_by_contact`], so
@@ -496,6 +510,7 @@ fn prepare_row(g: &Geometry, sens: &Sensitivity, index: usize, r: &Observation) 
         shield_weight_t_n: shield_weight_t_n(g, &pose),
         roof_load_n: st.roof_load_n,
         load_from_tip_mm: st.load_from_tip_mm,
+        roof_load_sigma_n: roof_load_sigma_n(g, &pose, f1, f2).ok_or("singular statics")?,
         canopy_by_contact,
         canopy_tangent_by_contact,
     })
@@ -723,6 +738,28 @@ pub fn link_force_sigma_n(g: &Geometry, pose: &Pose, f1: f64, f2: f64, cg_sigma_
         let (a1, a2) = ((d1[k] - base[k]) / step, (d2[k] - base[k]) / step);
         (a1 * s_f).hypot(a2 * s_f).hypot(WEIGHT_REL_SIGMA * weights[k]).hypot(cg_sigma_n[k])
     }))
+}
+
+/// How many of its standard deviations ([`roof_load_sigma_n`]) the roof load must be for the
+/// breakdown to place it on the canopy ([`RowModel::placed_load_from_tip_mm`]): at ten, the load,
+/// and so its position (a moment over it), is good to about a tenth. With the paper's support that
+/// is about 95 kN (at S1, S2 = 1800, 1810 mm), a fiftieth of the rated 5200 kN.
+pub const LOAD_PLACED_SIGMAS: f64 = 10.0;
+
+/// Uncertainty (one standard deviation, N) of the roof load the statics computes at `pose` from
+/// the column group forces `f1`, `f2` and the configured self-weights: as [`link_force_sigma_n`],
+/// each pressure reading uncertain by [`PRESSURE_SIGMA_MPA`] and the weights by
+/// [`WEIGHT_REL_SIGMA`], propagated through the equilibrium, which is linear in them: `R = a1 F1
+/// + a2 F2 + R_w`, `sigma^2 = (a1 s_F)^2 + (a2 s_F)^2 + (WEIGHT_REL_SIGMA R_w)^2`. `None` where
+/// the statics are singular at `pose`.
+pub fn roof_load_sigma_n(g: &Geometry, pose: &Pose, f1: f64, f2: f64) -> Option<f64> {
+    let roof = |a: f64, b: f64| g.roof_load(pose, a, b).map(|r| r.roof_load_n);
+    let base = roof(f1, f2)?;
+    let weights = roof(0.0, 0.0)?;
+    let step = 1.0e6;
+    let (a1, a2) = ((roof(f1 + step, f2)? - base) / step, (roof(f1, f2 + step)? - base) / step);
+    let s_f = g.columns().group_force_n(PRESSURE_SIGMA_MPA);
+    Some((a1 * s_f).hypot(a2 * s_f).hypot(WEIGHT_REL_SIGMA * weights))
 }
 
 /// The shield centre of gravity's part of [`link_force_sigma_n`] (N, rear and front link): the
@@ -1256,6 +1293,39 @@ mod tests {
             assert!((cg_moved[k] / cg[k] - 1.0).abs() < 0.01, "link {k}: {cg:?} vs {cg_moved:?}");
             assert!(cg[k] > 1.0e3, "link {k}: {cg:?}");
         }
+    }
+
+    /// A support lowered from the roof (5 kN of roof load, the pressure readings' noise) gets no
+    /// load position for the breakdown, though the statics compute one; one under a real load
+    /// (1 MN) keeps the statics' position. The threshold is the doc's: about 95 kN.
+    #[test]
+    fn a_lowered_support_has_no_load_position() {
+        let g = Geometry::paper();
+        let sens = Sensitivity::new(&g).unwrap();
+        let (s1, s2) = (1800.0, 1810.0);
+        let pose = g.forward_cold(s1, s2).pose.unwrap();
+        let per_mpa = g.group_force_n(1.0);
+        let at = |roof_n: f64| {
+            let st = g.column_forces_for_load(&pose, roof_n, 2400.0).unwrap();
+            observation(s1, s2, st.front_column_n / per_mpa, st.rear_column_n / per_mpa)
+        };
+        let (rows, bad) = prepare(&g, &sens, &[at(5.0e3), at(1.0e6)]);
+        assert!(bad.is_empty(), "{bad:?}");
+        let (light, loaded) = (&rows[0], &rows[1]);
+        assert!((light.load_from_tip_mm.unwrap() - 2400.0).abs() < 1.0, "{:?}", light.load_from_tip_mm);
+        assert_eq!(light.placed_load_from_tip_mm(), None);
+        assert!((loaded.placed_load_from_tip_mm().unwrap() - 2400.0).abs() < 1.0);
+        let threshold_kn = LOAD_PLACED_SIGMAS * light.roof_load_sigma_n / 1e3;
+        assert!((50.0..120.0).contains(&threshold_kn), "{threshold_kn} kN");
+        // Linear in the pressures and the weights: the sigma is the change of the load with each
+        // reading moved by its uncertainty and the weights by theirs, in quadrature.
+        let s_f = g.group_force_n(PRESSURE_SIGMA_MPA);
+        let roof = |a: f64, b: f64| g.roof_load(&pose, a, b).unwrap().roof_load_n;
+        let (f1, f2) = (light.column_n[0], light.column_n[1]);
+        let (d1, d2) = (roof(f1 + s_f, f2) - roof(f1, f2), roof(f1, f2 + s_f) - roof(f1, f2));
+        let dw = WEIGHT_REL_SIGMA * roof(0.0, 0.0);
+        let expect = (d1 * d1 + d2 * d2 + dw * dw).sqrt();
+        assert!((light.roof_load_sigma_n - expect).abs() < 1e-6 * expect, "{} vs {expect}", light.roof_load_sigma_n);
     }
 
     #[test]

@@ -135,13 +135,28 @@ pub fn summary_text(d: &Diagnosis) -> String {
     let band_line = |s: &mut String, what: &str, unit: &str, bands: &[Band]| {
         let _ = write!(s, "  {what:<14}");
         for x in bands {
-            let _ = write!(s, " [{:.0}-{:.0} {unit}] {:.2}->{:.2}", x.lo, x.hi, x.rows.rms_h_mm, x.rows.after_rms_h_mm);
+            let _ =
+                write!(s, " [{:.0}..{:.0} {unit}] {:.2}->{:.2}", x.lo, x.hi, x.rows.rms_h_mm, x.rows.after_rms_h_mm);
         }
-        let _ = writeln!(s);
     };
     band_line(&mut s, "height", "mm", &d.where_.height_mm);
+    let _ = writeln!(s);
     band_line(&mut s, "roof load", "kN", &d.where_.roof_load_kn);
+    let _ = writeln!(s);
     band_line(&mut s, "load from tip", "mm", &d.where_.load_from_tip_mm);
+    let off = &d.where_.load_not_placed;
+    if off.n > 0 {
+        let _ = write!(s, " [not placed: {} rows] {:.2}->{:.2}", off.n, off.rms_h_mm, off.after_rms_h_mm);
+    }
+    let _ = writeln!(s);
+    if off.n > 0 {
+        let _ = writeln!(
+            s,
+            "  (not placed: {} rows whose roof load is under {} x its uncertainty, so that its position means nothing: off the roof)",
+            off.n,
+            crate::model::LOAD_PLACED_SIGMAS
+        );
+    }
     if !d.where_.by_support.is_empty() {
         // A whole face's supports do not fit a line: then the ones the correction leaves worst.
         let shown = largest_of_a_face(&d.where_.by_support, |x| x.rows.after_rms_h_mm);
@@ -431,14 +446,18 @@ pub fn report_files(d: &Diagnosis) -> Vec<(String, String)> {
     }
     let _ = writeln!(md, "\n## Where\n");
     let groups = |bands: &[Band]| -> Vec<(String, GroupStats)> {
-        bands.iter().map(|b| (format!("{:.0}-{:.0}", b.lo, b.hi), b.rows.clone())).collect()
+        bands.iter().map(|b| (format!("{:.0} .. {:.0}", b.lo, b.hi), b.rows.clone())).collect()
     };
+    let mut by_position = groups(&d.where_.load_from_tip_mm);
+    if d.where_.load_not_placed.n > 0 {
+        by_position.push(("not placed (off the roof or too light)".into(), d.where_.load_not_placed.clone()));
+    }
     let by_support: Vec<(String, GroupStats)> =
         d.where_.by_support.iter().map(|x| (x.support.clone(), x.rows.clone())).collect();
     for (what, rows) in [
         ("height (mm)", groups(&d.where_.height_mm)),
         ("roof load (kN)", groups(&d.where_.roof_load_kn)),
-        ("load from tip (mm)", groups(&d.where_.load_from_tip_mm)),
+        ("load from tip (mm)", by_position),
         ("support", by_support),
     ] {
         if rows.is_empty() {

@@ -480,8 +480,12 @@ pub struct Where {
     pub height_mm: Vec<Band>,
     /// Quartile bands of the roof load (kN) from the statics.
     pub roof_load_kn: Vec<Band>,
-    /// Quartile bands of where the roof load acts, from the canopy tip (mm).
+    /// Quartile bands of where the roof load acts, from the canopy tip (mm), over the rows whose
+    /// load the statics place ([`RowPoint::load_from_tip_mm`]).
     pub load_from_tip_mm: Vec<Band>,
+    /// The rows whose load the statics do not place: off the roof, or loaded too lightly for its
+    /// position to mean anything (`n` = 0 where there are none).
+    pub load_not_placed: GroupStats,
     /// Each support's rows, where the input has more than one support (in order of first
     /// appearance): one whose sensors or pins differ from the others' stands out after the
     /// correction.
@@ -510,7 +514,8 @@ pub struct RowPoint {
     pub height_mm: f64,
     /// Roof load (kN).
     pub roof_load_kn: f64,
-    /// Load position from the tip (mm).
+    /// Load position from the tip (mm), where the statics place the load well
+    /// ([`crate::model::RowModel::placed_load_from_tip_mm`]; `None` off the roof).
     pub load_from_tip_mm: Option<f64>,
     /// Link axial forces (rear A-C, front B-D; kN, compression positive) at the pose the fits
     /// use, and their expected signs ([`crate::model::expected_sign`]): which way the links' pins
@@ -1046,7 +1051,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             support: data.rows[r.index].support.clone(),
             height_mm: r.rigid[0],
             roof_load_kn: r.roof_load_n / 1e3,
-            load_from_tip_mm: r.load_from_tip_mm,
+            load_from_tip_mm: r.placed_load_from_tip_mm(),
             link_kn: r.link_n.map(|n| n / 1e3),
             link_sign: r.link_sign,
             pin_equilibria: pin_sides[i],
@@ -1591,6 +1596,7 @@ fn breakdown(points: &[RowPoint], supports: &[String], w: &Weights) -> Where {
         height_mm: bands(points, |p| Some(p.height_mm)),
         roof_load_kn: bands(points, |p| Some(p.roof_load_kn)),
         load_from_tip_mm: bands(points, |p| p.load_from_tip_mm),
+        load_not_placed: GroupStats::of(points.iter().filter(|p| p.load_from_tip_mm.is_none())),
         by_support: if supports.len() > 1 {
             supports
                 .iter()
