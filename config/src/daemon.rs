@@ -57,6 +57,14 @@ pub struct CheckConfig {
     pub pressure_max_mpa: f64,
     /// Lateral distance between the left and right columns (mm), for the canopy roll.
     pub column_spacing_mm: f64,
+    /// Least roof load (kN) whose position along the canopy is published (default 100); below
+    /// it NO_ROOF_LOAD is set and the position is NaN. Why: a support lowered from the roof
+    /// carries its canopy's weight on its columns (about 0.45 MPa on the paper's support), and the
+    /// roof load the statics solve for is then the pressure readings' error less the weights'
+    /// (17 kN per 0.1 MPa on both groups); its position, a moment over that load, lands metres
+    /// beyond the tip or the heel and would trip the tip- and heel-loading alarms. At 100 kN a
+    /// 0.1 MPa error moves the position by about 35 mm.
+    pub roof_contact_min_kn: f64,
 }
 
 /// Optional real-time set-up.
@@ -189,11 +197,18 @@ struct RawChecks {
     pressure_min_mpa: f64,
     pressure_max_mpa: f64,
     column_spacing_mm: f64,
+    roof_contact_min_kn: f64,
 }
 
 impl Default for RawChecks {
     fn default() -> Self {
-        RawChecks { lr_mismatch_mm: 25.0, pressure_min_mpa: 0.0, pressure_max_mpa: 60.0, column_spacing_mm: 1300.0 }
+        RawChecks {
+            lr_mismatch_mm: 25.0,
+            pressure_min_mpa: 0.0,
+            pressure_max_mpa: 60.0,
+            column_spacing_mm: 1300.0,
+            roof_contact_min_kn: 100.0,
+        }
     }
 }
 
@@ -386,6 +401,15 @@ impl DaemonConfig {
                 "the range pressure_min_mpa..pressure_max_mpa is empty".into(),
             ));
         }
+        if !(k.roof_contact_min_kn.is_finite() && (1.0..=10_000.0).contains(&k.roof_contact_min_kn)) {
+            return Err(invalid(
+                "checks.roof_contact_min_kn",
+                format!(
+                    "{} is outside 1..=10000 kN (the least roof load whose position is published)",
+                    k.roof_contact_min_kn
+                ),
+            ));
+        }
         let r = &raw.realtime;
         if r.fifo_priority > 99 {
             return Err(invalid("realtime.fifo_priority", format!("{} is outside 0..=99 (0 = off)", r.fifo_priority)));
@@ -434,6 +458,7 @@ impl DaemonConfig {
                 pressure_min_mpa: k.pressure_min_mpa,
                 pressure_max_mpa: k.pressure_max_mpa,
                 column_spacing_mm: k.column_spacing_mm,
+                roof_contact_min_kn: k.roof_contact_min_kn,
             },
             realtime: RealtimeConfig {
                 mlockall: r.mlockall,
@@ -493,6 +518,8 @@ mod tests {
         assert!(e.contains("realtime.stall_witness_us") && e.contains("100..=100000"), "{e}");
         let e = err(&format!("{base}[realtime]\nstall_witness_us = 1000\n"));
         assert!(e.contains("realtime.stall_witness_us") && e.contains("fifo_priority"), "{e}");
+        let e = err(&format!("{base}[checks]\nroof_contact_min_kn = 0.0\n"));
+        assert!(e.contains("checks.roof_contact_min_kn") && e.contains("1..=10000 kN"), "{e}");
         let e = err(&format!("{base}[cycle]\nperiod = 5\n"));
         assert!(e.contains("period"), "{e}");
         let e = err(&format!("{base}[support]\ngeometry = \"/nonexistent.toml\"\n"));

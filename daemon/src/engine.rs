@@ -398,7 +398,7 @@ fn solve_dirty(
         (group.slot[n], group.front[n], group.rear[n]) = (k, f, r);
         n += 1;
         if n == FORWARD_BATCH {
-            solve_group(g, sigma_mm, slots, warm, &mut group, n);
+            solve_group(g, sigma_mm, checks, slots, warm, &mut group, n);
             share_time(slots, &group.slot, clock().saturating_sub(t0));
             n = 0;
         }
@@ -408,7 +408,7 @@ fn solve_dirty(
         // invalid, and their results are dropped.
         group.front[n..].fill(f64::NAN);
         group.rear[n..].fill(f64::NAN);
-        solve_group(g, sigma_mm, slots, warm, &mut group, n);
+        solve_group(g, sigma_mm, checks, slots, warm, &mut group, n);
         share_time(slots, &group.slot[..n], clock().saturating_sub(t0));
     }
 }
@@ -428,7 +428,15 @@ struct Group {
 
 /// Solves the first `n` supports of `group` (the lanes past `n` have NaN lengths and no slot) and
 /// finishes their attitudes: forward solve, roof load and sensor noise, each in lanes.
-fn solve_group(g: &Geometry, sigma_mm: f64, slots: &mut [Slot], warm: &mut [WarmStart], group: &mut Group, n: usize) {
+fn solve_group(
+    g: &Geometry,
+    sigma_mm: f64,
+    checks: &CheckConfig,
+    slots: &mut [Slot],
+    warm: &mut [WarmStart],
+    group: &mut Group,
+    n: usize,
+) {
     let Group { slot, front, rear, sols } = group;
     let first = slot[0];
     // Ascending slot indices: consecutive exactly when the last is the first plus FORWARD_BATCH - 1.
@@ -463,8 +471,15 @@ fn solve_group(g: &Geometry, sigma_mm: f64, slots: &mut [Slot], warm: &mut [Warm
     }
     let sigmas = propagate_sigma_batch(solved, sigma_mm, sigma_mm);
     for (j, &k) in slot[..n].iter().enumerate() {
-        finish_slot(&mut slots[k], &mut warm[k], &sols[j], sigmas[j], (f1[j], f2[j]), loads[j]);
+        let load = loads[j].map(|l| placed_load(l, checks.roof_contact_min_kn));
+        finish_slot(&mut slots[k], &mut warm[k], &sols[j], sigmas[j], (f1[j], f2[j]), load);
     }
+}
+
+/// `load` with its position dropped where the roof load is under `min_kn`
+/// ([`CheckConfig::roof_contact_min_kn`]): [`finish_slot`] then sets NO_ROOF_LOAD.
+fn placed_load(load: RoofLoad, min_kn: f64) -> RoofLoad {
+    RoofLoad { load_from_tip_mm: load.load_from_tip_mm.filter(|_| load.roof_load_n >= min_kn * 1e3), ..load }
 }
 
 /// The front and rear column group forces (N) from a prepared attitude's group pressures; `None`

@@ -108,6 +108,10 @@ fn flags_and_counters() {
             log.raw(t, "186", &[0xFF, 0xFF, 0xFF, 0xFF, 0x80, 0x84, 0x1E, 0x00]);
         }
         log.pressures(t, 6, [25.0; 4]);
+        // 7: lowered from the roof, its columns carrying the canopy's weight and 8 kN more
+        // (0.05 MPa of reading error on each group): a roof load, but no position.
+        log.lengths(t, 7, 1800.0, 1800.0, 1810.0, 1810.0);
+        log.pressures(t, 7, [0.5; 4]);
         if k % 10 == 0 {
             log.raw(t, "181", &[1, 2, 3, 4]); // wrong length
             log.raw(t, "7FF", &[0; 8]); // unknown id
@@ -118,7 +122,7 @@ fn flags_and_counters() {
     }
     let lp = dir.path("f.log");
     log.write(&lp);
-    let cfg = config(&dir, "1-6", &lp, "[cycle]\nstale_ms = 100\n[checks]\nlr_mismatch_mm = 25\n");
+    let cfg = config(&dir, "1-7", &lp, "[cycle]\nstale_ms = 100\n[checks]\nlr_mismatch_mm = 25\n");
     let inst = instance("flags");
     let mut child = spawn_daemon(&cfg, &inst, &["--exit-at-end"]);
     let sub = Sub::connect(&inst, Duration::from_secs(10));
@@ -136,6 +140,12 @@ fn flags_and_counters() {
     assert!(flags(6).contains(SupportStatus::DECODE_ERROR));
     // Support 6's rejected FL never reached the solver: it still shows the last good value.
     assert_eq!(last.support(6).unwrap().column_fl_mm, 2000.0);
+    // Support 1, set at 25 MPa, has its roof load placed; support 7, lowered, has its roof load
+    // published but under checks.roof_contact_min_kn (100 kN), so no position.
+    let (set, lowered) = (last.support(1).unwrap(), last.support(7).unwrap());
+    assert!(!set.status.contains(SupportStatus::NO_ROOF_LOAD) && set.roof_load_from_tip_mm.is_finite());
+    assert!(lowered.status.contains(SupportStatus::NO_ROOF_LOAD), "{:?}", lowered.status);
+    assert!(lowered.roof_load_from_tip_mm.is_nan() && (1.0..100.0).contains(&lowered.roof_load_kn), "{lowered:?}");
     let s = stats.last().expect("a stats sample");
     assert_eq!(s.decode_errors(DecodeErrorCode::WrongLength), 10);
     assert_eq!(s.decode_errors(DecodeErrorCode::UnknownId), 20);

@@ -282,8 +282,10 @@ impl SupportStatus {
     pub const LR_MISMATCH: Self = Self::from_bits(1 << 6);
     /// A column pressure lies outside the configured plausible range.
     pub const PRESSURE_RANGE: Self = Self::from_bits(1 << 7);
-    /// The column forces are below the roof-contact threshold: the canopy is
-    /// not set against the roof, so the roof-load position is NaN.
+    /// The roof load is below the roof-contact threshold (the daemon's
+    /// `checks.roof_contact_min_kn`, default 100 kN): the canopy is not set
+    /// against the roof, or so lightly that the load's position would be the
+    /// pressure readings' error, so the roof-load position is NaN.
     pub const NO_ROOF_LOAD: Self = Self::from_bits(1 << 8);
     /// A frame for this support was rejected since its last good value
     /// (out-of-range value, wrong length, ...); the rejected value was not used.
