@@ -152,8 +152,7 @@ pub fn summary_text(d: &Diagnosis) -> String {
     if off.n > 0 {
         let _ = writeln!(
             s,
-            "  (not placed: {} rows whose roof load is under {} x its uncertainty, so that its position means nothing: off the roof)",
-            off.n,
+            "  (not placed: a roof load under {} x its uncertainty, a support off the roof, has no position that means anything)",
             crate::model::LOAD_PLACED_SIGMAS
         );
     }
