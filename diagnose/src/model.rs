@@ -727,16 +727,31 @@ pub const SHIELD_CG_SIGMA_MM: f64 = 100.0;
 /// statics are singular at `pose`.
 pub fn link_force_sigma_n(g: &Geometry, pose: &Pose, f1: f64, f2: f64, cg_sigma_n: [f64; 2]) -> Option<[f64; 2]> {
     let links = |a: f64, b: f64| g.statics(pose, a, b).map(|st| [st.rear_link_n, st.front_link_n]);
-    let base = links(f1, f2)?;
-    let weights = links(0.0, 0.0)?;
-    // The forces are linear in F1 and F2: a step of one meganewton gives the gains to round-off.
+    let sigma = pressure_weight_sigma(g, links, f1, f2)?;
+    Some(core::array::from_fn(|k| sigma[k].hypot(cg_sigma_n[k])))
+}
+
+/// The pressure readings' ([`PRESSURE_SIGMA_MPA`]) and the self-weights' ([`WEIGHT_REL_SIGMA`])
+/// part of the uncertainty of statics outputs `out(F1, F2)` that are linear in the column group
+/// forces and the weights, `N = a1 F1 + a2 F2 + N_w`: `sqrt((a1 s_F)^2 + (a2 s_F)^2 +
+/// (WEIGHT_REL_SIGMA N_w)^2)` per output, `N_w = out(0, 0)`. Shared by [`link_force_sigma_n`]
+/// and [`roof_load_sigma_n`]. `None` where `out` is.
+fn pressure_weight_sigma<const N: usize>(
+    g: &Geometry,
+    out: impl Fn(f64, f64) -> Option<[f64; N]>,
+    f1: f64,
+    f2: f64,
+) -> Option<[f64; N]> {
+    let base = out(f1, f2)?;
+    let weights = out(0.0, 0.0)?;
+    // Linear in F1 and F2: a step of one meganewton gives the gains to round-off.
     let step = 1.0e6;
-    let d1 = links(f1 + step, f2)?;
-    let d2 = links(f1, f2 + step)?;
+    let d1 = out(f1 + step, f2)?;
+    let d2 = out(f1, f2 + step)?;
     let s_f = g.columns().group_force_n(PRESSURE_SIGMA_MPA);
     Some(core::array::from_fn(|k| {
         let (a1, a2) = ((d1[k] - base[k]) / step, (d2[k] - base[k]) / step);
-        (a1 * s_f).hypot(a2 * s_f).hypot(WEIGHT_REL_SIGMA * weights[k]).hypot(cg_sigma_n[k])
+        (a1 * s_f).hypot(a2 * s_f).hypot(WEIGHT_REL_SIGMA * weights[k])
     }))
 }
 
@@ -753,13 +768,8 @@ pub const LOAD_PLACED_SIGMAS: f64 = 10.0;
 /// + a2 F2 + R_w`, `sigma^2 = (a1 s_F)^2 + (a2 s_F)^2 + (WEIGHT_REL_SIGMA R_w)^2`. `None` where
 /// the statics are singular at `pose`.
 pub fn roof_load_sigma_n(g: &Geometry, pose: &Pose, f1: f64, f2: f64) -> Option<f64> {
-    let roof = |a: f64, b: f64| g.roof_load(pose, a, b).map(|r| r.roof_load_n);
-    let base = roof(f1, f2)?;
-    let weights = roof(0.0, 0.0)?;
-    let step = 1.0e6;
-    let (a1, a2) = ((roof(f1 + step, f2)? - base) / step, (roof(f1, f2 + step)? - base) / step);
-    let s_f = g.columns().group_force_n(PRESSURE_SIGMA_MPA);
-    Some((a1 * s_f).hypot(a2 * s_f).hypot(WEIGHT_REL_SIGMA * weights))
+    let roof = |a: f64, b: f64| g.roof_load(pose, a, b).map(|r| [r.roof_load_n]);
+    pressure_weight_sigma(g, roof, f1, f2).map(|[s]| s)
 }
 
 /// The shield centre of gravity's part of [`link_force_sigma_n`] (N, rear and front link): the
