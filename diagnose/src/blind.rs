@@ -248,6 +248,12 @@ pub struct BlindCase {
     /// ([`Diagnosis::not_ruled_out`]). One in the truth is a warning that was due (the verdict
     /// missed it); one that is not is a caution that cost nothing but a line.
     pub not_ruled_out: Vec<&'static str>,
+    /// The shield weight the diagnosis used over the geometry file's ([`crate::select::ShieldWeight`]):
+    /// 1 where it kept the file's.
+    pub shield_weight_factor: f64,
+    /// Whether the summary said the verdict hangs on the shield's weight
+    /// ([`crate::select::ShieldWeightTrial::as_good`]).
+    pub hangs_on_shield_weight: bool,
 }
 
 /// Summary of a blind check.
@@ -439,6 +445,8 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
         misreads: d.misread_lines.len(),
         blocks_left_out: d.blind_blocks.iter().filter(|b| b.left_out_of_selection).count(),
         not_ruled_out: d.not_ruled_out.iter().map(|x| x.effect).collect(),
+        shield_weight_factor: d.shield_weight.as_ref().map_or(1.0, |w| w.used_kn / w.configured_kn),
+        hangs_on_shield_weight: d.shield_weight.as_ref().is_some_and(|w| w.tried.iter().any(|t| t.as_good)),
     }
 }
 
@@ -630,6 +638,15 @@ impl BlindReport {
             warned.len(),
             self.cases.len()
         );
+        let reweighed: Vec<&BlindCase> = self.cases.iter().filter(|c| c.shield_weight_factor != 1.0).collect();
+        let _ = writeln!(
+            s,
+            "shield weight other than the geometry file's used  {} of {} datasets ({} of them exact); verdict said to hang on it  {} (information)",
+            reweighed.len(),
+            self.cases.len(),
+            reweighed.iter().filter(|c| c.exact).count(),
+            self.cases.iter().filter(|c| c.hangs_on_shield_weight).count()
+        );
         let _ = writeln!(
             s,
             "\nper case (truth -> verdict, withheld h RMS / noise (rows with one pin equilibrium; all rows / noise and pin-side spread), parameter errors)"
@@ -650,6 +667,12 @@ impl BlindReport {
             }
             if !c.not_ruled_out.is_empty() {
                 let _ = write!(e, " ({} not ruled out)", c.not_ruled_out.join(", "));
+            }
+            if c.shield_weight_factor != 1.0 {
+                let _ = write!(e, " (shield {:.1} x the file's)", c.shield_weight_factor);
+            }
+            if c.hangs_on_shield_weight {
+                let _ = write!(e, " (hangs on the shield's weight)");
             }
             let _ = writeln!(
                 s,

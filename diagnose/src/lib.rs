@@ -44,7 +44,9 @@
 //!   [`model::link_force_sigma_n`] propagates the uncertainty of the pressure readings, the
 //!   self-weights and the shield's centre of gravity through the statics, row by row (the
 //!   configured masses are plausible values, not weighed ones): a force within its uncertainty
-//!   of zero leaves the pin's side unknown); at E the canopy sinks along its pin force:
+//!   of zero leaves the pin's side unknown; a shield far heavier or lighter than configured
+//!   moves them further, so the whole diagnosis is also run at half and twice its weight,
+//!   [`select::ShieldWeight`]); at E the canopy sinks along its pin force:
 //!   `dE = -(c/2) P_E / |P_E|`. The sign follows the load; the size does not. One `c` for all
 //!   five pins: of Table 4's two classes (140 mm pins A, C; 101 mm pins B, D, E) the data fix
 //!   one mix, reported beside it as `large_pin_weight` (the 140 mm pins' weight in `c`) with the

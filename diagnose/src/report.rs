@@ -84,6 +84,28 @@ fn largest_of_a_face<T>(all: &[T], key: impl Fn(&T) -> f64) -> Vec<&T> {
     shown
 }
 
+/// The summary's lines on the shield weight ([`crate::select::ShieldWeight`]): the weight used
+/// where it is not the geometry file's, and every other weight tried whose different verdict the
+/// withheld rows fit as well.
+fn shield_weight_text(s: &mut String, w: &crate::select::ShieldWeight) {
+    let ratio = w.used_kn / w.configured_kn;
+    if (ratio - 1.0).abs() > 1e-9 {
+        let _ = writeln!(
+            s,
+            "  * the shield weighs {:.0} kN here, {:.2} x the geometry file's {:.0} kN: with it the withheld rows fit the pins' sides better\n      (chi^2 lower by {:.1}, where an effect is named for more than {:.1}), and the diagnosis uses it. Which side of its hole\n      each pin sits on follows the link forces, which follow the shield's weight, and no pressure measures it: weigh the shield\n      (or take it from the maker's drawing), give it in the geometry file and run again (--keep-masses takes the file's as it is)",
+            w.used_kn, ratio, w.configured_kn, -w.excess_chi2, w.tolerance_chi2
+        );
+    }
+    for t in w.tried.iter().filter(|t| t.as_good) {
+        let verdict = if t.verdict.is_empty() { "none (the rigid model)".to_string() } else { t.verdict.join("+") };
+        let _ = writeln!(
+            s,
+            "  ? the verdict hangs on the shield's weight: with the shield at {:.0} kN ({:.2} x the geometry file's) it is {verdict},\n      and the withheld rows fit that about as well (chi^2 {:+.1} against this verdict's, a difference counts beyond {:.1}).\n      The pins' sides follow the shield's weight, which no pressure measures: weigh the shield, give it in the geometry file,\n      and run again",
+            t.shield_kn, t.factor, t.excess_chi2, t.tolerance_chi2
+        );
+    }
+}
+
 /// The terminal summary.
 pub fn summary_text(d: &Diagnosis) -> String {
     let mut s = String::new();
@@ -290,6 +312,9 @@ pub fn summary_text(d: &Diagnosis) -> String {
             lines.join(", "),
             if d.indeterminate_pin_lines.len() > 8 { ", ..." } else { "" }
         );
+    }
+    if let Some(w) = &d.shield_weight {
+        shield_weight_text(&mut s, w);
     }
     let sh = &d.shrink;
     let _ =

@@ -99,12 +99,78 @@ pub struct Options {
     pub min_rows: usize,
     /// The selection thresholds.
     pub rule: SelectionRule,
+    /// Take the geometry file's shield weight as it is (a weighed shield): do not try the
+    /// weights of [`SHIELD_WEIGHT_FACTORS`] ([`ShieldWeight`]). Off by default.
+    pub keep_masses: bool,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { folds: 5, min_rows: 30, rule: SelectionRule::default() }
+        Options { folds: 5, min_rows: 30, rule: SelectionRule::default(), keep_masses: false }
     }
+}
+
+/// The shield weights the diagnosis tries beside the geometry file's, as factors of it: half and
+/// twice ([`ShieldWeight`]). Why the shield's: the links' axial forces, and so which side of its
+/// hole each pin sits on, follow the column forces, the shield's weight and its centre of gravity
+/// and nothing else (the canopy's weight changes only the roof load the statics infer). At 3-4
+/// MN of roof load the links carry a few hundred kN, of which a shield twice as heavy moves
+/// 50-300 kN: where they are small the clearance's sign flips. The geometry file's masses are
+/// plausible values, not weighed ones, and no pressure measures the shield's: a support lowered
+/// from the roof shows its canopy's and shield's weights mixed (tried on 2026-12-15: reading
+/// them from such rows moved the link forces further from the truth). Why these two: they span
+/// a drawing's shield without or with its tail beam, plate, hoses and the links' share of their
+/// own weight, and each weight tried costs a whole diagnosis. The diagnosis does not read the
+/// weight (the withheld rows pin it no better than that); it checks whether the file's is far
+/// enough off to change which side the pins take.
+pub const SHIELD_WEIGHT_FACTORS: [f64; 2] = [0.5, 2.0];
+
+/// The shield weight the diagnosis used, and how the others it tried fared.
+///
+/// Each weight of [`SHIELD_WEIGHT_FACTORS`] gets the whole diagnosis (fits, withheld blocks,
+/// selection). Two diagnoses are compared on the rows both used by their verdicts' withheld
+/// residuals, every row weighed by the uncertainty the first states for it (its noise floor at
+/// the row's roof load, its pin-side spread), so both share one scale, and by the selection's
+/// rule ([`SelectionRule`]: the paired difference must exceed twice its standard error and 0.5 %
+/// of the total). Another weight is used only where its verdict has a clearance (the only effect
+/// the shield's weight decides; the elastic links' share of it is a fraction of their
+/// compliance's) and fits the withheld rows better than the file's by that rule on both
+/// diagnoses' scales (each states other uncertainties for the rows whose pins it finds
+/// unsure), the best of those if several. A weight under which the verdict gains or loses the
+/// clearance and that fits the withheld rows as well ([`ShieldWeightTrial::as_good`]) is an
+/// ambiguity the summary states: the verdict hangs on a weight no input measures, and weighing
+/// the shield settles it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ShieldWeight {
+    /// The geometry file's shield weight (kN).
+    pub configured_kn: f64,
+    /// The shield weight the diagnosis used (kN).
+    pub used_kn: f64,
+    /// The used weight's withheld chi^2 less the file's, on the file's scale (0 where the file's
+    /// is used).
+    pub excess_chi2: f64,
+    /// What an improvement over the file's weight must exceed.
+    pub tolerance_chi2: f64,
+    /// Every weight tried besides the one used (the file's among them where another is used).
+    pub tried: Vec<ShieldWeightTrial>,
+}
+
+/// One shield weight tried ([`ShieldWeight`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ShieldWeightTrial {
+    /// Factor of the geometry file's weight.
+    pub factor: f64,
+    /// The weight (kN).
+    pub shield_kn: f64,
+    /// The verdict the diagnosis reached with it.
+    pub verdict: Vec<&'static str>,
+    /// Its withheld chi^2 less the used weight's, on the used weight's scale (negative: better).
+    pub excess_chi2: f64,
+    /// What a difference must exceed to count (positive).
+    pub tolerance_chi2: f64,
+    /// Whether its verdict has a clearance where the one used has none, or none where it has
+    /// one, and it fits the withheld rows as well (`excess_chi2` below `tolerance_chi2`).
+    pub as_good: bool,
 }
 
 /// The rigid model's residuals on all usable rows.
@@ -594,6 +660,9 @@ pub struct Diagnosis {
     /// `indeterminate_pin_lines`' kind from the nearest of the poses its pins allow. None when
     /// more than [`MISREAD_MAX_SHARE`] of the rows are that far off.
     pub misread_lines: Vec<usize>,
+    /// The shield weight used and the others tried ([`ShieldWeight`]); `None` with
+    /// [`Options::keep_masses`].
+    pub shield_weight: Option<ShieldWeight>,
     /// Per-row data for the plots (not in the JSON).
     #[serde(skip)]
     pub points: Vec<RowPoint>,
@@ -607,6 +676,99 @@ pub struct Diagnosis {
 /// [`DiagnoseError::TooFewRows`] when fewer than `opts.min_rows` rows parse and solve;
 /// [`DiagnoseError::Sensitivity`] when the geometry cannot be perturbed.
 pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosis, DiagnoseError> {
+    if opts.keep_masses {
+        return diagnose_masses(g, data, opts);
+    }
+    let scaled = |f: f64| {
+        let mut p = *g.params();
+        p.masses.shield_kg *= f;
+        Geometry::new(p).ok()
+    };
+    // The other weights on threads beside the file's (each diagnosis is single-threaded).
+    let (base, others) = std::thread::scope(|s| {
+        let handles: Vec<_> = SHIELD_WEIGHT_FACTORS
+            .iter()
+            .map(|&f| s.spawn(move || (f, scaled(f).and_then(|gf| diagnose_masses(&gf, data, opts).ok()))))
+            .collect();
+        let base = diagnose_masses(g, data, opts);
+        let others: Vec<(f64, Option<Diagnosis>)> =
+            handles.into_iter().map(|h| h.join().expect("a shield weight's diagnosis panicked")).collect();
+        (base, others)
+    });
+    let base = base?;
+    let m = &g.params().masses;
+    let configured_kn = m.shield_kg * m.gravity_mps2 * 1e-3;
+    // The weight used: the file's, unless another's verdict has a clearance and fits the
+    // withheld rows better than the file's by the selection's rule (the best such).
+    let mut runs: Vec<(f64, Diagnosis)> = vec![(1.0, base)];
+    runs.extend(others.into_iter().filter_map(|(f, d)| d.map(|d| (f, d))));
+    let (mut chosen, mut excess_chi2, mut tolerance_chi2) = (0, 0.0, 0.0);
+    for k in 1..runs.len() {
+        let d = &runs[k].1;
+        let (excess, tol) = withheld_excess(&runs[0].1, d, &opts.rule);
+        if has_clearance(&d.verdict) && excess < -tol && excess < excess_chi2 {
+            // Better on the file's weight's scale and, the other way round, on its own.
+            let (back, back_tol) = withheld_excess(d, &runs[0].1, &opts.rule);
+            if back > back_tol {
+                (chosen, excess_chi2, tolerance_chi2) = (k, excess, tol);
+            }
+        }
+    }
+    let (factor, mut d) = runs.remove(chosen);
+    let tried = runs
+        .iter()
+        .map(|(f, o)| {
+            let (excess, tol) = withheld_excess(&d, o, &opts.rule);
+            ShieldWeightTrial {
+                factor: *f,
+                shield_kn: f * configured_kn,
+                verdict: o.verdict.clone(),
+                excess_chi2: excess,
+                tolerance_chi2: tol,
+                as_good: has_clearance(&o.verdict) != has_clearance(&d.verdict) && excess < tol,
+            }
+        })
+        .collect();
+    d.shield_weight =
+        Some(ShieldWeight { configured_kn, used_kn: factor * configured_kn, excess_chi2, tolerance_chi2, tried });
+    Ok(d)
+}
+
+/// Whether `verdict` names the clearance.
+fn has_clearance(verdict: &[&'static str]) -> bool {
+    verdict.contains(&Effect::Clearance.name())
+}
+
+/// The withheld chi^2 of `other`'s verdict minus `base`'s over the rows both used, each row
+/// weighed by `base`'s noise floor at its roof load and its pin-side spread, and the tolerance
+/// an improvement must exceed under `rule` ([`ShieldWeight`]).
+fn withheld_excess(base: &Diagnosis, other: &Diagnosis, rule: &SelectionRule) -> (f64, f64) {
+    let at: BTreeMap<usize, &RowPoint> = other.points.iter().map(|p| (p.line, p)).collect();
+    let nf = &base.noise;
+    let mut diffs = Vec::with_capacity(base.points.len());
+    let mut total = 0.0;
+    for p in &base.points {
+        let Some(q) = at.get(&p.line) else { continue };
+        let r = p.roof_load_kn.max(0.0) * 1e-3;
+        let sh = nf.sigma_h_mm.hypot(nf.h_mm_per_mn * r).hypot(p.pin_spread[0]);
+        let sp = nf.sigma_pitch_deg.hypot(nf.pitch_deg_per_mn * r).hypot(p.pin_spread[1]);
+        let chi2 = |a: [f64; 2]| (a[0] / sh).powi(2) + (a[1] / sp).powi(2);
+        let c = chi2(p.after);
+        total += c;
+        diffs.push(chi2(q.after) - c);
+    }
+    let n = diffs.len() as f64;
+    if n < 2.0 {
+        return (0.0, f64::INFINITY);
+    }
+    let d: f64 = diffs.iter().sum();
+    let md = d / n;
+    let sd = (diffs.iter().map(|x| (x - md).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    (d, (rule.se_factor * sd * n.sqrt()).max(rule.material_fraction * total))
+}
+
+/// [`diagnose`] with the masses of `g` as they are.
+fn diagnose_masses(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosis, DiagnoseError> {
     match diagnose_once(g, data, opts, true)? {
         Pass::Done(d) => Ok(*d),
         Pass::Misreads(misreads) => {
@@ -1084,6 +1246,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         indeterminate_pin_lines: points.iter().filter(|p| p.pin_equilibria != 1).map(|p| p.line).collect(),
         supports,
         misread_lines: Vec::new(),
+        shield_weight: None,
         points,
     })))
 }
@@ -1757,6 +1920,44 @@ mod tests {
             load_from_tip_mm: (2300.0, 3100.0),
             ..RowDesign::default()
         }
+    }
+
+    /// A shield twice as heavy as the geometry file says, with a clearance: where the link forces
+    /// are small their signs, and so the pins' sides, come out wrong from the file's weight. The
+    /// diagnosis tries the shield at twice that weight, finds the withheld rows fit it better and
+    /// uses it; the verdict and the clearance come out right. With the weight taken as it is
+    /// (`keep_masses`) nothing is tried, and the verdict is wrong. A support of the file's masses
+    /// keeps the file's weight.
+    #[test]
+    fn a_heavier_shield_is_tried_and_used() {
+        let m = MassParams::paper_defaults();
+        let heavy =
+            RowDesign { masses: Some(MassParams { shield_kg: 2.0 * m.shield_kg, ..m }), ..RowDesign::default() };
+        let truth = Truth { clearance_mm: Some([1.5, 1.5]), ..Truth::NONE };
+        let d = run(&truth, &heavy, Noise::PRECISE, 400, 11);
+        let text = crate::report::summary_text(&d);
+        let w = d.shield_weight.as_ref().expect("weights are tried by default");
+        assert!((w.used_kn / w.configured_kn - 2.0).abs() < 1e-9, "{w:?}\n{text}");
+        assert!(w.excess_chi2 < -w.tolerance_chi2 && w.tried.len() == SHIELD_WEIGHT_FACTORS.len(), "{w:?}");
+        assert_eq!(d.verdict, vec!["clearance"], "{text}");
+        let c = param(&d, "clearance", "clearance_mm");
+        assert!((c / 1.5 - 1.0).abs() < 0.1, "clearance {c}");
+        assert!(text.contains("the shield weighs 78 kN here, 2.00 x the geometry file's 39 kN"), "{text}");
+
+        let g = Geometry::paper();
+        let obs = generate(&g, &heavy, &truth, Noise::PRECISE, 400, &mut Rng::new(11)).unwrap();
+        let data = Dataset { rows: obs, skipped: Vec::new() };
+        let kept = diagnose(&g, &data, &Options { keep_masses: true, ..Options::default() }).unwrap();
+        assert!(kept.shield_weight.is_none());
+        // The file's weight reads the clearance with a sensor offset and an elastic part beside it
+        // and leaves four times the noise (measured: 1.21 mm against 0.3).
+        assert_ne!(kept.verdict, d.verdict);
+        assert!(kept.shrink.heldout_rms_h_mm_after > 2.0 * d.shrink.heldout_rms_h_mm_after, "{:?}", kept.shrink);
+
+        let d = run(&truth, &RowDesign::default(), Noise::PRECISE, 400, 11);
+        let w = d.shield_weight.as_ref().unwrap();
+        assert_eq!((w.used_kn, w.excess_chi2), (w.configured_kn, 0.0), "{w:?}");
+        assert_eq!(d.verdict, vec!["clearance"]);
     }
 
     #[test]

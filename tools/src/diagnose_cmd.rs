@@ -142,6 +142,13 @@ pub struct DiagnoseArgs {
     /// Write a Markdown report with SVG plots into this directory.
     #[arg(long, value_name = "DIR")]
     report: Option<PathBuf>,
+    /// Take the geometry file's shield weight as it is (a weighed shield). Without it the
+    /// diagnosis also tries the shield at 0.5, 0.67, 1.5 and 2 x that weight and uses the one
+    /// whose verdict fits the withheld rows best by more than the selection asks of an effect:
+    /// which side of its hole each pin sits on follows the link forces, which follow the shield's
+    /// weight, and no pressure measures it.
+    #[arg(long)]
+    keep_masses: bool,
     /// Run N blind datasets instead of diagnosing an input.
     #[arg(long, value_name = "N")]
     blind_check: Option<usize>,
@@ -258,7 +265,7 @@ const MIN_ROWS_PER_SUPPORT: usize = 100;
 pub fn run(a: DiagnoseArgs) -> Result<(), Failure> {
     let cfg = SupportConfig::load_or_default(a.common.geometry.as_deref())?;
     let g = cfg.geometry;
-    let opts = Options::default();
+    let opts = Options { keep_masses: a.keep_masses, ..Options::default() };
     if let Some(n) = a.blind_check {
         if n == 0 {
             return Err(anyhow!("--blind-check needs at least one dataset").into());
