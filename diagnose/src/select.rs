@@ -691,8 +691,9 @@ pub fn diagnose(g: &Geometry, data: &Dataset, opts: &Options) -> Result<Diagnosi
             .map(|&f| s.spawn(move || (f, scaled(f).and_then(|gf| diagnose_masses(&gf, data, opts).ok()))))
             .collect();
         let base = diagnose_masses(g, data, opts);
+        // A weight whose diagnosis panicked (its message is on stderr) is one not tried.
         let others: Vec<(f64, Option<Diagnosis>)> =
-            handles.into_iter().map(|h| h.join().expect("a shield weight's diagnosis panicked")).collect();
+            handles.into_iter().zip(SHIELD_WEIGHT_FACTORS).map(|(h, f)| h.join().unwrap_or((f, None))).collect();
         (base, others)
     });
     let base = base?;
