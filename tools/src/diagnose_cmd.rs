@@ -143,10 +143,11 @@ pub struct DiagnoseArgs {
     #[arg(long, value_name = "DIR")]
     report: Option<PathBuf>,
     /// Take the geometry file's shield weight as it is (a weighed shield). Without it the
-    /// diagnosis also tries the shield at 0.5, 0.67, 1.5 and 2 x that weight and uses the one
-    /// whose verdict fits the withheld rows best by more than the selection asks of an effect:
-    /// which side of its hole each pin sits on follows the link forces, which follow the shield's
-    /// weight, and no pressure measures it.
+    /// diagnosis also runs with the shield at half and twice that weight, uses another only where
+    /// its verdict has a clearance and fits the withheld rows better by more than the selection
+    /// asks of an effect, and says when the verdict hangs on the weight: which side of its hole
+    /// each pin sits on follows the link forces, which follow the shield's weight, and no
+    /// pressure measures it.
     #[arg(long)]
     keep_masses: bool,
     /// Run N blind datasets instead of diagnosing an input.
