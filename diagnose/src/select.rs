@@ -2347,6 +2347,14 @@ mod tests {
         assert_eq!(v["verdict"], serde_json::json!(["sensor_offset"]));
         // The generator's rows carry `t_s`: the blocks follow it.
         assert_eq!(v["block_order"], "t_s");
+        // The shield weights tried: the file's used (its masses are the generator's), the two
+        // others with their verdicts and scores.
+        let w = &v["shield_weight"];
+        assert_eq!(w["used_kn"], w["configured_kn"]);
+        assert_eq!(w["tried"].as_array().map(Vec::len), Some(SHIELD_WEIGHT_FACTORS.len()));
+        for k in ["factor", "shield_kn", "verdict", "excess_chi2", "tolerance_chi2", "as_good"] {
+            assert!(w["tried"][0].get(k).is_some(), "shield_weight.tried[0].{k}");
+        }
     }
 
     /// The report: the Markdown, its ten plots (residual of each channel against height, load
