@@ -41,8 +41,13 @@ impl Weights {
     /// row's roof load, and the uncertainty of a pose whose pins could sit on more than one side
     /// ([`RowModel::pin_spread`]) beside it.
     pub fn sigma(&self, row: &RowModel) -> [f64; 2] {
-        let r = row.roof_load_n.max(0.0) * 1e-6;
-        let [sh, sp] = row.pin_spread;
+        self.sigma_at(row.roof_load_n.max(0.0) * 1e-6, row.pin_spread)
+    }
+
+    /// The (height mm, pitch deg) standard deviations of a row under a roof load of `r` MN whose
+    /// pose is uncertain by `pin_spread` ([`Weights::sigma`]).
+    pub fn sigma_at(&self, r: f64, pin_spread: [f64; 2]) -> [f64; 2] {
+        let [sh, sp] = pin_spread;
         [
             self.sigma_h_mm.hypot(self.h_mm_per_mn * r).hypot(sh),
             self.sigma_pitch_deg.hypot(self.pitch_deg_per_mn * r).hypot(sp),

@@ -84,6 +84,19 @@ pub struct SelectionRule {
     pub correlation_limit: f64,
 }
 
+impl SelectionRule {
+    /// The summed paired difference `D = sum_i diffs_i` of two models' withheld chi^2 (one minus
+    /// the other, row by row) and the tolerance it is compared with, `max(z SE, f total)` of the
+    /// module's rule, `total` the reference model's withheld chi^2 on those rows.
+    pub fn paired_excess(&self, diffs: &[f64], total: f64) -> (f64, f64) {
+        let n = diffs.len() as f64;
+        let d: f64 = diffs.iter().sum();
+        let md = d / n;
+        let sd = (diffs.iter().map(|x| (x - md).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        (d, (self.se_factor * sd * n.sqrt()).max(self.material_fraction * total))
+    }
+}
+
 impl Default for SelectionRule {
     fn default() -> Self {
         SelectionRule { se_factor: 2.0, material_fraction: 0.005, correlation_limit: 0.95 }
@@ -746,26 +759,26 @@ fn has_clearance(verdict: &[&'static str]) -> bool {
 fn withheld_excess(base: &Diagnosis, other: &Diagnosis, rule: &SelectionRule) -> (f64, f64) {
     let at: BTreeMap<usize, &RowPoint> = other.points.iter().map(|p| (p.line, p)).collect();
     let nf = &base.noise;
+    let w = Weights {
+        sigma_h_mm: nf.sigma_h_mm,
+        sigma_pitch_deg: nf.sigma_pitch_deg,
+        h_mm_per_mn: nf.h_mm_per_mn,
+        pitch_deg_per_mn: nf.pitch_deg_per_mn,
+    };
     let mut diffs = Vec::with_capacity(base.points.len());
     let mut total = 0.0;
     for p in &base.points {
         let Some(q) = at.get(&p.line) else { continue };
-        let r = p.roof_load_kn.max(0.0) * 1e-3;
-        let sh = nf.sigma_h_mm.hypot(nf.h_mm_per_mn * r).hypot(p.pin_spread[0]);
-        let sp = nf.sigma_pitch_deg.hypot(nf.pitch_deg_per_mn * r).hypot(p.pin_spread[1]);
+        let [sh, sp] = w.sigma_at(p.roof_load_kn.max(0.0) * 1e-3, p.pin_spread);
         let chi2 = |a: [f64; 2]| (a[0] / sh).powi(2) + (a[1] / sp).powi(2);
         let c = chi2(p.after);
         total += c;
         diffs.push(chi2(q.after) - c);
     }
-    let n = diffs.len() as f64;
-    if n < 2.0 {
+    if diffs.len() < 2 {
         return (0.0, f64::INFINITY);
     }
-    let d: f64 = diffs.iter().sum();
-    let md = d / n;
-    let sd = (diffs.iter().map(|x| (x - md).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-    (d, (rule.se_factor * sd * n.sqrt()).max(rule.material_fraction * total))
+    rule.paired_excess(&diffs, total)
 }
 
 /// [`diagnose`] with the masses of `g` as they are.
@@ -976,15 +989,11 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
     let select = |scored: &[usize]| {
         let total: Vec<f64> = (0..16).map(|m| scored.iter().map(|&i| chi2(m, i)).sum()).collect();
         let best = (0..16).filter(|&m| eligible[m]).min_by(|&a, &b| total[a].total_cmp(&total[b])).unwrap_or(0);
-        let ns = scored.len() as f64;
         let mut models = Vec::with_capacity(16);
         let mut as_good = Vec::new();
         for m in 0..16 {
             let diffs: Vec<f64> = scored.iter().map(|&i| chi2(m, i) - chi2(best, i)).collect();
-            let d: f64 = diffs.iter().sum();
-            let md = d / ns;
-            let sd = (diffs.iter().map(|x| (x - md).powi(2)).sum::<f64>() / (ns - 1.0)).sqrt();
-            let tol = (opts.rule.se_factor * sd * ns.sqrt()).max(opts.rule.material_fraction * total[best]);
+            let (d, tol) = opts.rule.paired_excess(&diffs, total[best]);
             if eligible[m] && d <= tol {
                 as_good.push(m as u8);
             }
