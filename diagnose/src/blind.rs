@@ -199,18 +199,25 @@ pub struct BlindCase {
     pub verdict_label: String,
     /// Whether the verdict equals the truth.
     pub exact: bool,
-    /// Withheld height RMS after correction over the true noise.
+    /// Withheld height RMS after correction over the true noise, the pins of a row whose side
+    /// the statics leave open in the state its reference shows
+    /// ([`crate::select::Shrink::heldout_rms_h_mm_after`]).
     pub heldout_h_over_noise: f64,
+    /// The same with every row's pins where the statics expect them: the prediction from the
+    /// inputs alone ([`crate::select::Shrink::heldout_rms_after_from_inputs`]; information, not
+    /// a target).
+    pub heldout_h_over_noise_from_inputs: f64,
     /// The same over the rows whose pins have exactly one side in equilibrium (all rows but
     /// [`Diagnosis::indeterminate_pin_lines`]): what is left where the inputs determine the pose.
     pub heldout_h_over_noise_determinate: f64,
     /// Withheld height error after correction over the uncertainty the diagnosis states for each
-    /// row, over all rows: the RMS of `after_h / sqrt(noise^2 + spread^2)`, with the true noise
-    /// and the row's pin-side spread ([`crate::select::RowPoint::pin_spread`], from the poses of the
-    /// sides, not from the residuals). About 1 where the diagnosis knows how far it can trust
-    /// each row, rows of uncertain pin side included; above 1 where it claims more than it knows.
-    /// Equal to [`Self::heldout_h_over_noise`] where every row has one pin side. Information,
-    /// not a target.
+    /// row, over all rows: the RMS of `after_from_inputs_h / sqrt(noise^2 + spread^2)` (the
+    /// prediction from the inputs alone, [`crate::select::RowPoint::after_from_inputs`]), with
+    /// the true noise and the row's pin-side spread ([`crate::select::RowPoint::pin_spread`],
+    /// from the poses of the sides, not from the residuals). About 1 where the diagnosis knows
+    /// how far it can trust each row, rows of uncertain pin side included; above 1 where it
+    /// claims more than it knows. Equal to [`Self::heldout_h_over_noise_from_inputs`] where every
+    /// row has one pin side. Information, not a target.
     pub heldout_h_over_stated: f64,
     /// Relative error of beta_e when compression is true and named.
     pub beta_rel_error: Option<f64>,
@@ -279,6 +286,8 @@ pub struct BlindReport {
     pub max_heldout_h_over_noise: f64,
     /// Largest of [`BlindCase::heldout_h_over_noise_determinate`] (information, not a target).
     pub max_heldout_h_over_noise_determinate: f64,
+    /// Largest of [`BlindCase::heldout_h_over_noise_from_inputs`] (information, not a target).
+    pub max_heldout_h_over_noise_from_inputs: f64,
     /// Largest of [`BlindCase::heldout_h_over_stated`] (information, not a target).
     pub max_heldout_h_over_stated: f64,
     /// Largest relative beta_e error.
@@ -433,6 +442,11 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
         truth_label,
         verdict_label,
         heldout_h_over_noise: d.shrink.heldout_rms_h_mm_after / noise.sigma_h_mm,
+        heldout_h_over_noise_from_inputs: d
+            .shrink
+            .heldout_rms_after_from_inputs
+            .map_or(d.shrink.heldout_rms_h_mm_after, |[h, _]| h)
+            / noise.sigma_h_mm,
         heldout_h_over_noise_determinate: d
             .shrink
             .heldout_rms_after_one_pin_equilibrium
@@ -453,7 +467,8 @@ fn score(truth: &Truth, d: &Diagnosis, noise: Noise, seed: u64) -> BlindCase {
 /// [`BlindCase::heldout_h_over_stated`] of `d` against the height noise `sigma_h_mm`.
 pub(crate) fn over_stated(d: &Diagnosis, sigma_h_mm: f64) -> f64 {
     let n = d.points.len().max(1) as f64;
-    let sum: f64 = d.points.iter().map(|p| p.after[0].powi(2) / (sigma_h_mm.powi(2) + p.pin_spread[0].powi(2))).sum();
+    let sum: f64 =
+        d.points.iter().map(|p| p.after_from_inputs[0].powi(2) / (sigma_h_mm.powi(2) + p.pin_spread[0].powi(2))).sum();
     (sum / n).sqrt()
 }
 
@@ -482,6 +497,10 @@ fn summarize(source: &dyn DatasetSource, noise: Noise, cases: Vec<BlindCase>, fa
         max_heldout_h_over_noise_determinate: cases
             .iter()
             .map(|c| c.heldout_h_over_noise_determinate)
+            .fold(0.0, f64::max),
+        max_heldout_h_over_noise_from_inputs: cases
+            .iter()
+            .map(|c| c.heldout_h_over_noise_from_inputs)
             .fold(0.0, f64::max),
         max_heldout_h_over_stated: cases.iter().map(|c| c.heldout_h_over_stated).fold(0.0, f64::max),
         max_beta_rel_error: max_opt(&|c| c.beta_rel_error),
@@ -581,20 +600,27 @@ impl BlindReport {
                 self.cases.len()
             );
         }
-        let _ = writeln!(s, "withheld h RMS after / noise, worst  {:.2}", self.max_heldout_h_over_noise);
-        let _ = writeln!(
-            s,
-            "  same, rows with one pin equilibrium  {:.2} (rows whose pins have no one side to sit on left out)",
-            self.max_heldout_h_over_noise_determinate
-        );
         let within =
             |f: fn(&BlindCase) -> f64| self.cases.iter().filter(|c| f(c) <= targets::HELDOUT_H_OVER_NOISE).count();
         let _ = writeln!(
             s,
-            "  datasets within {} x noise          {} of {} (rows with one pin equilibrium: {} of {})",
-            targets::HELDOUT_H_OVER_NOISE,
+            "withheld h RMS after / noise, worst  {:.2}, {} of {} within {} x (the pins in the state the reference shows where the statics leave their side open)",
+            self.max_heldout_h_over_noise,
             within(|c| c.heldout_h_over_noise),
             self.cases.len(),
+            targets::HELDOUT_H_OVER_NOISE
+        );
+        let _ = writeln!(
+            s,
+            "  same, pin sides from the inputs alone  worst {:.2}, {} of {} within (the pins where the statics expect them)",
+            self.max_heldout_h_over_noise_from_inputs,
+            within(|c| c.heldout_h_over_noise_from_inputs),
+            self.cases.len()
+        );
+        let _ = writeln!(
+            s,
+            "  same, rows with one pin equilibrium  worst {:.2}, {} of {} within (rows whose pins have no one side to sit on left out)",
+            self.max_heldout_h_over_noise_determinate,
             within(|c| c.heldout_h_over_noise_determinate),
             self.cases.len()
         );
@@ -649,7 +675,7 @@ impl BlindReport {
         );
         let _ = writeln!(
             s,
-            "\nper case (truth -> verdict, withheld h RMS / noise (rows with one pin equilibrium; all rows / noise and pin-side spread), parameter errors)"
+            "\nper case (truth -> verdict, withheld h RMS / noise (pin sides from the inputs alone; rows with one pin equilibrium; all rows from the inputs / noise and pin-side spread), parameter errors)"
         );
         for c in &self.cases {
             let mut e = String::new();
@@ -676,11 +702,12 @@ impl BlindReport {
             }
             let _ = writeln!(
                 s,
-                "  {} {:<26} -> {:<26} {:5.2} ({:.2}; {:.2}){e}",
+                "  {} {:<26} -> {:<26} {:5.2} ({:.2}; {:.2}; {:.2}){e}",
                 if c.exact { " " } else { "x" },
                 c.truth_label,
                 c.verdict_label,
                 c.heldout_h_over_noise,
+                c.heldout_h_over_noise_from_inputs,
                 c.heldout_h_over_noise_determinate,
                 c.heldout_h_over_stated
             );

@@ -989,7 +989,8 @@ pub fn possible_sides(g: &Geometry, r: &RowModel, th: &Theta) -> (u8, Vec<PinSid
 /// One side of their holes the links' pins could sit on ([`possible_sides`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PinSide {
-    /// The links' signs on this side, as [`RowModel::link_sign`] (rear, front).
+    /// The links' signs on this side, as [`RowModel::link_sign`] (rear, front): +1 or -1, or
+    /// between for a slack link's pins at rest between their sides ([`pin_states`]).
     pub sign: [f64; 2],
     /// The exact change of (height mm, pitch deg) the pose of this side makes.
     pub delta: [f64; 2],
@@ -1020,6 +1021,57 @@ fn side_link_forces(g: &Geometry, r: &RowModel, th: &Theta, side: [f64; 2]) -> O
     let (f1, f2) = (q.column_n[0], q.column_n[1]);
     let st = gp.statics(&pose, f1, f2)?;
     Some(([st.rear_link_n, st.front_link_n], link_force_sigma_n(&gp, &pose, f1, f2, q.cg_link_sigma_n)?, delta))
+}
+
+/// The states a row's links' pins could be in under `th`, each with the exact change of
+/// (height mm, pitch deg) its pose makes and its prior probability, for reading a row's state
+/// from its reference where the statics leave it open (`select`'s `PinSideRead`):
+/// - each of the four sides whose pose assembles ([`PIN_SIDES`]), its prior the chance that the
+///   statics at that pose push each link's pins to it, given the computed forces' uncertainty
+///   ([`link_force_sigma_n`]): the product over the two links of `Phi(side * N / sigma)`, `N` the
+///   link's force at that side's pose. Near one for a side in equilibrium far from zero force,
+///   near zero for a side the forces push the pins off; where the masses are uncertain, a side
+///   just outside [`pin_equilibria`]'s count keeps the chance its force's uncertainty leaves it;
+/// - a slack link: where one link's force changes sign between its pins' two sides (the other
+///   link's pins on one side), that link carries nothing and its pins rest between the sides,
+///   at the pose where its force is zero (linear between the two sides' forces, `t = -1 + 2 N- /
+///   (N- - N+)` as its [`RowModel::link_sign`]): the only equilibrium where neither side closes,
+///   and the boundary between two that do. Its prior is half the other link's side's chance, a
+///   state the statics cannot weigh against the sides.
+///
+/// Empty without clearance.
+pub fn pin_states(g: &Geometry, r: &RowModel, th: &Theta) -> Vec<(PinSide, f64)> {
+    if th[Effect::CLEARANCE] == 0.0 {
+        return Vec::new();
+    }
+    // Each side with the link forces (N) and their uncertainties at its pose.
+    let solved: Vec<(PinSide, [f64; 2], [f64; 2])> = PIN_SIDES
+        .iter()
+        .filter_map(|&sign| {
+            side_link_forces(g, r, th, sign).map(|(force, sigma, delta)| (PinSide { sign, delta }, force, sigma))
+        })
+        .collect();
+    // Chance that the statics push link `k`'s pins to `side` given its force there.
+    let pushed = |side: f64, force: f64, sigma: f64| 0.5 * (1.0 + expected_sign(side * force, sigma));
+    let mut states: Vec<(PinSide, f64)> = solved
+        .iter()
+        .map(|(side, force, sigma)| (*side, (0..2).map(|k| pushed(side.sign[k], force[k], sigma[k])).product()))
+        .collect();
+    for k in 0..2 {
+        let o = 1 - k;
+        for other in [1.0, -1.0] {
+            let at = |t: f64| solved.iter().find(|(side, ..)| side.sign[k] == t && side.sign[o] == other);
+            let (Some((_, plus, plus_sigma)), Some((_, minus, _))) = (at(1.0), at(-1.0)) else { continue };
+            if plus[k].signum() == minus[k].signum() {
+                continue;
+            }
+            let mut sign = [other; 2];
+            sign[k] = -1.0 + 2.0 * minus[k] / (minus[k] - plus[k]);
+            let Some(delta) = exact_delta(g, &RowModel { link_sign: sign, ..*r }, th) else { continue };
+            states.push((PinSide { sign, delta }, 0.5 * pushed(other, plus[o], plus_sigma[o])));
+        }
+    }
+    states
 }
 
 /// How many standard deviations of its computed force ([`link_force_sigma_n`]) a link may carry
@@ -1139,13 +1191,9 @@ mod tests {
         }
     }
 
-    /// A row whose links carry little (roof load about 2.7 MN, 3 010 mm from the tip, the canopy
-    /// nearly level; a blind dataset's row): with 1.6 mm of clearance "rear link in compression,
-    /// front in tension" (the rigid statics' sign) and the other way round are both equilibria
-    /// (so is a third side), more than 3 mm of height apart, and the row's weight carries half
-    /// that. Far from zero force only the statics' side is.
-    #[test]
-    fn pins_near_zero_force_have_two_equilibria() {
+    /// The paper's support, a row whose links carry little and one far from zero force, and a
+    /// clearance of 1.6 mm (`pins_near_zero_force_have_two_equilibria`).
+    fn near_and_far_from_zero_force() -> (Geometry, Vec<RowModel>, Theta) {
         let g = Geometry::paper();
         let sens = Sensitivity::new(&g).unwrap();
         let (rows, bad) = prepare(
@@ -1157,7 +1205,17 @@ mod tests {
             ],
         );
         assert!(bad.is_empty(), "{bad:?}");
-        let th = Theta::from([0.86, 1.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        (g, rows, Theta::from([0.86, 1.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    }
+
+    /// A row whose links carry little (roof load about 2.7 MN, 3 010 mm from the tip, the canopy
+    /// nearly level; a blind dataset's row): with 1.6 mm of clearance "rear link in compression,
+    /// front in tension" (the rigid statics' sign) and the other way round are both equilibria
+    /// (so is a third side), more than 3 mm of height apart, and the row's weight carries half
+    /// that. Far from zero force only the statics' side is.
+    #[test]
+    fn pins_near_zero_force_have_two_equilibria() {
+        let (g, rows, th) = near_and_far_from_zero_force();
         let r = &rows[0];
         assert!(r.link_n[0] > 0.0 && r.link_n[1] < 0.0, "{:?}", r.link_n);
         assert!(pin_equilibria(&g, r, &th) >= 2);
@@ -1180,6 +1238,53 @@ mod tests {
         let rigid_pins = Theta::from([0.86, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         assert_eq!(pin_equilibria(&g, r, &rigid_pins), 1);
         assert_eq!(pin_side_spread(&g, r, &rigid_pins), [0.0; 2]);
+    }
+
+    /// The states the pins of the row of `pins_near_zero_force_have_two_equilibria` could be in:
+    /// the four sides, each with its pose's change and a prior in [0, 1], the sides in
+    /// equilibrium likelier than those the forces push the pins off; and slack links, whose sign
+    /// lies strictly between the sides' and whose pose lies between theirs, where that link's
+    /// force changes sign between its sides (checked by solving the statics there: about zero
+    /// force). Far from zero force the statics' side has a prior near one and the others near
+    /// zero, and no link is slack.
+    #[test]
+    fn pin_states_are_the_sides_and_slack_links() {
+        let (g, rows, th) = near_and_far_from_zero_force();
+        let r = &rows[0];
+        let states = pin_states(&g, r, &th);
+        let sides: Vec<&(PinSide, f64)> =
+            states.iter().filter(|(s, _)| s.sign.iter().all(|v| v.abs() == 1.0)).collect();
+        assert_eq!(sides.len(), 4, "{states:?}");
+        assert!(states.iter().all(|(_, p)| (0.0..=1.0).contains(p)), "{states:?}");
+        let (_, eq) = possible_sides(&g, r, &th);
+        let least_eq = sides.iter().filter(|(s, _)| eq.iter().any(|e| e.sign == s.sign)).map(|(_, p)| *p);
+        let most_off = sides.iter().filter(|(s, _)| !eq.iter().any(|e| e.sign == s.sign)).map(|(_, p)| *p);
+        assert!(least_eq.fold(1.0, f64::min) > most_off.fold(0.0, f64::max), "{states:?}");
+        let slack: Vec<&(PinSide, f64)> = states.iter().filter(|(s, _)| s.sign.iter().any(|v| v.abs() < 1.0)).collect();
+        assert!(!slack.is_empty(), "{states:?}");
+        for (s, _) in slack {
+            let k = if s.sign[0].abs() < 1.0 { 0 } else { 1 };
+            let at = |t: f64| {
+                let mut sign = s.sign;
+                sign[k] = t;
+                sides.iter().find(|(x, _)| x.sign == sign).unwrap().0.delta[0]
+            };
+            let (lo, hi) = (at(-1.0).min(at(1.0)), at(-1.0).max(at(1.0)));
+            assert!(s.delta[0] > lo - 0.05 && s.delta[0] < hi + 0.05, "{s:?} between {lo} and {hi}");
+            let q = RowModel { link_sign: s.sign, ..*r };
+            let (gp, pose, _) = perturbed_pose(&g, &q, &th).unwrap();
+            let st = gp.statics(&pose, q.column_n[0], q.column_n[1]).unwrap();
+            let force = [st.rear_link_n, st.front_link_n][k];
+            assert!(force.abs() < 3.0e3, "{s:?}: the slack link carries {force} N");
+        }
+        let far = &rows[1];
+        let states = pin_states(&g, far, &th);
+        assert_eq!(states.len(), 4, "{states:?}");
+        let statics_side = far.link_n.map(f64::signum);
+        for (s, p) in &states {
+            if s.sign == statics_side { assert!(*p > 0.999, "{states:?}") } else { assert!(*p < 1e-3, "{states:?}") }
+        }
+        assert!(pin_states(&g, r, &Theta::from([0.86, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])).is_empty());
     }
 
     /// A row of a blind dataset (roof load 1.8 MN, rear link 2.5 kN against an uncertainty of

@@ -307,11 +307,22 @@ pub fn summary_text(d: &Diagnosis) -> String {
         let widest = d.points.iter().map(|p| 2.0 * p.pin_spread[0]).fold(0.0, f64::max);
         let _ = writeln!(
             s,
-            "  ! {} rows (lines {}{}): the links carry so little that their pins have no one side of their holes to sit on;\n      which one depends on how the support was loaded, so these rows' heights are uncertain by the clearance's jump,\n      up to {widest:.1} mm between sides; the fits weight them by it (columns pin_equilibria, pin_spread_h_mm of residuals.csv)",
+            "  ! {} rows (lines {}{}): the links carry so little that their pins have no one side of their holes to sit on;\n      which one depends on how the support was loaded, so these rows' heights are uncertain by the clearance's jump,\n      up to {widest:.1} mm between sides; the fits weight them by it (columns pin_equilibria, pin_spread_h_mm of residuals.csv),\n      and the withheld figures after the verdict take each with its pins as its reference shows them (from the inputs alone beside them).",
             d.indeterminate_pin_lines.len(),
             lines.join(", "),
             if d.indeterminate_pin_lines.len() > 8 { ", ..." } else { "" }
         );
+        let against = &d.pin_sides_against_statics_lines;
+        if !against.is_empty() {
+            let lines: Vec<String> = against.iter().take(8).map(usize::to_string).collect();
+            let _ = writeln!(
+                s,
+                "      On {} of them (lines {}{}) the reference shows the pins on another side than the statics expect:\n      the support's loading history, or masses other than the geometry file's, put them there.",
+                against.len(),
+                lines.join(", "),
+                if against.len() > 8 { ", ..." } else { "" }
+            );
+        }
     }
     if let Some(w) = &d.shield_weight {
         shield_weight_text(&mut s, w);
@@ -325,6 +336,10 @@ pub fn summary_text(d: &Diagnosis) -> String {
             "  {:<40} height {:>7.2} mm   pitch {:>7.3} deg",
             st.model, st.heldout_rms_h_mm, st.heldout_rms_pitch_deg
         );
+    }
+    if let Some([h, p]) = sh.heldout_rms_after_from_inputs {
+        let label = "same, pin sides from the inputs alone";
+        let _ = writeln!(s, "  {label:<40} height {h:>7.2} mm   pitch {p:>7.3} deg");
     }
     if let Some([h, p]) = sh.heldout_rms_after_one_pin_equilibrium {
         let label = format!("{} rows with one pin equilibrium", d.rows_used - d.indeterminate_pin_lines.len());
@@ -521,11 +536,13 @@ pub fn report_files(d: &Diagnosis) -> Vec<(String, String)> {
 /// Every used row's residuals as CSV: its input line, rigid height, roof load and load position
 /// (empty where the load has none), the link forces, their expected signs, how many sides of
 /// their holes the pins have in equilibrium and how far apart the poses of those sides lie (half
-/// their spread), the rigid model's residual, the verdict's withheld
-/// residual and each effect's alone (height mm, pitch deg). For looking at the misses row by row.
+/// their spread), the rigid model's residual, the verdict's withheld residual (the pins in the
+/// state the reference shows where more than one side is in equilibrium), the same with the
+/// pins where the statics expect them (the inputs alone) and each effect's alone (height mm,
+/// pitch deg). For looking at the misses row by row.
 pub fn residuals_csv(d: &Diagnosis) -> String {
     let mut s = String::from(
-        "line,height_mm,roof_load_kn,load_from_tip_mm,rear_link_kn,front_link_kn,rear_link_sign,front_link_sign,pin_equilibria,pin_spread_h_mm,pin_spread_pitch_deg,before_h_mm,before_pitch_deg,after_h_mm,after_pitch_deg",
+        "line,height_mm,roof_load_kn,load_from_tip_mm,rear_link_kn,front_link_kn,rear_link_sign,front_link_sign,pin_equilibria,pin_spread_h_mm,pin_spread_pitch_deg,before_h_mm,before_pitch_deg,after_h_mm,after_pitch_deg,after_from_inputs_h_mm,after_from_inputs_pitch_deg",
     );
     for e in Effect::ALL {
         let _ = write!(s, ",{0}_h_mm,{0}_pitch_deg", e.name());
@@ -535,7 +552,7 @@ pub fn residuals_csv(d: &Diagnosis) -> String {
         let pos = p.load_from_tip_mm.map_or(String::new(), |v| format!("{v:.1}"));
         let _ = write!(
             s,
-            "{},{:.3},{:.3},{pos},{:.3},{:.3},{:.3},{:.3},{},{:.4},{:.5},{:.4},{:.5},{:.4},{:.5}",
+            "{},{:.3},{:.3},{pos},{:.3},{:.3},{:.3},{:.3},{},{:.4},{:.5},{:.4},{:.5},{:.4},{:.5},{:.4},{:.5}",
             p.line,
             p.height_mm,
             p.roof_load_kn,
@@ -549,7 +566,9 @@ pub fn residuals_csv(d: &Diagnosis) -> String {
             p.before[0],
             p.before[1],
             p.after[0],
-            p.after[1]
+            p.after[1],
+            p.after_from_inputs[0],
+            p.after_from_inputs[1]
         );
         for r in &p.per_effect {
             let _ = write!(s, ",{:.4},{:.5}", r[0], r[1]);

@@ -235,11 +235,13 @@ pub struct ShrinkStep {
 pub struct Shrink {
     /// Rigid model, withheld rows (mm).
     pub heldout_rms_h_mm_before: f64,
-    /// With the verdict's effects, withheld rows (mm).
+    /// With the verdict's effects, withheld rows (mm); on a row whose pins have more than one
+    /// side in equilibrium, with the pins in the state the reference shows
+    /// ([`crate::model::pin_states`]).
     pub heldout_rms_h_mm_after: f64,
     /// Rigid model, withheld rows (deg).
     pub heldout_rms_pitch_deg_before: f64,
-    /// With the verdict's effects, withheld rows (deg).
+    /// With the verdict's effects, withheld rows (deg), pin states as in `heldout_rms_h_mm_after`.
     pub heldout_rms_pitch_deg_after: f64,
     /// Adding the selected effects one at a time, best first.
     pub steps: Vec<ShrinkStep>,
@@ -247,6 +249,11 @@ pub struct Shrink {
     /// equilibrium (height mm, pitch deg; [`crate::model::pin_equilibria`]): what is left where the
     /// inputs determine the pose. `None` when that is every row.
     pub heldout_rms_after_one_pin_equilibrium: Option<[f64; 2]>,
+    /// With the verdict's effects over all withheld rows, every row's pins where the statics
+    /// expect them ([`crate::model::expected_sign`]; height mm, pitch deg): the prediction from
+    /// the inputs alone, on which the selection is scored. `None` where no row's pin state was
+    /// read from the reference (then it is `heldout_rms_*_after`).
+    pub heldout_rms_after_from_inputs: Option<[f64; 2]>,
 }
 
 /// One candidate effect in the result.
@@ -611,8 +618,13 @@ pub struct RowPoint {
     pub pin_spread: [f64; 2],
     /// Rigid residual (mm, deg).
     pub before: [f64; 2],
-    /// Withheld residual with the verdict (mm, deg).
+    /// Withheld residual with the verdict (mm, deg), the pins in the state the reference shows
+    /// where more than one side is in equilibrium ([`crate::model::pin_states`]).
     pub after: [f64; 2],
+    /// The same with the pins where the statics expect them: the prediction from the inputs
+    /// alone ([`Shrink::heldout_rms_after_from_inputs`]). Equal to `after` where one side is the
+    /// equilibrium.
+    pub after_from_inputs: [f64; 2],
     /// Withheld residual with each effect alone, in [`Effect::ALL`] order.
     pub per_effect: [[f64; 2]; 4],
 }
@@ -668,6 +680,10 @@ pub struct Diagnosis {
     /// their heights are uncertain by the jump between those poses, whatever the model. Empty
     /// without clearance.
     pub indeterminate_pin_lines: Vec<usize>,
+    /// Those of `indeterminate_pin_lines` whose reference puts the pins on a side other than
+    /// the one the statics expect ([`crate::model::pin_states`]): where the support's loading
+    /// history, or masses other than the geometry file's, put them.
+    pub pin_sides_against_statics_lines: Vec<usize>,
     /// Input lines left out as misreads of the reference: more than [`MISREAD_SIGMAS`] off the
     /// model of all four effects fitted to all rows (their reasons are in `skipped`); a row of
     /// `indeterminate_pin_lines`' kind from the nearest of the poses its pins allow. None when
@@ -771,14 +787,58 @@ fn withheld_excess(base: &Diagnosis, other: &Diagnosis, rule: &SelectionRule) ->
         let Some(q) = at.get(&p.line) else { continue };
         let [sh, sp] = w.sigma_at(p.roof_load_kn.max(0.0) * 1e-3, p.pin_spread);
         let chi2 = |a: [f64; 2]| (a[0] / sh).powi(2) + (a[1] / sp).powi(2);
-        let c = chi2(p.after);
+        let c = chi2(p.after_from_inputs);
         total += c;
-        diffs.push(chi2(q.after) - c);
+        diffs.push(chi2(q.after_from_inputs) - c);
     }
     if diffs.len() < 2 {
         return (0.0, f64::INFINITY);
     }
     rule.paired_excess(&diffs, total)
+}
+
+/// The pin side the reference shows on a row whose pins have more than one side in
+/// equilibrium under the verdict's fit ([`crate::model::pin_equilibria`]). Which of those sides
+/// the pins took depends on how the support was loaded, which no input records: the prediction
+/// from the inputs alone puts them where the statics expect them
+/// ([`crate::model::expected_sign`]), and its error on such a row is up to the jump between the
+/// sides' poses, 3-8 mm on the paper's support, whatever the model. The row's reference tells
+/// the sides apart where that jump is well above its noise, so the verdict's residual is also
+/// taken with the pins in the state it shows: the most probable of the states the pins could be
+/// in ([`crate::model::pin_states`]: the four sides, and a slack link's pins at rest between
+/// them) given the reading, each state's prior from the statics, its likelihood the reference's
+/// noise at the row's load about that state's pose under the withheld block's own fit. One of
+/// at most eight discrete states per row, and only where the statics leave it open: not a fit
+/// to the row. The selection never sees it; it scores every model on the inputs alone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PinSideRead {
+    /// Withheld residual (mm, deg) with the pins on the side read.
+    residual: [f64; 2],
+    /// Whether a link's pins sit on the side opposite the one the statics expect (a slack
+    /// link's pins, between the sides, do not count).
+    against_statics: bool,
+}
+
+/// [`PinSideRead`] of row `r` under the withheld block's fit `th`, from its withheld residual
+/// `resid` with the pins where the statics expect them. `None` without clearance in `th` or
+/// where the pose with the pins where the statics expect them does not assemble.
+fn read_pin_side(g: &Geometry, r: &RowModel, th: &Theta, resid: [f64; 2], w: Weights) -> Option<PinSideRead> {
+    let sides = crate::model::pin_states(g, r, th);
+    if sides.is_empty() {
+        return None;
+    }
+    let expected = crate::model::exact_delta(g, r, th)?;
+    let [sh, sp] = w.sigma_at(r.roof_load_n.max(0.0) * 1e-6, [0.0; 2]);
+    let statics_side = r.link_sign.map(|s| if s >= 0.0 { 1.0 } else { -1.0 });
+    sides
+        .iter()
+        .map(|(side, prior)| {
+            let res = [resid[0] + expected[0] - side.delta[0], resid[1] + expected[1] - side.delta[1]];
+            let score = (res[0] / sh).powi(2) + (res[1] / sp).powi(2) - 2.0 * prior.max(1e-12).ln();
+            (score, PinSideRead { residual: res, against_statics: (0..2).any(|k| side.sign[k] == -statics_side[k]) })
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, read)| read)
 }
 
 /// [`diagnose`] with the masses of `g` as they are.
@@ -1181,7 +1241,6 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
 
     // Shrink, greedy order among the chosen effects.
     let (bh, bp) = heldout_rms(&heldout[0]);
-    let (ah, ap) = heldout_rms(&heldout[chosen as usize]);
     let mut steps = vec![ShrinkStep { model: "rigid".into(), heldout_rms_h_mm: bh, heldout_rms_pitch_deg: bp }];
     let mut cur = 0u8;
     while cur != chosen {
@@ -1202,6 +1261,20 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
     };
     let determinate: Vec<[f64; 2]> =
         (0..n).filter(|&i| pin_sides[i] == 1).map(|i| heldout[chosen as usize][i]).collect();
+    // The verdict's withheld residuals with the pins in the state each row's reference shows.
+    let read: Vec<Option<PinSideRead>> = (0..n)
+        .map(|i| {
+            let th = &fold_fits[fold[i]][chosen as usize].theta;
+            (pin_sides[i] != 1).then(|| read_pin_side(g, &rows[i], th, heldout[chosen as usize][i], w)).flatten()
+        })
+        .collect();
+    let after: Vec<[f64; 2]> = (0..n).map(|i| read[i].map_or(heldout[chosen as usize][i], |r| r.residual)).collect();
+    let (ah, ap) = heldout_rms(&after);
+    if let Some(last) = steps.last_mut() {
+        last.heldout_rms_h_mm = ah;
+        last.heldout_rms_pitch_deg = ap;
+    }
+    let from_inputs = heldout_rms(&heldout[chosen as usize]);
     let shrink = Shrink {
         heldout_rms_h_mm_before: bh,
         heldout_rms_h_mm_after: ah,
@@ -1212,6 +1285,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             let (h, p) = heldout_rms(&determinate);
             [h, p]
         }),
+        heldout_rms_after_from_inputs: read.iter().any(Option::is_some).then_some([from_inputs.0, from_inputs.1]),
     };
 
     // Where, and the plot points.
@@ -1229,7 +1303,8 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             pin_equilibria: pin_sides[i],
             pin_spread: pin_spread[i],
             before: r.resid_rigid,
-            after: heldout[chosen as usize][i],
+            after: after[i],
+            after_from_inputs: heldout[chosen as usize][i],
             per_effect: Effect::ALL.map(|e| heldout[e.bit() as usize][i]),
         })
         .collect();
@@ -1254,6 +1329,10 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         block_order,
         rule: opts.rule,
         indeterminate_pin_lines: points.iter().filter(|p| p.pin_equilibria != 1).map(|p| p.line).collect(),
+        pin_sides_against_statics_lines: (0..n)
+            .filter(|&i| read[i].is_some_and(|r| r.against_statics))
+            .map(|i| points[i].line)
+            .collect(),
         supports,
         misread_lines: Vec::new(),
         shield_weight: None,
@@ -2349,6 +2428,8 @@ mod tests {
             assert!(v["shrink"][k].is_number(), "{k}");
         }
         assert!(v["shrink"].get("heldout_rms_after_one_pin_equilibrium").is_some());
+        assert!(v["shrink"].get("heldout_rms_after_from_inputs").is_some());
+        assert!(v["pin_sides_against_statics_lines"].is_array());
         let e = &v["effects"][0];
         for k in ["name", "selected", "params", "identifiable", "heldout_rms_h_mm"] {
             assert!(e.get(k).is_some(), "effects[0].{k}");
@@ -2380,7 +2461,7 @@ mod tests {
         let (_, csv) = files.iter().find(|(n, _)| n == "residuals.csv").expect("residuals.csv");
         let mut lines = csv.lines();
         let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-        assert_eq!(header.len(), 23, "{header:?}");
+        assert_eq!(header.len(), 25, "{header:?}");
         let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no {name}"));
         let body: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
         assert_eq!(body.len(), d.rows_used);
@@ -2390,6 +2471,8 @@ mod tests {
             let before: f64 = row[col("before_h_mm")].parse().unwrap();
             let after: f64 = row[col("after_h_mm")].parse().unwrap();
             assert!((before - p.before[0]).abs() < 1e-4 && (after - p.after[0]).abs() < 1e-4);
+            let from_inputs: f64 = row[col("after_from_inputs_h_mm")].parse().unwrap();
+            assert!((from_inputs - p.after_from_inputs[0]).abs() < 1e-4);
             assert!(row[col("sensor_offset_pitch_deg")].parse::<f64>().is_ok());
             let spread: f64 = row[col("pin_spread_h_mm")].parse().unwrap();
             assert!((spread - p.pin_spread[0]).abs() < 1e-4);

@@ -598,10 +598,11 @@ mod tests {
     /// The worst blind dataset over all rows (precise seed 3, dataset 0: clearance and elastic,
     /// 1.9 mm of clearance): 70 of its 400 rows have pins with more than one side in
     /// equilibrium, their heights up to 7 mm apart, and the twin's pins sit on sides the inputs do
-    /// not fix, so the withheld height is far above the noise over all rows. The diagnosis says
-    /// how uncertain each of those rows is (its pin-side spread): over all rows the error is
-    /// within 1.3 x that stated uncertainty, and over the rows with one side within 1.1 x the
-    /// noise.
+    /// not fix, so from the inputs alone the withheld height is far above the noise over all
+    /// rows. The diagnosis says how uncertain each of those rows is (its pin-side spread): over
+    /// all rows that error is within 1.3 x that stated uncertainty, and over the rows with one
+    /// side within 1.1 x the noise. With each open row's pins in the state its reference shows,
+    /// all rows are within 1.3 x the noise, and some of those sides are not the statics'.
     #[test]
     fn rows_of_uncertain_pin_side_are_off_by_their_stated_spread() {
         let truth = Truth {
@@ -612,11 +613,15 @@ mod tests {
         let (d, text) = diagnose_twin(TwinDesign::default(), &truth, 16184226688143867045);
         assert_eq!(d.verdict, vec!["clearance", "elastic"], "{text}");
         let sigma = Noise::PRECISE.sigma_h_mm;
-        assert!(d.shrink.heldout_rms_h_mm_after > 3.0 * sigma, "{text}");
+        let [from_inputs, _] = d.shrink.heldout_rms_after_from_inputs.expect("rows whose side was read");
+        assert!(from_inputs > 3.0 * sigma, "{text}");
         let [h, _] = d.shrink.heldout_rms_after_one_pin_equilibrium.expect("rows with one side");
         assert!(h < 1.1 * sigma, "{h}\n{text}");
         let stated = crate::blind::over_stated(&d, sigma);
         assert!(stated < 1.3, "{stated}\n{text}");
+        assert!(d.shrink.heldout_rms_h_mm_after < 1.3 * sigma, "{text}");
+        assert!(!d.pin_sides_against_statics_lines.is_empty(), "{text}");
+        assert!(d.pin_sides_against_statics_lines.iter().all(|l| d.indeterminate_pin_lines.contains(l)), "{text}");
     }
 
     /// Four supports of one type with a flexible canopy, each with its own sensor offsets (a case
@@ -741,7 +746,7 @@ mod tests {
             assert_eq!(h_over_noise.to_bits(), case.heldout_h_over_noise.to_bits(), "dataset {k}");
             // The stated uncertainty only adds the pin-side spread to the noise: never above the
             // noise ratio, equal to it where no row has a spread.
-            let ratio = case.heldout_h_over_stated / case.heldout_h_over_noise;
+            let ratio = case.heldout_h_over_stated / case.heldout_h_over_noise_from_inputs;
             assert!(ratio <= 1.0 + 1e-12, "dataset {k}: {ratio}");
             if d.points.iter().all(|p| p.pin_spread[0] == 0.0) {
                 assert!((ratio - 1.0).abs() < 1e-9, "dataset {k}: {ratio}");
