@@ -979,11 +979,14 @@ pub fn possible_sides(g: &Geometry, r: &RowModel, th: &Theta) -> (u8, Vec<PinSid
     if th[Effect::CLEARANCE] == 0.0 {
         return (1, Vec::new());
     }
-    let outcomes: Vec<([f64; 2], bool, [f64; 2])> =
-        PIN_SIDES.iter().filter_map(|&side| side_outcome(g, r, th, side).map(|(eq, d)| (side, eq, d))).collect();
-    let count = outcomes.iter().filter(|(_, eq, _)| *eq).count() as u8;
-    let sides = outcomes.into_iter().filter(|(_, eq, _)| count == 0 || *eq);
-    (count, sides.map(|(sign, _, delta)| PinSide { sign, delta }).collect())
+    let outcomes: Vec<(PinSide, bool)> = solved_sides(g, r, th)
+        .map(|(side, force, sigma)| {
+            let eq = (0..2).all(|k| force[k].signum() == side.sign[k] || force[k].abs() <= PIN_SLACK_SIGMAS * sigma[k]);
+            (side, eq)
+        })
+        .collect();
+    let count = outcomes.iter().filter(|(_, eq)| *eq).count() as u8;
+    (count, outcomes.into_iter().filter(|(_, eq)| count == 0 || *eq).map(|(side, _)| side).collect())
 }
 
 /// One side of their holes the links' pins could sit on ([`possible_sides`]).
@@ -996,14 +999,18 @@ pub struct PinSide {
     pub delta: [f64; 2],
 }
 
-/// Whether the pins on `side` are an equilibrium of row `r` under `th` (the statics at the pose
-/// that side gives push each link's pins to it, or leave the link within [`PIN_SLACK_SIGMAS`] of
-/// slack; [`pin_equilibria`]), and the exact change of (height mm, pitch deg) that pose makes.
-/// `None` where that pose does not assemble or its statics are singular.
-fn side_outcome(g: &Geometry, r: &RowModel, th: &Theta, side: [f64; 2]) -> Option<(bool, [f64; 2])> {
-    let (force, sigma, delta) = side_link_forces(g, r, th, side)?;
-    let eq = (0..2).all(|k| force[k].signum() == side[k] || force[k].abs() <= PIN_SLACK_SIGMAS * sigma[k]);
-    Some((eq, delta))
+/// Each of the four sides ([`PIN_SIDES`]) whose pose assembles under `th`, with the link forces
+/// (N) and their uncertainties at that pose ([`side_link_forces`]). A side is an equilibrium
+/// ([`pin_equilibria`]) when the statics there push each link's pins to it, or leave the link
+/// within [`PIN_SLACK_SIGMAS`] of slack.
+fn solved_sides<'a>(
+    g: &'a Geometry,
+    r: &'a RowModel,
+    th: &'a Theta,
+) -> impl Iterator<Item = (PinSide, [f64; 2], [f64; 2])> + 'a {
+    PIN_SIDES.iter().filter_map(move |&sign| {
+        side_link_forces(g, r, th, sign).map(|(force, sigma, delta)| (PinSide { sign, delta }, force, sigma))
+    })
 }
 
 /// The four sides of their holes the two links' pins can sit on, as the links' signs (rear,
@@ -1044,13 +1051,7 @@ pub fn pin_states(g: &Geometry, r: &RowModel, th: &Theta) -> Vec<(PinSide, f64)>
     if th[Effect::CLEARANCE] == 0.0 {
         return Vec::new();
     }
-    // Each side with the link forces (N) and their uncertainties at its pose.
-    let solved: Vec<(PinSide, [f64; 2], [f64; 2])> = PIN_SIDES
-        .iter()
-        .filter_map(|&sign| {
-            side_link_forces(g, r, th, sign).map(|(force, sigma, delta)| (PinSide { sign, delta }, force, sigma))
-        })
-        .collect();
+    let solved: Vec<(PinSide, [f64; 2], [f64; 2])> = solved_sides(g, r, th).collect();
     // Chance that the statics push link `k`'s pins to `side` given its force there.
     let pushed = |side: f64, force: f64, sigma: f64| 0.5 * (1.0 + expected_sign(side * force, sigma));
     let mut states: Vec<(PinSide, f64)> = solved

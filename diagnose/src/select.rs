@@ -1239,7 +1239,26 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
         });
     }
 
-    // Shrink, greedy order among the chosen effects.
+    // Rows whose pins' side the clearance leaves open.
+    let (pin_sides, pin_spread): (Vec<u8>, Vec<[f64; 2]>) = if chosen & Effect::Clearance.bit() != 0 {
+        let th = &full_fits[chosen as usize].theta;
+        rows.iter().map(|r| crate::model::pin_sides(g, r, th)).unzip()
+    } else {
+        (vec![1; n], vec![[0.0; 2]; n])
+    };
+    let verdict_heldout = &heldout[chosen as usize];
+    let determinate: Vec<[f64; 2]> = (0..n).filter(|&i| pin_sides[i] == 1).map(|i| verdict_heldout[i]).collect();
+    // The verdict's withheld residuals with the pins in the state each row's reference shows.
+    let read: Vec<Option<PinSideRead>> = (0..n)
+        .map(|i| {
+            let th = &fold_fits[fold[i]][chosen as usize].theta;
+            (pin_sides[i] != 1).then(|| read_pin_side(g, &rows[i], th, verdict_heldout[i], w)).flatten()
+        })
+        .collect();
+    let after: Vec<[f64; 2]> = (0..n).map(|i| read[i].map_or(verdict_heldout[i], |r| r.residual)).collect();
+    let (ah, ap) = heldout_rms(&after);
+
+    // Shrink, greedy order among the chosen effects; the last step is the verdict's `after`.
     let (bh, bp) = heldout_rms(&heldout[0]);
     let mut steps = vec![ShrinkStep { model: "rigid".into(), heldout_rms_h_mm: bh, heldout_rms_pitch_deg: bp }];
     let mut cur = 0u8;
@@ -1249,32 +1268,10 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             .min_by(|a, b| total[*a as usize].total_cmp(&total[*b as usize]))
             .unwrap_or(chosen);
         cur = next;
-        let (h, p) = heldout_rms(&heldout[cur as usize]);
+        let (h, p) = if cur == chosen { (ah, ap) } else { heldout_rms(&heldout[cur as usize]) };
         steps.push(ShrinkStep { model: Effect::mask_label(cur), heldout_rms_h_mm: h, heldout_rms_pitch_deg: p });
     }
-    // Rows whose pins' side the clearance leaves open.
-    let (pin_sides, pin_spread): (Vec<u8>, Vec<[f64; 2]>) = if chosen & Effect::Clearance.bit() != 0 {
-        let th = &full_fits[chosen as usize].theta;
-        rows.iter().map(|r| crate::model::pin_sides(g, r, th)).unzip()
-    } else {
-        (vec![1; n], vec![[0.0; 2]; n])
-    };
-    let determinate: Vec<[f64; 2]> =
-        (0..n).filter(|&i| pin_sides[i] == 1).map(|i| heldout[chosen as usize][i]).collect();
-    // The verdict's withheld residuals with the pins in the state each row's reference shows.
-    let read: Vec<Option<PinSideRead>> = (0..n)
-        .map(|i| {
-            let th = &fold_fits[fold[i]][chosen as usize].theta;
-            (pin_sides[i] != 1).then(|| read_pin_side(g, &rows[i], th, heldout[chosen as usize][i], w)).flatten()
-        })
-        .collect();
-    let after: Vec<[f64; 2]> = (0..n).map(|i| read[i].map_or(heldout[chosen as usize][i], |r| r.residual)).collect();
-    let (ah, ap) = heldout_rms(&after);
-    if let Some(last) = steps.last_mut() {
-        last.heldout_rms_h_mm = ah;
-        last.heldout_rms_pitch_deg = ap;
-    }
-    let from_inputs = heldout_rms(&heldout[chosen as usize]);
+    let from_inputs = heldout_rms(verdict_heldout);
     let shrink = Shrink {
         heldout_rms_h_mm_before: bh,
         heldout_rms_h_mm_after: ah,
@@ -1304,7 +1301,7 @@ fn diagnose_once(g: &Geometry, data: &Dataset, opts: &Options, screen: bool) -> 
             pin_spread: pin_spread[i],
             before: r.resid_rigid,
             after: after[i],
-            after_from_inputs: heldout[chosen as usize][i],
+            after_from_inputs: verdict_heldout[i],
             per_effect: Effect::ALL.map(|e| heldout[e.bit() as usize][i]),
         })
         .collect();
